@@ -1,0 +1,107 @@
+cmake_minimum_required(VERSION 3.24)
+
+if(DEFINED SKBUILD_PROJECT_VERSION)
+  set(GLC_VERSION ${SKBUILD_PROJECT_VERSION})
+else()
+  set(GLC_VERSION 0.1.0)
+endif()
+project(glc_slam VERSION ${GLC_VERSION} LANGUAGES CXX)
+
+set(CMAKE_CXX_STANDARD 17)
+set(CMAKE_CXX_STANDARD_REQUIRED ON)
+set(CMAKE_POSITION_INDEPENDENT_CODE ON)
+if(NOT CMAKE_BUILD_TYPE AND NOT CMAKE_CONFIGURATION_TYPES)
+  set(CMAKE_BUILD_TYPE Release)
+endif()
+
+set(GLC_WITH_CUDA "AUTO" CACHE STRING "Build the CUDA backend: AUTO (when nvcc is found), ON, OFF")
+set_property(CACHE GLC_WITH_CUDA PROPERTY STRINGS AUTO ON OFF)
+option(GLC_BUILD_TESTS "Build the C++ tests (GoogleTest, run with ctest)" OFF)
+
+# --- dependencies (Debian: libeigen3-dev, libceres-dev, libsuitesparse-dev, libgtest-dev) ---
+find_package(Eigen3 3.3 REQUIRED NO_MODULE)
+find_package(Ceres 2.1 REQUIRED)
+find_package(SuiteSparse CONFIG QUIET)
+if(NOT SuiteSparse_FOUND)
+  find_path(GLC_CHOLMOD_INCLUDE cholmod.h PATH_SUFFIXES suitesparse REQUIRED)
+  message(STATUS "glc_slam: SuiteSparse (CHOLMOD) headers in ${GLC_CHOLMOD_INCLUDE}")
+endif()
+
+# --- CUDA ---
+set(GLC_HAS_CUDA OFF)
+if(NOT GLC_WITH_CUDA STREQUAL "OFF")
+  include(CheckLanguage)
+  check_language(CUDA)
+  if(CMAKE_CUDA_COMPILER)
+    if(NOT DEFINED CMAKE_CUDA_ARCHITECTURES)
+      # Explicit list (not "native") so that machines without a GPU (CI) compile it too.
+      set(CMAKE_CUDA_ARCHITECTURES "80;86;89;90")
+    endif()
+    enable_language(CUDA)
+    find_package(CUDAToolkit REQUIRED)
+    set(CMAKE_CUDA_STANDARD 17)
+    set(CMAKE_CUDA_STANDARD_REQUIRED ON)
+    set(GLC_HAS_CUDA ON)
+  elseif(GLC_WITH_CUDA STREQUAL "ON")
+    message(FATAL_ERROR "GLC_WITH_CUDA=ON but no CUDA compiler was found")
+  else()
+    message(STATUS "glc_slam: no CUDA compiler found; building the CPU backend only")
+  endif()
+endif()
+message(STATUS "glc_slam ${GLC_VERSION}: CUDA backend ${GLC_HAS_CUDA} ${CMAKE_CUDA_ARCHITECTURES}")
+
+# --- core library: no Python, no libtorch ---
+add_library(glc_core STATIC
+  csrc/common/build_info.cc
+  csrc/raster/validate.cc
+  csrc/raster/cpu/binning_cpu.cc
+  csrc/raster/cpu/forward_cpu.cc
+  csrc/raster/cpu/backward_cpu.cc
+  csrc/raster/cpu/stats_cpu.cc
+)
+target_include_directories(glc_core PUBLIC ${CMAKE_CURRENT_SOURCE_DIR}/csrc)
+target_link_libraries(glc_core PUBLIC Eigen3::Eigen Ceres::ceres)
+find_package(Threads REQUIRED)
+target_link_libraries(glc_core PUBLIC Threads::Threads)
+target_compile_definitions(glc_core PRIVATE GLC_VERSION="${GLC_VERSION}")
+if(CMAKE_CXX_COMPILER_ID MATCHES "GNU|Clang")
+  target_compile_options(glc_core PRIVATE $<$<COMPILE_LANGUAGE:CXX>:-Wall -Wextra>)
+endif()
+if(GLC_HAS_CUDA)
+  target_sources(glc_core PRIVATE csrc/common/cuda_info.cu)
+  target_link_libraries(glc_core PUBLIC CUDA::cudart_static)
+  target_compile_definitions(glc_core PUBLIC GLC_WITH_CUDA=1)
+  target_compile_definitions(glc_core PRIVATE
+    GLC_CUDA_ARCHITECTURES="${CMAKE_CUDA_ARCHITECTURES}")
+  set_target_properties(glc_core PROPERTIES CUDA_SEPARABLE_COMPILATION OFF)
+else()
+  target_compile_definitions(glc_core PUBLIC GLC_WITH_CUDA=0)
+endif()
+
+# --- Python module glc_slam._core ---
+if(SKBUILD)
+  find_package(Python 3.9 REQUIRED COMPONENTS Interpreter Development.Module)
+  find_package(pybind11 CONFIG REQUIRED)
+  pybind11_add_module(_core
+    csrc/bindings/module.cc
+    csrc/bindings/bind_build_info.cc
+    csrc/bindings/bind_raster.cc
+  )
+  target_link_libraries(_core PRIVATE glc_core)
+  install(TARGETS _core LIBRARY DESTINATION glc_slam)
+endif()
+
+# --- C++ tests ---
+if(GLC_BUILD_TESTS)
+  enable_testing()
+  find_package(GTest REQUIRED)
+  include(GoogleTest)
+  function(glc_add_test name)
+    add_executable(${name} ${ARGN})
+    target_link_libraries(${name} PRIVATE glc_core GTest::gtest GTest::gtest_main)
+    gtest_discover_tests(${name} DISCOVERY_TIMEOUT 60)
+  endfunction()
+  glc_add_test(raster_math_test tests/cpp/raster_math_test.cc)
+  glc_add_test(raster_cpu_test tests/cpp/raster_cpu_test.cc)
+  glc_add_test(raster_binning_test tests/cpp/raster_binning_test.cc)
+endif()

@@ -1,0 +1,10 @@
+// The private extension module glc_slam._core: one Bind<Module> per core module, no logic.
+#include <pybind11/pybind11.h>
+
+#include "bindings/bind.h"
+
+PYBIND11_MODULE(_core, m) {
+  m.doc() = "glc_slam C++/CUDA core (private; use the glc_slam package)";
+  glc::bindings::BindBuildInfo(m);
+  glc::bindings::BindRaster(m);
+}

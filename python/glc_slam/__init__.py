@@ -1,0 +1,23 @@
+"""glc_slam: RGB-D Gaussian-Splatting SLAM with global and local loop closure."""
+
+from glc_slam import render
+from glc_slam._ext import _core
+
+__version__ = _core.build_info()["version"]
+
+
+def build_info() -> dict:
+    """What this build contains: version, CUDA (compiled, architectures, devices seen),
+    Ceres and Eigen versions, and which rasterizer backends exist."""
+    info = dict(_core.build_info())
+    info["cuda_devices"] = _core.cuda_device_count()
+    info["raster_backends"] = render.available_backends()
+    return info
+
+
+def has_cuda() -> bool:
+    """True when the CUDA rasterizer is built and a CUDA device is visible."""
+    return "cuda" in render.available_backends() and _core.cuda_device_count() > 0
+
+
+__all__ = ["__version__", "build_info", "has_cuda", "render"]

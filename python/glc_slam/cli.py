@@ -1,0 +1,51 @@
+"""The `glc-slam` command."""
+
+from __future__ import annotations
+
+import argparse
+import json
+import sys
+from pathlib import Path
+
+
+def _demo(args: argparse.Namespace) -> int:
+    from glc_slam.demo import run_demo
+
+    report = run_demo(Path(args.out), args.width, args.height, args.gaussians, args.repeats)
+    print(
+        f"rendered {report['gaussians']} Gaussians at {report['width']}x{report['height']} on "
+        f"the CPU ({report['threads']} threads): forward {report['forward_ms_median']:.1f} ms, "
+        f"backward {report['backward_ms_median']:.1f} ms (median of {args.repeats})"
+    )
+    print(f"wrote {args.out}/color.png, depth.png, timings.json")
+    return 0
+
+
+def _info(_: argparse.Namespace) -> int:
+    from glc_slam import build_info
+
+    print(json.dumps(build_info(), indent=2))
+    return 0
+
+
+def main(argv: list[str] | None = None) -> int:
+    parser = argparse.ArgumentParser(prog="glc-slam", description=__doc__)
+    sub = parser.add_subparsers(dest="command", required=True)
+    demo = sub.add_parser("demo", help="render a procedural Gaussian room to PNG and time it")
+    demo.add_argument("--out", default="demo_out", help="output folder (default: demo_out)")
+    demo.add_argument("--width", type=int, default=640)
+    demo.add_argument("--height", type=int, default=480)
+    demo.add_argument("--gaussians", type=int, default=20000)
+    demo.add_argument("--repeats", type=int, default=3)
+    demo.set_defaults(func=_demo)
+    info = sub.add_parser("info", help="print what this build contains")
+    info.set_defaults(func=_info)
+    args = parser.parse_args(argv)
+    for name in ("width", "height", "gaussians", "repeats"):
+        if getattr(args, name, 1) <= 0:
+            parser.error(f"--{name} must be > 0")
+    return args.func(args)
+
+
+if __name__ == "__main__":
+    sys.exit(main())

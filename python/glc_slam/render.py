@@ -1,0 +1,209 @@
+"""Differentiable rendering of 3D Gaussians (the model is stated in csrc/raster/raster_impl.h).
+
+`rasterize` renders colour, depth (sum w Z), its second moment (sum w Z^2) and alpha
+(sum w), differentiable w.r.t. every tensor argument, pose included. When no Gaussian tensor
+requires grad (tracking), the backward pass computes only the pose and background gradients.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+import torch
+
+from glc_slam._ext import _core
+from glc_slam.render_checks import (
+    check_background,
+    check_camera,
+    check_gaussians,
+    check_observed_depth,
+)
+
+BACKENDS = ("auto", "cpu", "cuda")
+
+
+def available_backends() -> list[str]:
+    """Rasterizer backends compiled into this build."""
+    backends = ["cpu"]
+    if hasattr(_core, "raster_forward_cuda"):
+        backends.append("cuda")
+    return backends
+
+
+@dataclass
+class RenderOutput:
+    color: torch.Tensor  # (H, W, 3) sum w c + T_final background
+    depth: torch.Tensor  # (H, W) sum w Z, not divided by alpha
+    depth_sq: torch.Tensor  # (H, W) sum w Z^2
+    alpha: torch.Tensor  # (H, W) sum w
+
+
+@dataclass
+class GaussianStats:
+    total_weight: torch.Tensor  # (N,) float32, sum over pixels of w_i
+    dominated_pixels: torch.Tensor  # (N,) int32, pixels where w_i is the largest weight
+    depth_error_sum: torch.Tensor  # (N,) float32, over dominated pixels with D > 0: w_i (D - Z_i)^2
+    dominated_valid: torch.Tensor  # (N,) int32, dominated pixels with D > 0
+
+
+def _resolve_backend(backend: str, device: torch.device) -> str:
+    if backend not in BACKENDS:
+        raise ValueError(f"backend must be one of {BACKENDS}, got {backend!r}")
+    if backend == "auto":
+        backend = "cuda" if device.type == "cuda" else "cpu"
+    if backend == "cuda" and "cuda" not in available_backends():
+        raise RuntimeError(
+            "backend='cuda': this build of glc_slam has no CUDA rasterizer "
+            f"(available: {available_backends()}); use backend='cpu' with CPU tensors"
+        )
+    if backend == "cpu" and device.type != "cpu":
+        raise ValueError(f"backend='cpu' needs CPU tensors, the Gaussians are on {device}")
+    return backend
+
+
+def _ptr(tensor: torch.Tensor | None) -> int:
+    return 0 if tensor is None else tensor.data_ptr()
+
+
+class _RasterizeCpu(torch.autograd.Function):
+    @staticmethod
+    def forward(
+        ctx,
+        means,  # (N, 3)
+        quats_wxyz,  # (N, 4)
+        log_scales,  # (N, 3)
+        opacity_logits,  # (N, 1)
+        colors,  # (N, 3)
+        cam_from_world,  # (4, 4)
+        background,  # (3,)
+        intrinsics,  # (fx, fy, cx, cy) floats
+        width,
+        height,
+    ):
+        options = dict(dtype=torch.float32)
+        color = torch.empty(height, width, 3, **options)
+        depth = torch.empty(height, width, **options)
+        depth_sq = torch.empty(height, width, **options)
+        alpha = torch.empty(height, width, **options)
+        state = _core.raster_forward_cpu(
+            _ptr(means), _ptr(quats_wxyz), _ptr(log_scales), _ptr(opacity_logits),
+            _ptr(colors), means.shape[0], _ptr(cam_from_world), intrinsics, width, height,
+            background.tolist(), _ptr(color), _ptr(depth), _ptr(depth_sq), _ptr(alpha),
+            torch.get_num_threads(),
+        )  # fmt: skip
+        ctx.state = state
+        ctx.image_shape = (height, width)
+        ctx.save_for_backward(means, quats_wxyz, log_scales, opacity_logits, colors, background)
+        return color, depth, depth_sq, alpha
+
+    @staticmethod
+    @torch.autograd.function.once_differentiable
+    def backward(ctx, g_color, g_depth, g_depth_sq, g_alpha):
+        means, quats_wxyz, log_scales, opacity_logits, colors, background = ctx.saved_tensors
+        plane = ctx.image_shape
+        upstream = [
+            torch.zeros(shape, dtype=torch.float32) if g is None else g.float().contiguous()
+            for g, shape in (
+                (g_color, (*plane, 3)),
+                (g_depth, plane),
+                (g_depth_sq, plane),
+                (g_alpha, plane),
+            )
+        ]
+        wanted = ctx.needs_input_grad
+        inputs = (means, quats_wxyz, log_scales, opacity_logits, colors)
+        grads = [torch.zeros_like(t) if wanted[k] else None for k, t in enumerate(inputs)]
+        grad_pose = torch.zeros(4, 4, dtype=torch.float32) if wanted[5] else None
+        grad_background = torch.zeros(3, dtype=torch.float32) if wanted[6] else None
+        _core.raster_backward_cpu(
+            ctx.state, *(_ptr(t) for t in inputs), means.shape[0], background.tolist(),
+            *(_ptr(g) for g in upstream), *(_ptr(g) for g in grads), _ptr(grad_pose),
+            _ptr(grad_background), torch.get_num_threads(),
+        )  # fmt: skip
+        return (*grads, grad_pose, grad_background, None, None, None)
+
+
+def rasterize(
+    means: torch.Tensor,  # (N, 3) world frame, metres
+    quats_wxyz: torch.Tensor,  # (N, 4) rotation, any non-zero norm
+    log_scales: torch.Tensor,  # (N, 3)
+    opacity_logits: torch.Tensor,  # (N, 1) opacity = sigmoid(logit)
+    colors: torch.Tensor,  # (N, 3) RGB
+    cam_from_world: torch.Tensor,  # (4, 4) view matrix
+    K,  # (3, 3) pinhole intrinsics: tensor, array or nested list
+    width: int,
+    height: int,
+    background: torch.Tensor | None = None,  # (3,) RGB, default black
+    backend: str = "auto",
+) -> RenderOutput:
+    """Renders colour, depth, depth_sq and alpha of N Gaussians; see RenderOutput.
+
+    Every tensor argument is differentiable (means, quats_wxyz, log_scales, opacity_logits,
+    colors, cam_from_world, background). Inputs are float32; non-contiguous ones are copied.
+    Raises ValueError/TypeError naming the argument for bad input, before any kernel runs.
+    """
+    tensors = dict(
+        means=means,
+        quats_wxyz=quats_wxyz,
+        log_scales=log_scales,
+        opacity_logits=opacity_logits,
+        colors=colors,
+    )
+    _, device = check_gaussians(tensors)
+    intrinsics = check_camera(cam_from_world, K, width, height, device)
+    background = check_background(background, device)
+    backend = _resolve_backend(backend, device)
+    args = [t.contiguous() for t in tensors.values()]
+    args += [cam_from_world.contiguous(), background.contiguous()]
+    assert backend == "cpu"  # _resolve_backend raises for backends this build lacks
+    color, depth, depth_sq, alpha = _RasterizeCpu.apply(*args, intrinsics, width, height)
+    return RenderOutput(color=color, depth=depth, depth_sq=depth_sq, alpha=alpha)
+
+
+@torch.no_grad()
+def gaussian_stats(
+    means: torch.Tensor,  # (N, 3)
+    quats_wxyz: torch.Tensor,  # (N, 4)
+    log_scales: torch.Tensor,  # (N, 3)
+    opacity_logits: torch.Tensor,  # (N, 1)
+    cam_from_world: torch.Tensor,  # (4, 4)
+    K,  # (3, 3)
+    width: int,
+    height: int,
+    observed_depth: torch.Tensor | None = None,  # (H, W) metres, 0 = invalid
+    backend: str = "auto",
+) -> GaussianStats:
+    """Per-Gaussian statistics of one view (no gradients): total blending weight, the pixels
+    each Gaussian dominates and, with an observed depth map, the numerator of Eq. 5."""
+    tensors = dict(means=means, quats_wxyz=quats_wxyz, log_scales=log_scales,
+                   opacity_logits=opacity_logits, colors=torch.zeros_like(means))  # fmt: skip
+    count, device = check_gaussians(tensors)
+    intrinsics = check_camera(cam_from_world, K, width, height, device)
+    backend = _resolve_backend(backend, device)
+    if observed_depth is not None:
+        observed_depth = check_observed_depth(observed_depth, width, height, device)
+    assert backend == "cpu"
+    total_weight = torch.zeros(count, dtype=torch.float32)
+    depth_error_sum = torch.zeros(count, dtype=torch.float32)
+    dominated = torch.zeros(count, dtype=torch.int32)
+    dominated_valid = torch.zeros(count, dtype=torch.int32)
+    # Keep every contiguous copy referenced until the core returns: it reads raw pointers.
+    gaussians = [tensors[k].contiguous() for k in ("means", "quats_wxyz", "log_scales",
+                                                   "opacity_logits")]  # fmt: skip
+    cam_from_world = cam_from_world.contiguous()
+    _core.raster_stats_cpu(
+        *(_ptr(t) for t in gaussians), count, _ptr(cam_from_world), intrinsics,
+        width, height, _ptr(observed_depth), _ptr(total_weight), _ptr(dominated),
+        _ptr(depth_error_sum), _ptr(dominated_valid), torch.get_num_threads(),
+    )  # fmt: skip
+    return GaussianStats(total_weight, dominated, depth_error_sum, dominated_valid)
+
+
+def depth_uncertainty(
+    out: RenderOutput,
+    observed_depth: torch.Tensor,  # (H, W) metres
+) -> torch.Tensor:  # (H, W)
+    """The paper's Eq. 4, U = sum w (Z - D)^2 = depth_sq - 2 D depth + D^2 alpha, exact and
+    differentiable from the rendered channels (no second pass)."""
+    D = observed_depth
+    return out.depth_sq - 2.0 * D * out.depth + D * D * out.alpha

@@ -1,0 +1,53 @@
+"""Random Gaussian scenes seen by random cameras, for the rasterizer tests."""
+
+from __future__ import annotations
+
+import math
+
+import torch
+
+
+def random_rotation(gen: torch.Generator) -> torch.Tensor:  # (3, 3)
+    q = torch.randn(4, generator=gen, dtype=torch.float64)
+    w, x, y, z = q / q.norm()
+    return torch.tensor(
+        [
+            [1 - 2 * (y * y + z * z), 2 * (x * y - w * z), 2 * (x * z + w * y)],
+            [2 * (x * y + w * z), 1 - 2 * (x * x + z * z), 2 * (y * z - w * x)],
+            [2 * (x * z - w * y), 2 * (y * z + w * x), 1 - 2 * (x * x + y * y)],
+        ],
+        dtype=torch.float64,
+    )
+
+
+def random_scene(count: int, seed: int, width: int, height: int, behind: float = 0.1) -> dict:
+    """Gaussians mostly inside the view frustum of a random camera, a fraction `behind` of
+    them behind it; sizes spread over two orders of magnitude. float32 tensors."""
+    gen = torch.Generator().manual_seed(seed)
+    R = random_rotation(gen)
+    t = torch.randn(3, generator=gen, dtype=torch.float64)
+    cam_from_world = torch.eye(4, dtype=torch.float64)
+    cam_from_world[:3, :3], cam_from_world[:3, 3] = R, t
+    f = 0.8 * max(width, height)
+    K = torch.tensor([[f, 0, (width - 1) / 2], [0, f * 1.05, (height - 1) / 2], [0, 0, 1]])
+
+    z = 0.5 + 3.5 * torch.rand(count, generator=gen, dtype=torch.float64)
+    flip = torch.rand(count, generator=gen) < behind
+    z[flip] = -z[flip]
+    x = (torch.rand(count, generator=gen, dtype=torch.float64) * 2 - 1) * 0.75 * z.abs() * width / f
+    y = (torch.rand(count, generator=gen, dtype=torch.float64) * 2 - 1) * 0.75 * z.abs() * height / f
+    p_cam = torch.stack([x, y, z], -1)
+    means = (p_cam - t) @ R  # R^T (p - t), row-vector form
+    log_scales = math.log(0.01) + math.log(20.0) * torch.rand(count, 3, generator=gen)
+    return dict(
+        means=means.float(),
+        quats_wxyz=torch.randn(count, 4, generator=gen),
+        log_scales=log_scales.float(),
+        opacity_logits=torch.randn(count, 1, generator=gen) + 0.5,
+        colors=torch.rand(count, 3, generator=gen),
+        cam_from_world=cam_from_world.float(),
+        K=K.float(),
+        width=width,
+        height=height,
+        background=torch.rand(3, generator=gen),
+    )

@@ -1,0 +1,95 @@
+"""The extension's CPU forward and gradients against autograd through the dense reference."""
+
+import pytest
+import torch
+from reference_renderer import render_reference
+from scenes_for_tests import random_scene
+
+from glc_slam.render import rasterize
+
+TENSOR_ARGS = ("means", "quats_wxyz", "log_scales", "opacity_logits", "colors",
+               "cam_from_world", "background")  # fmt: skip
+CASES = [  # (seed, Gaussians, width, height)
+    (0, 1, 37, 29),
+    (1, 20, 64, 40),
+    (2, 120, 50, 70),
+    (3, 300, 48, 33),
+    (4, 500, 80, 45),
+    (5, 60, 17, 100),
+]
+
+
+def _loss_weights(shape_hw, seed):
+    gen = torch.Generator().manual_seed(1000 + seed)
+    h, w = shape_hw
+    return dict(
+        color=torch.randn(h, w, 3, generator=gen, dtype=torch.float64),
+        depth=torch.randn(h, w, generator=gen, dtype=torch.float64),
+        depth_sq=0.3 * torch.randn(h, w, generator=gen, dtype=torch.float64),
+        alpha=torch.randn(h, w, generator=gen, dtype=torch.float64),
+    )
+
+
+def _loss(outputs, weights):
+    return sum((getattr(outputs, k, None) if not isinstance(outputs, dict) else outputs[k])
+               .double().mul(w).sum() for k, w in weights.items())  # fmt: skip
+
+
+@pytest.mark.parametrize("seed,count,width,height", CASES)
+def test_forward_and_gradients_match_reference(seed, count, width, height):
+    scene = random_scene(count, seed, width, height)
+    ours = {k: (scene[k].clone().requires_grad_(True) if k in TENSOR_ARGS else scene[k])
+            for k in scene}  # fmt: skip
+    theirs = {k: (scene[k].double().requires_grad_(True) if k in TENSOR_ARGS else scene[k])
+              for k in scene}  # fmt: skip
+    theirs["K"] = scene["K"].double()
+
+    out = rasterize(**ours)
+    ref = render_reference(**theirs)
+    assert ref["alpha"].max() > 0.05, "scene must cover part of the image"
+    assert (out.color.double() - ref["color"]).abs().max() <= 1e-5
+    assert (out.alpha.double() - ref["alpha"]).abs().max() <= 1e-5
+    depth_scale = ref["depth"].abs().max().clamp_min(1.0)
+    assert (out.depth.double() - ref["depth"]).abs().max() <= 1e-5 * depth_scale
+    assert (out.depth_sq.double() - ref["depth_sq"]).abs().max() <= 1e-5 * depth_scale**2
+
+    weights = _loss_weights((height, width), seed)
+    _loss(out, weights).backward()
+    _loss(ref, weights).backward()
+    for name in TENSOR_ARGS:
+        got, want = ours[name].grad.double(), theirs[name].grad
+        error = (got - want).norm() / want.norm().clamp_min(1e-12)
+        assert error <= 1e-4, f"{name}: relative gradient error {error:.2e}"
+
+
+def test_pose_only_backward_matches_full_backward():
+    scene = random_scene(200, 11, 64, 48)
+    pose = scene["cam_from_world"].clone().requires_grad_(True)
+    out = rasterize(**{**scene, "cam_from_world": pose})
+    (out.color.sum() + out.depth.sum()).backward()
+    pose_only = pose.grad.clone()
+
+    pose.grad = None
+    means = scene["means"].clone().requires_grad_(True)
+    out = rasterize(**{**scene, "cam_from_world": pose, "means": means})
+    (out.color.sum() + out.depth.sum()).backward()
+    assert torch.equal(pose.grad, pose_only)
+    assert means.grad is not None and means.grad.abs().sum() > 0
+
+
+def test_empty_scene_renders_background():
+    scene = random_scene(3, 0, 20, 10)
+    empty = {k: (v[:0] if k in TENSOR_ARGS[:5] else v) for k, v in scene.items()}
+    out = rasterize(**empty)
+    assert torch.equal(out.color, scene["background"].expand(10, 20, 3))
+    assert torch.count_nonzero(out.alpha) == 0 and torch.count_nonzero(out.depth) == 0
+
+
+def test_noncontiguous_inputs_are_accepted():
+    scene = random_scene(50, 3, 32, 24)
+    expected = rasterize(**scene).color
+    strided = dict(scene)
+    strided["means"] = scene["means"].T.contiguous().T  # column-major copy
+    strided["cam_from_world"] = scene["cam_from_world"].T.contiguous().T
+    assert not strided["means"].is_contiguous()
+    assert torch.equal(rasterize(**strided).color, expected)

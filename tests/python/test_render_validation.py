@@ -1,0 +1,88 @@
+"""Bad input is rejected before any kernel runs, with the argument named."""
+
+import pytest
+import torch
+from scenes_for_tests import random_scene
+
+from glc_slam.render import depth_uncertainty, gaussian_stats, rasterize
+
+
+@pytest.fixture
+def scene():
+    return random_scene(10, 0, 32, 24)
+
+
+@pytest.mark.parametrize(
+    "name,value,error,match",
+    [
+        ("means", torch.zeros(10, 2), ValueError, r"means must have shape \(N, 3\)"),
+        ("quats_wxyz", torch.zeros(9, 4), ValueError, r"quats_wxyz must have shape \(10, 4\)"),
+        ("log_scales", torch.zeros(10, 3, dtype=torch.float64), TypeError, "log_scales is float64"),
+        ("opacity_logits", torch.zeros(10), ValueError, r"opacity_logits must have shape \(10, 1\)"),
+        ("colors", torch.zeros(10, 3, dtype=torch.int32), TypeError, "colors must be float32"),
+        ("colors", [[0.0] * 3] * 10, TypeError, "colors must be a torch.Tensor"),
+        ("cam_from_world", torch.zeros(3, 4), ValueError, r"cam_from_world must have shape \(4, 4\)"),
+        ("background", torch.zeros(4), ValueError, r"background must have shape \(3\)"),
+        ("K", torch.zeros(2, 3), ValueError, "K must be a 3x3"),
+        ("width", 0, ValueError, "width must be a positive int"),
+        ("height", 2.5, ValueError, "height must be a positive int"),
+        ("backend", "metal", ValueError, "backend must be one of"),
+    ],
+)
+def test_bad_argument_is_named(scene, name, value, error, match):
+    with pytest.raises(error, match=match):
+        rasterize(**{**scene, name: value})
+
+
+def test_non_finite_values_are_named(scene):
+    means = scene["means"].clone()
+    means[3, 1] = float("nan")
+    with pytest.raises(ValueError, match="means contains NaN"):
+        rasterize(**{**scene, "means": means})
+    pose = scene["cam_from_world"].clone()
+    pose[0, 3] = float("inf")
+    with pytest.raises(ValueError, match="cam_from_world contains NaN"):
+        rasterize(**{**scene, "cam_from_world": pose})
+
+
+def test_camera_problems_are_named(scene):
+    K = scene["K"].clone()
+    K[0, 0] = -5
+    with pytest.raises(ValueError, match="focal lengths must be > 0"):
+        rasterize(**{**scene, "K": K})
+    K = scene["K"].clone()
+    K[0, 1] = 0.5
+    with pytest.raises(ValueError, match=r"K must be \[\[fx, 0, cx\]"):
+        rasterize(**{**scene, "K": K})
+    pose = scene["cam_from_world"].clone()
+    pose[3, 0] = 1
+    with pytest.raises(ValueError, match="last row must be 0 0 0 1"):
+        rasterize(**{**scene, "cam_from_world": pose})
+
+
+def test_cuda_backend_without_cuda_build_is_a_clear_error(scene):
+    import glc_slam
+
+    if "cuda" in glc_slam.render.available_backends():
+        pytest.skip("this build has the CUDA rasterizer")
+    with pytest.raises(RuntimeError, match="no CUDA rasterizer"):
+        rasterize(**scene, backend="cuda")
+
+
+def test_observed_depth_is_checked(scene):
+    args = {k: scene[k] for k in ("means", "quats_wxyz", "log_scales", "opacity_logits",
+                                  "cam_from_world", "K", "width", "height")}  # fmt: skip
+    with pytest.raises(ValueError, match=r"observed_depth must have shape \(24, 32\)"):
+        gaussian_stats(**args, observed_depth=torch.zeros(32, 24))
+    bad = torch.zeros(24, 32)
+    bad[0, 0] = float("nan")
+    with pytest.raises(ValueError, match="observed_depth contains NaN"):
+        gaussian_stats(**args, observed_depth=bad)
+
+
+def test_depth_uncertainty_is_eq4(scene):
+    out = rasterize(**scene)
+    D = torch.rand(24, 32) * 3
+    U = depth_uncertainty(out, D)
+    assert torch.allclose(U, out.depth_sq - 2 * D * out.depth + D**2 * out.alpha)
+    assert (U >= -1e-4).all()  # a sum of weighted squares, up to float rounding
