@@ -1,0 +1,50 @@
+// CUDA backend of the rasterizer: the same model as the CPU reference (raster_impl.h).
+//
+// Pipeline per render: project (one thread per Gaussian) -> tiles touched per Gaussian ->
+// inclusive prefix sum -> ONE host read-back of the instance count -> (tile | depth) keys
+// -> cub radix sort -> per-tile [start, end) ranges -> one block per 16x16 tile blending
+// front to back through shared memory, with early exit.
+//
+// Every buffer whose size depends on the data comes from the caller's allocator (torch's
+// caching allocator on the Python side), and all work is queued on the caller's stream.
+#pragma once
+
+#include <cstddef>
+#include <cstdint>
+#include <functional>
+
+#include "raster/raster.h"
+
+namespace glc::raster::cuda {
+
+// Returns device memory of at least `bytes` bytes that stays valid until the caller frees it
+// (the Python side keeps the tensors alive for as long as the ForwardStateCuda is used).
+using DeviceAllocator = std::function<void*(size_t bytes)>;
+
+// Device pointers into allocator-owned buffers; a plain view, owns nothing.
+struct ForwardStateCuda {
+  Camera<float> camera;
+  int64_t count = 0;                     // N
+  int64_t instances = 0;                 // Gaussian-tile pairs
+  Projected<float>* projected = nullptr; // (N,)
+  int2* tile_ranges = nullptr;           // (tiles,) [start, end) into tile_gaussians
+  int32_t* tile_gaussians = nullptr;     // (instances,) sorted by (tile, depth)
+  float* final_transmittance = nullptr;  // (H, W)
+  int32_t* list_end = nullptr;           // (H, W) entries walked, relative to the range start
+};
+
+ForwardStateCuda ForwardCuda(const GaussianParams<float>& gaussians, const Camera<float>& camera,
+                             const float* background,  // (3,) device
+                             const Images<float>& out, const DeviceAllocator& allocate,
+                             uintptr_t stream);
+
+// grads.cam_from_world (16,) and grads.background (3,) are device pointers (or null).
+void BackwardCuda(const ForwardStateCuda& state, const GaussianParams<float>& gaussians,
+                  const float* background, const ImageGrads<float>& grad_images,
+                  const Grads<float>& grads, const DeviceAllocator& allocate, uintptr_t stream);
+
+void StatsCuda(const GaussianParams<float>& gaussians, const Camera<float>& camera,
+               const float* observed_depth, const Stats<float>& out,
+               const DeviceAllocator& allocate, uintptr_t stream);
+
+}  // namespace glc::raster::cuda
