@@ -68,7 +68,17 @@ if(CMAKE_CXX_COMPILER_ID MATCHES "GNU|Clang")
   target_compile_options(glc_core PRIVATE $<$<COMPILE_LANGUAGE:CXX>:-Wall -Wextra>)
 endif()
 if(GLC_HAS_CUDA)
-  target_sources(glc_core PRIVATE csrc/common/cuda_info.cu)
+  target_sources(glc_core PRIVATE
+    csrc/common/cuda_info.cu
+    csrc/raster/cuda/binning.cu
+    csrc/raster/cuda/forward.cu
+    csrc/raster/cuda/backward.cu
+    csrc/raster/cuda/stats.cu
+  )
+  # Exact IEEE multiply-add ordering (no FMA contraction) keeps the CUDA results within float
+  # rounding of the CPU reference, which the parity tests check.
+  target_compile_options(glc_core PRIVATE
+    $<$<COMPILE_LANGUAGE:CUDA>:--expt-relaxed-constexpr --fmad=false -lineinfo>)
   target_link_libraries(glc_core PUBLIC CUDA::cudart_static)
   target_compile_definitions(glc_core PUBLIC GLC_WITH_CUDA=1)
   string(REPLACE ";" "," GLC_CUDA_ARCH_LIST "${CMAKE_CUDA_ARCHITECTURES}")
@@ -87,6 +97,9 @@ if(SKBUILD)
     csrc/bindings/bind_build_info.cc
     csrc/bindings/bind_raster.cc
   )
+  if(GLC_HAS_CUDA)
+    target_sources(_core PRIVATE csrc/bindings/bind_raster_cuda.cc)
+  endif()
   target_link_libraries(_core PRIVATE glc_core)
   install(TARGETS _core LIBRARY DESTINATION glc_slam)
 endif()

@@ -58,6 +58,8 @@ def _resolve_backend(backend: str, device: torch.device) -> str:
         )
     if backend == "cpu" and device.type != "cpu":
         raise ValueError(f"backend='cpu' needs CPU tensors, the Gaussians are on {device}")
+    if backend == "cuda" and device.type != "cuda":
+        raise ValueError(f"backend='cuda' needs CUDA tensors, the Gaussians are on {device}")
     return backend
 
 
@@ -155,8 +157,13 @@ def rasterize(
     backend = _resolve_backend(backend, device)
     args = [t.contiguous() for t in tensors.values()]
     args += [cam_from_world.contiguous(), background.contiguous()]
-    assert backend == "cpu"  # _resolve_backend raises for backends this build lacks
-    color, depth, depth_sq, alpha = _RasterizeCpu.apply(*args, intrinsics, width, height)
+    if backend == "cuda":
+        from glc_slam.render_cuda import RasterizeCuda
+
+        function = RasterizeCuda
+    else:
+        function = _RasterizeCpu
+    color, depth, depth_sq, alpha = function.apply(*args, intrinsics, width, height)
     return RenderOutput(color=color, depth=depth, depth_sq=depth_sq, alpha=alpha)
 
 
@@ -182,15 +189,23 @@ def gaussian_stats(
     backend = _resolve_backend(backend, device)
     if observed_depth is not None:
         observed_depth = check_observed_depth(observed_depth, width, height, device)
-    assert backend == "cpu"
+    gaussians = [tensors[k].contiguous() for k in ("means", "quats_wxyz", "log_scales",
+                                                   "opacity_logits")]  # fmt: skip
+    cam_from_world = cam_from_world.contiguous()
+    if backend == "cuda":
+        from glc_slam import render_cuda
+
+        return GaussianStats(
+            *render_cuda.gaussian_stats(
+                gaussians, cam_from_world, intrinsics, width, height, observed_depth
+            )
+        )
     total_weight = torch.zeros(count, dtype=torch.float32)
     depth_error_sum = torch.zeros(count, dtype=torch.float32)
     dominated = torch.zeros(count, dtype=torch.int32)
     dominated_valid = torch.zeros(count, dtype=torch.int32)
-    # Keep every contiguous copy referenced until the core returns: it reads raw pointers.
-    gaussians = [tensors[k].contiguous() for k in ("means", "quats_wxyz", "log_scales",
-                                                   "opacity_logits")]  # fmt: skip
-    cam_from_world = cam_from_world.contiguous()
+    # `gaussians` and `cam_from_world` stay referenced until the core returns: it reads raw
+    # pointers.
     _core.raster_stats_cpu(
         *(_ptr(t) for t in gaussians), count, _ptr(cam_from_world), intrinsics,
         width, height, _ptr(observed_depth), _ptr(total_weight), _ptr(dominated),

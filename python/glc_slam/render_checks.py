@@ -26,7 +26,7 @@ def check_float_tensor(name: str, value, shape: tuple, device: torch.device | No
     if value.dtype != torch.float32:
         raise TypeError(f"{name} must be float32, got {value.dtype}")
     if value.dim() != len(shape) or any(
-        want is not None and got != want for got, want in zip(value.shape, shape)
+        want is not None and got != want for got, want in zip(value.shape, shape, strict=True)
     ):
         wanted = ", ".join("N" if s is None else str(s) for s in shape)
         raise ValueError(f"{name} must have shape ({wanted}), got {tuple(value.shape)}")
@@ -88,4 +88,3 @@ def check_observed_depth(observed_depth, width, height, device) -> torch.Tensor:
     if device.type == "cpu" and not bool(torch.isfinite(observed_depth).all()):
         raise ValueError("observed_depth contains NaN or inf (use 0 for invalid depth)")
     return observed_depth.contiguous()
-

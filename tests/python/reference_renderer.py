@@ -52,9 +52,9 @@ def render_reference(
     sigma = M @ M.transpose(1, 2)
     sigma_cam = W @ sigma @ W.T
     zeros = torch.zeros_like(Z)
-    J = torch.stack(
-        [fx / Zs, zeros, -fx * X / Zs**2, zeros, fy / Zs, -fy * Y / Zs**2], -1
-    ).reshape(-1, 2, 3)
+    J = torch.stack([fx / Zs, zeros, -fx * X / Zs**2, zeros, fy / Zs, -fy * Y / Zs**2], -1).reshape(
+        -1, 2, 3
+    )
     s2 = J @ sigma_cam @ J.transpose(1, 2) + LOW_PASS * torch.eye(2, dtype=dtype)
     det = s2[:, 0, 0] * s2[:, 1, 1] - s2[:, 0, 1] ** 2
     a, b, c = s2[:, 1, 1] / det, -s2[:, 0, 1] / det, s2[:, 0, 0] / det
@@ -85,7 +85,9 @@ def render_reference(
 
     dx = u[:, None, None] - px[None]
     dy = v[:, None, None] - py[None]
-    power = -0.5 * (a[:, None, None] * dx**2 + c[:, None, None] * dy**2) - b[:, None, None] * dx * dy
+    power = (
+        -0.5 * (a[:, None, None] * dx**2 + c[:, None, None] * dy**2) - b[:, None, None] * dx * dy
+    )
     alpha = (opacity[:, None, None] * power.clamp(max=0).exp()).clamp(max=ALPHA_MAX)
     used = covered & (power <= 0) & (alpha >= ALPHA_MIN)
     alpha = torch.where(used, alpha, torch.zeros_like(alpha))[order]  # depth order

@@ -35,7 +35,13 @@ def random_scene(count: int, seed: int, width: int, height: int, behind: float =
     flip = torch.rand(count, generator=gen) < behind
     z[flip] = -z[flip]
     x = (torch.rand(count, generator=gen, dtype=torch.float64) * 2 - 1) * 0.75 * z.abs() * width / f
-    y = (torch.rand(count, generator=gen, dtype=torch.float64) * 2 - 1) * 0.75 * z.abs() * height / f
+    y = (
+        (torch.rand(count, generator=gen, dtype=torch.float64) * 2 - 1)
+        * 0.75
+        * z.abs()
+        * height
+        / f
+    )
     p_cam = torch.stack([x, y, z], -1)
     means = (p_cam - t) @ R  # R^T (p - t), row-vector form
     log_scales = math.log(0.01) + math.log(20.0) * torch.rand(count, 3, generator=gen)

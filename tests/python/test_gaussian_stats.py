@@ -2,10 +2,11 @@
 
 import pytest
 import torch
-from reference_renderer import render_reference
-from scenes_for_tests import random_scene
 
 from glc_slam.render import gaussian_stats
+
+from reference_renderer import render_reference
+from scenes_for_tests import random_scene
 
 
 @pytest.mark.parametrize("seed", [0, 1, 2])

@@ -2,10 +2,11 @@
 
 import pytest
 import torch
-from reference_renderer import render_reference
-from scenes_for_tests import random_scene
 
 from glc_slam.render import rasterize
+
+from reference_renderer import render_reference
+from scenes_for_tests import random_scene
 
 TENSOR_ARGS = ("means", "quats_wxyz", "log_scales", "opacity_logits", "colors",
                "cam_from_world", "background")  # fmt: skip

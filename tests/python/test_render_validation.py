@@ -2,9 +2,10 @@
 
 import pytest
 import torch
-from scenes_for_tests import random_scene
 
 from glc_slam.render import depth_uncertainty, gaussian_stats, rasterize
+
+from scenes_for_tests import random_scene
 
 
 @pytest.fixture
@@ -18,10 +19,20 @@ def scene():
         ("means", torch.zeros(10, 2), ValueError, r"means must have shape \(N, 3\)"),
         ("quats_wxyz", torch.zeros(9, 4), ValueError, r"quats_wxyz must have shape \(10, 4\)"),
         ("log_scales", torch.zeros(10, 3, dtype=torch.float64), TypeError, "log_scales is float64"),
-        ("opacity_logits", torch.zeros(10), ValueError, r"opacity_logits must have shape \(10, 1\)"),
+        (
+            "opacity_logits",
+            torch.zeros(10),
+            ValueError,
+            r"opacity_logits must have shape \(10, 1\)",
+        ),
         ("colors", torch.zeros(10, 3, dtype=torch.int32), TypeError, "colors must be float32"),
         ("colors", [[0.0] * 3] * 10, TypeError, "colors must be a torch.Tensor"),
-        ("cam_from_world", torch.zeros(3, 4), ValueError, r"cam_from_world must have shape \(4, 4\)"),
+        (
+            "cam_from_world",
+            torch.zeros(3, 4),
+            ValueError,
+            r"cam_from_world must have shape \(4, 4\)",
+        ),
         ("background", torch.zeros(4), ValueError, r"background must have shape \(3\)"),
         ("K", torch.zeros(2, 3), ValueError, "K must be a 3x3"),
         ("width", 0, ValueError, "width must be a positive int"),
@@ -60,13 +71,15 @@ def test_camera_problems_are_named(scene):
         rasterize(**{**scene, "cam_from_world": pose})
 
 
-def test_cuda_backend_without_cuda_build_is_a_clear_error(scene):
+def test_cuda_backend_needs_a_cuda_build_and_cuda_tensors(scene):
     import glc_slam
 
     if "cuda" in glc_slam.render.available_backends():
-        pytest.skip("this build has the CUDA rasterizer")
-    with pytest.raises(RuntimeError, match="no CUDA rasterizer"):
-        rasterize(**scene, backend="cuda")
+        with pytest.raises(ValueError, match="backend='cuda' needs CUDA tensors"):
+            rasterize(**scene, backend="cuda")
+    else:
+        with pytest.raises(RuntimeError, match="no CUDA rasterizer"):
+            rasterize(**scene, backend="cuda")
 
 
 def test_observed_depth_is_checked(scene):

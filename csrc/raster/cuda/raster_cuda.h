@@ -13,6 +13,8 @@
 #include <cstdint>
 #include <functional>
 
+#include <vector_types.h>
+
 #include "raster/raster.h"
 
 namespace glc::raster::cuda {
@@ -21,9 +23,12 @@ namespace glc::raster::cuda {
 // (the Python side keeps the tensors alive for as long as the ForwardStateCuda is used).
 using DeviceAllocator = std::function<void*(size_t bytes)>;
 
-// Device pointers into allocator-owned buffers; a plain view, owns nothing.
+// Device pointers into allocator-owned buffers; a plain view, owns nothing. camera holds the
+// intrinsics and image size; the pose stays on the device (cam_from_world below), so that no
+// host read-back is needed for it.
 struct ForwardStateCuda {
   Camera<float> camera;
+  const float* cam_from_world = nullptr;  // (4, 4) device, row-major
   int64_t count = 0;                     // N
   int64_t instances = 0;                 // Gaussian-tile pairs
   Projected<float>* projected = nullptr; // (N,)
@@ -33,8 +38,10 @@ struct ForwardStateCuda {
   int32_t* list_end = nullptr;           // (H, W) entries walked, relative to the range start
 };
 
+// camera.cam_from_world is ignored: the pose is read on the device from cam_from_world.
 ForwardStateCuda ForwardCuda(const GaussianParams<float>& gaussians, const Camera<float>& camera,
-                             const float* background,  // (3,) device
+                             const float* cam_from_world,  // (4, 4) device
+                             const float* background,      // (3,) device
                              const Images<float>& out, const DeviceAllocator& allocate,
                              uintptr_t stream);
 
@@ -44,7 +51,9 @@ void BackwardCuda(const ForwardStateCuda& state, const GaussianParams<float>& ga
                   const Grads<float>& grads, const DeviceAllocator& allocate, uintptr_t stream);
 
 void StatsCuda(const GaussianParams<float>& gaussians, const Camera<float>& camera,
-               const float* observed_depth, const Stats<float>& out,
+               const float* cam_from_world,  // (4, 4) device
+               const float* observed_depth,  // (H, W) device or null
+               const Stats<float>& out,
                const DeviceAllocator& allocate, uintptr_t stream);
 
 }  // namespace glc::raster::cuda

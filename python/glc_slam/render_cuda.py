@@ -1,0 +1,106 @@
+"""The CUDA backend of glc_slam.render (arguments already checked by render.py).
+
+Buffers whose size the core only learns while it runs (tile lists, sort scratch) come from
+torch's caching allocator through `_DeviceBuffers`, so torch.cuda.max_memory_allocated
+accounts for them; kernels run on torch's current stream.
+"""
+
+from __future__ import annotations
+
+import torch
+
+from glc_slam._ext import _core
+
+
+class _DeviceBuffers:
+    """Allocator handed to the core: each call returns the address of a new uint8 tensor that
+    stays alive as long as this object does."""
+
+    def __init__(self, device: torch.device):
+        self.device = device
+        self.tensors: list[torch.Tensor] = []
+
+    def __call__(self, nbytes: int) -> int:
+        buffer = torch.empty(max(int(nbytes), 1), dtype=torch.uint8, device=self.device)
+        self.tensors.append(buffer)
+        return buffer.data_ptr()
+
+
+def _ptr(tensor: torch.Tensor | None) -> int:
+    return 0 if tensor is None else tensor.data_ptr()
+
+
+def _stream(device: torch.device) -> int:
+    return torch.cuda.current_stream(device).cuda_stream
+
+
+class RasterizeCuda(torch.autograd.Function):
+    @staticmethod
+    def forward(
+        ctx,
+        means,  # (N, 3)
+        quats_wxyz,  # (N, 4)
+        log_scales,  # (N, 3)
+        opacity_logits,  # (N, 1)
+        colors,  # (N, 3)
+        cam_from_world,  # (4, 4)
+        background,  # (3,)
+        intrinsics,  # (fx, fy, cx, cy)
+        width,
+        height,
+    ):
+        device = means.device
+        options = dict(dtype=torch.float32, device=device)
+        color = torch.empty(height, width, 3, **options)
+        depth = torch.empty(height, width, **options)
+        depth_sq = torch.empty(height, width, **options)
+        alpha = torch.empty(height, width, **options)
+        buffers = _DeviceBuffers(device)
+        gaussians = (means, quats_wxyz, log_scales, opacity_logits, colors)
+        state = _core.raster_forward_cuda(
+            [_ptr(t) for t in gaussians], means.shape[0], _ptr(cam_from_world), intrinsics,
+            width, height, _ptr(background), [_ptr(color), _ptr(depth), _ptr(depth_sq),
+            _ptr(alpha)], buffers, _stream(device),
+        )  # fmt: skip
+        ctx.state, ctx.buffers, ctx.image_shape = state, buffers, (height, width)
+        ctx.save_for_backward(*gaussians, cam_from_world, background)
+        return color, depth, depth_sq, alpha
+
+    @staticmethod
+    @torch.autograd.function.once_differentiable
+    def backward(ctx, g_color, g_depth, g_depth_sq, g_alpha):
+        *gaussians, cam_from_world, background = ctx.saved_tensors
+        device = gaussians[0].device
+        plane = ctx.image_shape
+        upstream = [
+            torch.zeros(shape, dtype=torch.float32, device=device)
+            if g is None else g.float().contiguous()
+            for g, shape in ((g_color, (*plane, 3)), (g_depth, plane), (g_depth_sq, plane),
+                             (g_alpha, plane))
+        ]  # fmt: skip
+        wanted = ctx.needs_input_grad
+        grads = [torch.empty_like(t) if wanted[k] else None for k, t in enumerate(gaussians)]
+        grad_pose = torch.empty(4, 4, dtype=torch.float32, device=device) if wanted[5] else None
+        grad_background = torch.empty(3, dtype=torch.float32, device=device) if wanted[6] else None
+        _core.raster_backward_cuda(
+            ctx.state, [_ptr(t) for t in gaussians], _ptr(background),
+            [_ptr(g) for g in upstream], [*(_ptr(g) for g in grads), _ptr(grad_pose),
+            _ptr(grad_background)], _DeviceBuffers(device), _stream(device),
+        )  # fmt: skip
+        return (*grads, grad_pose, grad_background, None, None, None)
+
+
+def gaussian_stats(gaussians, cam_from_world, intrinsics, width, height, observed_depth):
+    """gaussians: means, quats_wxyz, log_scales, opacity_logits (contiguous, on one GPU)."""
+    device = gaussians[0].device
+    count = gaussians[0].shape[0]
+    total_weight = torch.empty(count, dtype=torch.float32, device=device)
+    depth_error_sum = torch.empty(count, dtype=torch.float32, device=device)
+    dominated = torch.empty(count, dtype=torch.int32, device=device)
+    dominated_valid = torch.empty(count, dtype=torch.int32, device=device)
+    _core.raster_stats_cuda(
+        [*(_ptr(t) for t in gaussians), 0], count, _ptr(cam_from_world), intrinsics, width,
+        height, _ptr(observed_depth), [_ptr(total_weight), _ptr(dominated),
+        _ptr(depth_error_sum), _ptr(dominated_valid)], _DeviceBuffers(device), _stream(device),
+    )  # fmt: skip
+    return total_weight, dominated, depth_error_sum, dominated_valid

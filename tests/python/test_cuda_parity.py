@@ -1,0 +1,135 @@
+"""CUDA backend vs the CPU reference: forward, every gradient, and the statistics pass.
+Runs on a GPU machine (`pytest -m cuda`); skipped elsewhere."""
+
+import pytest
+import torch
+
+from glc_slam.render import gaussian_stats, rasterize
+from glc_slam.scenes import room_camera, room_scene
+
+from scenes_for_tests import random_scene
+
+pytestmark = pytest.mark.cuda
+
+GAUSSIAN_ARGS = ("means", "quats_wxyz", "log_scales", "opacity_logits", "colors")
+TENSOR_ARGS = (*GAUSSIAN_ARGS, "cam_from_world", "background")
+
+
+def _room(count, width, height, yaw):
+    cam_from_world, K = room_camera(width, height, yaw_degrees=yaw)
+    scene = room_scene(count, seed=count % 7, clear_of=cam_from_world)
+    return dict(scene, cam_from_world=cam_from_world, K=K, width=width, height=height,
+                background=torch.tensor([0.2, 0.1, 0.3]))  # fmt: skip
+
+
+def _extreme_sizes(seed):
+    scene = random_scene(3000, seed, 200, 120, behind=0.2)
+    gen = torch.Generator().manual_seed(seed)
+    pick = torch.rand(3000, generator=gen)
+    scene["log_scales"][pick < 0.05] += 4.0  # a few metres wide: cover every tile
+    scene["log_scales"][pick > 0.9] -= 5.0  # sub-pixel: one or two tiles
+    return scene
+
+
+CASES = {
+    "random-500-37x29": lambda: random_scene(500, 0, 37, 29),
+    "random-5k-160x90": lambda: random_scene(5000, 1, 160, 90),
+    "random-20k-97x203": lambda: random_scene(20000, 2, 97, 203),
+    "extreme-sizes-a": lambda: _extreme_sizes(3),
+    "extreme-sizes-b": lambda: _extreme_sizes(4),
+    "room-30k-640x480": lambda: _room(30000, 640, 480, 20.0),
+    "room-100k-320x240": lambda: _room(100000, 320, 240, -60.0),
+}
+
+
+def _to(scene, device, grad):
+    out = {}
+    for k, v in scene.items():
+        if torch.is_tensor(v) and k != "K":
+            v = v.to(device).clone()
+            if grad and k in TENSOR_ARGS:
+                v.requires_grad_(True)
+        out[k] = v
+    return out
+
+
+def _loss(out, weights):
+    return sum((getattr(out, k).double() * w).sum() for k, w in weights.items())
+
+
+@pytest.mark.parametrize("case", sorted(CASES))
+def test_cuda_matches_cpu(case):
+    scene = CASES[case]()
+    cpu, gpu = _to(scene, "cpu", True), _to(scene, "cuda", True)
+    out_cpu = rasterize(**cpu, backend="cpu")
+    out_gpu = rasterize(**gpu, backend="cuda")
+    assert out_cpu.alpha.max() > 0.1
+    for name in ("color", "alpha"):
+        error = (getattr(out_gpu, name).cpu() - getattr(out_cpu, name)).abs().max()
+        assert error <= 1e-5, f"{name}: max abs difference {error:.2e}"
+    for name in ("depth", "depth_sq"):
+        ref = getattr(out_cpu, name)
+        error = (getattr(out_gpu, name).cpu() - ref).abs().max() / ref.abs().max().clamp_min(1)
+        assert error <= 1e-5, f"{name}: max relative difference {error:.2e}"
+
+    h, w = scene["height"], scene["width"]
+    gen = torch.Generator().manual_seed(7)
+    weights = dict(color=torch.randn(h, w, 3, generator=gen, dtype=torch.float64),
+                   depth=torch.randn(h, w, generator=gen, dtype=torch.float64),
+                   depth_sq=0.3 * torch.randn(h, w, generator=gen, dtype=torch.float64),
+                   alpha=torch.randn(h, w, generator=gen, dtype=torch.float64))  # fmt: skip
+    _loss(out_cpu, weights).backward()
+    _loss(out_gpu, {k: v.cuda() for k, v in weights.items()}).backward()
+    for name in TENSOR_ARGS:
+        want, got = cpu[name].grad.double(), gpu[name].grad.cpu().double()
+        error = (got - want).norm() / want.norm().clamp_min(1e-12)
+        assert error <= 1e-4, f"{name}: relative gradient error {error:.2e}"
+
+
+def test_pose_only_mode_gives_the_full_pose_gradient():
+    scene = _to(_room(50000, 320, 240, 10.0), "cuda", False)
+    pose = scene["cam_from_world"].clone().requires_grad_(True)
+    out = rasterize(**{**scene, "cam_from_world": pose})
+    (out.color.sum() + out.depth.sum()).backward()
+    pose_only = pose.grad.clone()
+    means = scene["means"].clone().requires_grad_(True)
+    pose.grad = None
+    out = rasterize(**{**scene, "cam_from_world": pose, "means": means})
+    (out.color.sum() + out.depth.sum()).backward()
+    assert torch.allclose(pose.grad, pose_only, rtol=1e-5, atol=1e-5)
+
+
+@pytest.mark.parametrize("case", ["random-5k-160x90", "room-30k-640x480"])
+def test_cuda_stats_match_cpu(case):
+    scene = CASES[case]()
+    h, w = scene["height"], scene["width"]
+    observed = 0.5 + 3 * torch.rand(h, w, generator=torch.Generator().manual_seed(1))
+    observed[::7] = 0
+    results = []
+    for device in ("cpu", "cuda"):
+        s = _to(scene, device, False)
+        gaussians = [s[k] for k in ("means", "quats_wxyz", "log_scales", "opacity_logits")]
+        results.append(
+            gaussian_stats(*gaussians, s["cam_from_world"], s["K"], w, h,
+                           observed_depth=observed.to(device), backend=device)
+        )  # fmt: skip
+    cpu, gpu = results
+    assert torch.equal(gpu.dominated_pixels.cpu(), cpu.dominated_pixels)
+    assert torch.equal(gpu.dominated_valid.cpu(), cpu.dominated_valid)
+    for name in ("total_weight", "depth_error_sum"):
+        want, got = getattr(cpu, name), getattr(gpu, name).cpu()
+        error = (got - want).abs().max() / want.abs().max().clamp_min(1)
+        assert error <= 1e-5, f"{name}: max relative difference {error:.2e}"
+
+
+def test_memory_goes_through_torch_allocator():
+    scene = _to(_room(200000, 640, 480, 0.0), "cuda", True)
+    torch.cuda.synchronize()
+    torch.cuda.reset_peak_memory_stats()
+    before = torch.cuda.memory_allocated()
+    out = rasterize(**scene)
+    peak = torch.cuda.max_memory_allocated() - before
+    # Outputs (6 floats per pixel) + per-pixel state (2) + projected (44 B per Gaussian) +
+    # sort buffers: the tile lists alone are several MB, so torch must have seen them.
+    assert peak > 640 * 480 * 8 * 4 + 200000 * 44
+    out.color.sum().backward()
