@@ -58,6 +58,7 @@ add_library(glc_core STATIC
   csrc/raster/cpu/forward_cpu.cc
   csrc/raster/cpu/backward_cpu.cc
   csrc/raster/cpu/stats_cpu.cc
+  csrc/posegraph/pose_graph.cc
 )
 target_include_directories(glc_core PUBLIC ${CMAKE_CURRENT_SOURCE_DIR}/csrc)
 target_link_libraries(glc_core PUBLIC Eigen3::Eigen Ceres::ceres)
@@ -96,6 +97,7 @@ if(SKBUILD)
     csrc/bindings/module.cc
     csrc/bindings/bind_build_info.cc
     csrc/bindings/bind_raster.cc
+    csrc/bindings/bind_posegraph.cc
   )
   if(GLC_HAS_CUDA)
     target_sources(_core PRIVATE csrc/bindings/bind_raster_cuda.cc)
@@ -117,4 +119,5 @@ if(GLC_BUILD_TESTS)
   glc_add_test(raster_math_test tests/cpp/raster_math_test.cc)
   glc_add_test(raster_cpu_test tests/cpp/raster_cpu_test.cc)
   glc_add_test(raster_binning_test tests/cpp/raster_binning_test.cc)
+  glc_add_test(pose_graph_test tests/cpp/pose_graph_test.cc)
 endif()

@@ -6,6 +6,7 @@ namespace glc::bindings {
 
 void BindBuildInfo(pybind11::module_& m);
 void BindRaster(pybind11::module_& m);
+void BindPoseGraph(pybind11::module_& m);
 void BindRasterCuda(pybind11::module_& m);  // only in builds with the CUDA backend
 
 }  // namespace glc::bindings

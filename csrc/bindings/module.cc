@@ -7,6 +7,7 @@ PYBIND11_MODULE(_core, m) {
   m.doc() = "glc_slam C++/CUDA core (private; use the glc_slam package)";
   glc::bindings::BindBuildInfo(m);
   glc::bindings::BindRaster(m);
+  glc::bindings::BindPoseGraph(m);
 #if GLC_WITH_CUDA
   glc::bindings::BindRasterCuda(m);
 #endif

@@ -1,0 +1,89 @@
+"""Rotation and rigid-transform conversions, with quaternion orders in the names.
+
+Quaternions are unit, Hamilton; `quat_xyzw` is the order of TUM/g2o files and Eigen's
+coeffs(), `quat_wxyz` the order of our Gaussians and 3DGS PLY files.
+"""
+
+from __future__ import annotations
+
+import numpy as np
+
+
+def quat_xyzw_from_rotation(R: np.ndarray) -> np.ndarray:  # (3, 3) -> (4,)
+    """Shepperd's method: picks the largest of w, x, y, z to divide by, for stability."""
+    R = np.asarray(R, dtype=np.float64)
+    trace = R[0, 0] + R[1, 1] + R[2, 2]
+    candidates = [trace, R[0, 0], R[1, 1], R[2, 2]]
+    k = int(np.argmax(candidates))
+    if k == 0:
+        w = 0.5 * np.sqrt(1.0 + trace)
+        x, y, z = (
+            (R[2, 1] - R[1, 2]) / (4 * w),
+            (R[0, 2] - R[2, 0]) / (4 * w),
+            (R[1, 0] - R[0, 1]) / (4 * w),
+        )
+    elif k == 1:
+        x = 0.5 * np.sqrt(1.0 + R[0, 0] - R[1, 1] - R[2, 2])
+        w, y, z = (
+            (R[2, 1] - R[1, 2]) / (4 * x),
+            (R[0, 1] + R[1, 0]) / (4 * x),
+            (R[0, 2] + R[2, 0]) / (4 * x),
+        )
+    elif k == 2:
+        y = 0.5 * np.sqrt(1.0 - R[0, 0] + R[1, 1] - R[2, 2])
+        w, x, z = (
+            (R[0, 2] - R[2, 0]) / (4 * y),
+            (R[0, 1] + R[1, 0]) / (4 * y),
+            (R[1, 2] + R[2, 1]) / (4 * y),
+        )
+    else:
+        z = 0.5 * np.sqrt(1.0 - R[0, 0] - R[1, 1] + R[2, 2])
+        w, x, y = (
+            (R[1, 0] - R[0, 1]) / (4 * z),
+            (R[0, 2] + R[2, 0]) / (4 * z),
+            (R[1, 2] + R[2, 1]) / (4 * z),
+        )
+    q = np.array([x, y, z, w])
+    q /= np.linalg.norm(q)
+    return q if q[3] >= 0 else -q
+
+
+def rotation_from_quat_xyzw(quat_xyzw: np.ndarray) -> np.ndarray:  # (4,) -> (3, 3)
+    x, y, z, w = np.asarray(quat_xyzw, dtype=np.float64) / np.linalg.norm(quat_xyzw)
+    return np.array(
+        [
+            [1 - 2 * (y * y + z * z), 2 * (x * y - w * z), 2 * (x * z + w * y)],
+            [2 * (x * y + w * z), 1 - 2 * (x * x + z * z), 2 * (y * z - w * x)],
+            [2 * (x * z - w * y), 2 * (y * z + w * x), 1 - 2 * (x * x + y * y)],
+        ]
+    )
+
+
+def quat_wxyz_from_xyzw(quat_xyzw: np.ndarray) -> np.ndarray:
+    return np.roll(np.asarray(quat_xyzw), 1, axis=-1)
+
+
+def quat_xyzw_from_wxyz(quat_wxyz: np.ndarray) -> np.ndarray:
+    return np.roll(np.asarray(quat_wxyz), -1, axis=-1)
+
+
+def check_rigid(name: str, matrix) -> np.ndarray:
+    """Returns `matrix` as a (4, 4) float64 rigid transform, or raises naming `name`."""
+    T = np.asarray(matrix, dtype=np.float64)
+    if T.shape != (4, 4):
+        raise ValueError(f"{name} must be a 4x4 matrix, got shape {T.shape}")
+    if not np.isfinite(T).all():
+        raise ValueError(f"{name} contains NaN or inf")
+    R = T[:3, :3]
+    if not np.allclose(T[3], [0, 0, 0, 1], atol=1e-9):
+        raise ValueError(f"{name}: the last row must be 0 0 0 1")
+    if not np.allclose(R @ R.T, np.eye(3), atol=1e-5) or np.linalg.det(R) < 0:
+        raise ValueError(f"{name}: the upper-left 3x3 block is not a rotation")
+    return T
+
+
+def rigid_from_quat_xyzw(quat_xyzw, translation) -> np.ndarray:  # -> (4, 4)
+    T = np.eye(4)
+    T[:3, :3] = rotation_from_quat_xyzw(quat_xyzw)
+    T[:3, 3] = translation
+    return T

@@ -1,0 +1,133 @@
+"""SE(3) pose graph optimisation on Ceres (see csrc/posegraph/pose_graph_error.h for the
+residual), with g2o file I/O (VERTEX_SE3:QUAT / EDGE_SE3:QUAT)."""
+
+from __future__ import annotations
+
+from pathlib import Path
+
+import numpy as np
+
+from glc_slam._ext import _core
+from glc_slam.geometry import check_rigid, quat_xyzw_from_rotation, rigid_from_quat_xyzw
+
+RobustLoss = _core.RobustLoss
+PoseGraphSummary = _core.PoseGraphSummary
+
+_UPPER = np.triu_indices(6)
+
+
+class PoseGraph:
+    """Nodes are world_from_node poses (4x4), edges relative poses i_from_j with a 6x6
+    information matrix in the g2o order (translation, then rotation)."""
+
+    def __init__(self):
+        self._graph = _core.PoseGraphCore()
+
+    def add_node(self, id: int, world_from_node) -> None:  # (4, 4)
+        T = check_rigid(f"world_from_node of node {id}", world_from_node)
+        self._graph.add_node(int(id), quat_xyzw_from_rotation(T[:3, :3]), T[:3, 3])
+
+    def add_edge(self, i: int, j: int, i_from_j, information=None, robust: bool = False) -> None:
+        T = check_rigid(f"i_from_j of edge ({i}, {j})", i_from_j)
+        info = np.eye(6) if information is None else np.asarray(information, dtype=np.float64)
+        if info.shape != (6, 6):
+            raise ValueError(f"information of edge ({i}, {j}) must be 6x6, got {info.shape}")
+        self._graph.add_edge(int(i), int(j), quat_xyzw_from_rotation(T[:3, :3]), T[:3, 3], info,
+                             bool(robust))  # fmt: skip
+
+    def set_fixed(self, id: int, fixed: bool = True) -> None:
+        self._graph.set_fixed(int(id), fixed)
+
+    def fixed_nodes(self) -> list[int]:
+        return self._graph.fixed_nodes()
+
+    def set_pose(self, id: int, world_from_node) -> None:
+        T = check_rigid(f"world_from_node of node {id}", world_from_node)
+        self._graph.set_pose(int(id), quat_xyzw_from_rotation(T[:3, :3]), T[:3, 3])
+
+    def optimize(
+        self,
+        max_iterations: int = 100,
+        robust_loss: str = "cauchy",
+        robust_scale: float = 1.0,
+        function_tolerance: float = 1e-6,
+        num_threads: int = 1,
+    ) -> PoseGraphSummary:
+        """Levenberg-Marquardt with sparse normal Cholesky (SuiteSparse). Returns iterations,
+        initial_cost, final_cost, termination, time_s, usable, report."""
+        losses = {"huber": RobustLoss.HUBER, "cauchy": RobustLoss.CAUCHY}
+        if robust_loss not in losses:
+            raise ValueError(f"robust_loss must be one of {sorted(losses)}, got {robust_loss!r}")
+        options = _core.PoseGraphOptions()
+        options.max_iterations = int(max_iterations)
+        options.robust_loss = losses[robust_loss]
+        options.robust_scale = float(robust_scale)
+        options.function_tolerance = float(function_tolerance)
+        options.num_threads = int(num_threads)
+        return self._graph.optimize(options)
+
+    def cost(self) -> float:
+        """1/2 sum over edges of e^T information e, without robust losses."""
+        return self._graph.cost()
+
+    def pose(self, id: int) -> np.ndarray:  # (4, 4) float64 world_from_node
+        return rigid_from_quat_xyzw(*self._graph.pose(int(id)))
+
+    def poses(self) -> dict[int, np.ndarray]:
+        return {id: self.pose(id) for id in self._graph.node_ids()}
+
+    def edges(self) -> list[tuple[int, int, np.ndarray, np.ndarray, bool]]:
+        return [(i, j, rigid_from_quat_xyzw(*pose), info, robust)
+                for i, j, pose, info, robust in self._graph.edges()]  # fmt: skip
+
+    # --- g2o ---------------------------------------------------------------------------
+
+    @classmethod
+    def read_g2o(cls, path) -> PoseGraph:
+        graph = cls()
+        path = Path(path)
+        if not path.is_file():
+            raise FileNotFoundError(f"g2o file not found: {path}")
+        for number, line in enumerate(path.read_text().splitlines(), start=1):
+            fields = line.split()
+            if not fields or fields[0].startswith("#"):
+                continue
+            try:
+                if fields[0] == "VERTEX_SE3:QUAT":
+                    values = [float(v) for v in fields[2:9]]
+                    if len(values) != 7:
+                        raise ValueError("needs id x y z qx qy qz qw")
+                    graph._graph.add_node(
+                        int(fields[1]), np.array(values[3:]), np.array(values[:3])
+                    )
+                elif fields[0] == "EDGE_SE3:QUAT":
+                    values = [float(v) for v in fields[3:]]
+                    if len(values) != 7 + 21:
+                        raise ValueError("needs i j x y z qx qy qz qw and 21 information entries")
+                    info = np.zeros((6, 6))
+                    info[_UPPER] = values[7:]
+                    info = info + np.triu(info, 1).T
+                    graph._graph.add_edge(int(fields[1]), int(fields[2]), np.array(values[3:7]),
+                                          np.array(values[:3]), info, False)  # fmt: skip
+                elif fields[0] == "FIX":
+                    for id in fields[1:]:
+                        graph.set_fixed(int(id))
+                else:
+                    raise ValueError(f"unsupported record {fields[0]}")
+            except ValueError as error:
+                raise ValueError(f"{path}:{number}: {error}") from error
+        return graph
+
+    def write_g2o(self, path) -> None:
+        lines = []
+        for id in self._graph.node_ids():
+            quat_xyzw, t = self._graph.pose(id)
+            lines.append("VERTEX_SE3:QUAT " + " ".join([str(id), *_fmt(t), *_fmt(quat_xyzw)]))
+        for i, j, (quat_xyzw, t), info, _ in self._graph.edges():
+            fields = [str(i), str(j), *_fmt(t), *_fmt(quat_xyzw), *_fmt(info[_UPPER])]
+            lines.append("EDGE_SE3:QUAT " + " ".join(fields))
+        Path(path).write_text("\n".join(lines) + "\n")
+
+
+def _fmt(values) -> list[str]:
+    return [repr(float(v)) for v in values]
