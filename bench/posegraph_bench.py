@@ -45,8 +45,10 @@ def main() -> None:
     parser.add_argument("--json", help="also write the numbers here")
     args = parser.parse_args()
     rows = {}
-    print("| graph | nodes | edges | initial cost | glc_slam cost | GTSAM cost | cost ratio |"
-          " glc_slam s | GTSAM s | time ratio |")  # fmt: skip
+    print(
+        "| graph | nodes | edges | initial cost | glc_slam cost | GTSAM cost | cost ratio |"
+        " glc_slam s | GTSAM s | time ratio |"
+    )
     print("|---|---|---|---|---|---|---|---|---|---|")
     for name in GRAPHS:
         path = Path(args.data) / f"{name}.g2o"
@@ -63,15 +65,23 @@ def main() -> None:
             world_from_node[:3, :3] = u @ vt
             scored.set_pose(id, world_from_node)
         gtsam_cost = scored.cost()
-        rows[name] = dict(nodes=len(ours.poses()), edges=len(ours.edges()),
-                          initial_cost=initial_cost, glc_slam_cost=ours_cost, gtsam_cost=gtsam_cost,
-                          glc_slam_s=summary.time_s, gtsam_s=gtsam_s,
-                          iterations=summary.iterations,
-                          termination=summary.termination)  # fmt: skip
+        rows[name] = dict(
+            nodes=len(ours.poses()),
+            edges=len(ours.edges()),
+            initial_cost=initial_cost,
+            glc_slam_cost=ours_cost,
+            gtsam_cost=gtsam_cost,
+            glc_slam_s=summary.time_s,
+            gtsam_s=gtsam_s,
+            iterations=summary.iterations,
+            termination=summary.termination,
+        )
         r = rows[name]
-        print(f"| {name} | {r['nodes']} | {r['edges']} | {initial_cost:.6g} | {ours_cost:.6g} | "
-              f"{gtsam_cost:.6g} | {ours_cost / gtsam_cost:.4f} | {summary.time_s:.3f} | "
-              f"{gtsam_s:.3f} | {summary.time_s / gtsam_s:.2f} |")  # fmt: skip
+        print(
+            f"| {name} | {r['nodes']} | {r['edges']} | {initial_cost:.6g} | {ours_cost:.6g} | "
+            f"{gtsam_cost:.6g} | {ours_cost / gtsam_cost:.4f} | {summary.time_s:.3f} | "
+            f"{gtsam_s:.3f} | {summary.time_s / gtsam_s:.2f} |"
+        )
     if args.json:
         Path(args.json).write_text(json.dumps(rows, indent=2))
 

@@ -64,8 +64,9 @@ class Ours:
         self.w = _weights(height, width)
 
     def _render(self, gaussians, pose):
-        out = rasterize(**gaussians, cam_from_world=pose, K=self.K, width=self.size[0],
-                        height=self.size[1])  # fmt: skip
+        out = rasterize(
+            **gaussians, cam_from_world=pose, K=self.K, width=self.size[0], height=self.size[1]
+        )
         return out.color, out.depth, out.depth_sq, out.alpha
 
     def _loss(self, outputs):
@@ -95,11 +96,20 @@ class Gsplat(Ours):
         z = gaussians["means"] @ pose[2, :3] + pose[2, 3]
         features = torch.cat([gaussians["colors"], z[:, None], (z * z)[:, None]], -1)
         colors, alphas, _ = self.gsplat.rasterization(
-            gaussians["means"], gaussians["quats_wxyz"], gaussians["log_scales"].exp(),
-            torch.sigmoid(gaussians["opacity_logits"][:, 0]), features, pose[None],
-            self.K[None], self.size[0], self.size[1], near_plane=0.01, eps2d=0.3,
-            packed=False, tile_size=16,
-        )  # fmt: skip
+            gaussians["means"],
+            gaussians["quats_wxyz"],
+            gaussians["log_scales"].exp(),
+            torch.sigmoid(gaussians["opacity_logits"][:, 0]),
+            features,
+            pose[None],
+            self.K[None],
+            self.size[0],
+            self.size[1],
+            near_plane=0.01,
+            eps2d=0.3,
+            packed=False,
+            tile_size=16,
+        )
         return colors[0, ..., :3], colors[0, ..., 3], colors[0, ..., 4], alphas[0, ..., 0]
 
 
@@ -110,8 +120,10 @@ def main() -> None:
     parser.add_argument("--no-gsplat", action="store_true")
     args = parser.parse_args()
     systems = [Ours] if args.no_gsplat else [Ours, Gsplat]
-    print(f"GPU: {torch.cuda.get_device_name()}, torch {torch.__version__}, "
-          f"median of {args.repeats} after {args.warmup} warm-up runs")  # fmt: skip
+    print(
+        f"GPU: {torch.cuda.get_device_name()}, torch {torch.__version__}, "
+        f"median of {args.repeats} after {args.warmup} warm-up runs"
+    )
     print("| image | N | system | fwd ms | bwd ms | fwd+bwd ms | pose-only fwd+bwd ms | peak MiB |")
     print("|---|---|---|---|---|---|---|---|")
     ratios = []
@@ -128,15 +140,27 @@ def main() -> None:
                 pose = _time_ms(s.pose_only, args.repeats, args.warmup)
                 peak = _peak_mib(s.forward_backward)
                 rows[s.name] = (fwd, full, pose)
-                print(f"| {width}x{height} | {count} | {s.name} | {fwd:.2f} | {full - fwd:.2f} | "
-                      f"{full:.2f} | {pose:.2f} | {peak:.0f} |")  # fmt: skip
+                print(
+                    f"| {width}x{height} | {count} | {s.name} | {fwd:.2f} | {full - fwd:.2f} | "
+                    f"{full:.2f} | {pose:.2f} | {peak:.0f} |"
+                )
             if "gsplat" in rows:
                 ours, theirs = rows["glc_slam"], rows["gsplat"]
-                ratios.append((width, height, count, ours[0] / theirs[0], ours[1] / theirs[1],
-                               (ours[2] - ours[0]) / (theirs[1] - theirs[0])))  # fmt: skip
+                ratios.append(
+                    (
+                        width,
+                        height,
+                        count,
+                        ours[0] / theirs[0],
+                        ours[1] / theirs[1],
+                        (ours[2] - ours[0]) / (theirs[1] - theirs[0]),
+                    )
+                )
     if ratios:
-        print("\n| image | N | fwd ours/gsplat | fwd+bwd ours/gsplat |"
-              " pose-only bwd ours / gsplat full bwd |")  # fmt: skip
+        print(
+            "\n| image | N | fwd ours/gsplat | fwd+bwd ours/gsplat |"
+            " pose-only bwd ours / gsplat full bwd |"
+        )
         print("|---|---|---|---|---|")
         for w, h, n, f, fb, p in ratios:
             print(f"| {w}x{h} | {n} | {f:.2f} | {fb:.2f} | {p:.2f} |")

@@ -45,8 +45,13 @@ def bench(count: int, width: int, height: int, repeats: int) -> dict:
         instances_probe = forward(scene, cam_from_world)
     full = _median_ms(lambda: loss(forward(params, pose)).backward(), repeats)
     pose_only = _median_ms(lambda: loss(forward(scene, pose)).backward(), repeats)
-    return dict(count=count, fwd=fwd, fwd_bwd=full, fwd_bwd_pose=pose_only,
-                coverage=float(instances_probe.alpha.mean()))  # fmt: skip
+    return dict(
+        count=count,
+        fwd=fwd,
+        fwd_bwd=full,
+        fwd_bwd_pose=pose_only,
+        coverage=float(instances_probe.alpha.mean()),
+    )
 
 
 def main() -> None:
@@ -57,14 +62,18 @@ def main() -> None:
     parser.add_argument("--height", type=int, default=480)
     args = parser.parse_args()
     cpu = platform.processor() or platform.machine()
-    print(f"CPU backend, {args.width}x{args.height}, {os.cpu_count()} cores ({cpu}), "
-          f"torch threads {torch.get_num_threads()}, median of {args.repeats}")  # fmt: skip
+    print(
+        f"CPU backend, {args.width}x{args.height}, {os.cpu_count()} cores ({cpu}), "
+        f"torch threads {torch.get_num_threads()}, median of {args.repeats}"
+    )
     print("| Gaussians | forward ms | backward ms | fwd+bwd ms | pose-only bwd ms | mean alpha |")
     print("|---|---|---|---|---|---|")
     for count in args.sizes:
         r = bench(count, args.width, args.height, args.repeats)
-        print(f"| {count} | {r['fwd']:.1f} | {r['fwd_bwd'] - r['fwd']:.1f} | {r['fwd_bwd']:.1f} "
-              f"| {r['fwd_bwd_pose'] - r['fwd']:.1f} | {r['coverage']:.3f} |")  # fmt: skip
+        print(
+            f"| {count} | {r['fwd']:.1f} | {r['fwd_bwd'] - r['fwd']:.1f} | {r['fwd_bwd']:.1f} "
+            f"| {r['fwd_bwd_pose'] - r['fwd']:.1f} | {r['coverage']:.3f} |"
+        )
 
 
 if __name__ == "__main__":

@@ -2,6 +2,8 @@
 
 from glc_slam import render
 from glc_slam._ext import _core
+from glc_slam.camera import Intrinsics
+from glc_slam.frame import Frame
 
 __version__ = _core.build_info()["version"]
 
@@ -20,4 +22,4 @@ def has_cuda() -> bool:
     return "cuda" in render.available_backends() and _core.cuda_device_count() > 0
 
 
-__all__ = ["__version__", "build_info", "has_cuda", "render"]
+__all__ = ["Frame", "Intrinsics", "__version__", "build_info", "has_cuda", "render"]

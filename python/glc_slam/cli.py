@@ -21,6 +21,21 @@ def _demo(args: argparse.Namespace) -> int:
     return 0
 
 
+def _synth(args: argparse.Namespace) -> int:
+    from glc_slam.datasets import Synthetic, write_folder
+
+    sequence = Synthetic(
+        seed=args.seed, width=args.width, height=args.height, num_frames=args.frames
+    )
+    out = write_folder(args.out, sequence, sequence.intrinsics)
+    sequence.export_mesh(out / "mesh.ply")
+    print(
+        f"wrote {len(sequence)} frames ({args.width}x{args.height}) in the generic folder "
+        f"format to {out} (rgb/, depth/, intrinsics.json, poses.txt, mesh.ply)"
+    )
+    return 0
+
+
 def _info(_: argparse.Namespace) -> int:
     from glc_slam import build_info
 
@@ -38,10 +53,17 @@ def main(argv: list[str] | None = None) -> int:
     demo.add_argument("--gaussians", type=int, default=20000)
     demo.add_argument("--repeats", type=int, default=3)
     demo.set_defaults(func=_demo)
+    synth = sub.add_parser("synth", help="write the synthetic loop sequence as a folder")
+    synth.add_argument("--out", required=True, help="output folder")
+    synth.add_argument("--seed", type=int, default=0)
+    synth.add_argument("--width", type=int, default=320)
+    synth.add_argument("--height", type=int, default=240)
+    synth.add_argument("--frames", type=int, default=120)
+    synth.set_defaults(func=_synth)
     info = sub.add_parser("info", help="print what this build contains")
     info.set_defaults(func=_info)
     args = parser.parse_args(argv)
-    for name in ("width", "height", "gaussians", "repeats"):
+    for name in ("width", "height", "gaussians", "repeats", "frames"):
         if getattr(args, name, 1) <= 0:
             parser.error(f"--{name} must be > 0")
     return args.func(args)

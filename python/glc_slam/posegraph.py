@@ -32,8 +32,9 @@ class PoseGraph:
         info = np.eye(6) if information is None else np.asarray(information, dtype=np.float64)
         if info.shape != (6, 6):
             raise ValueError(f"information of edge ({i}, {j}) must be 6x6, got {info.shape}")
-        self._graph.add_edge(int(i), int(j), quat_xyzw_from_rotation(T[:3, :3]), T[:3, 3], info,
-                             bool(robust))  # fmt: skip
+        self._graph.add_edge(
+            int(i), int(j), quat_xyzw_from_rotation(T[:3, :3]), T[:3, 3], info, bool(robust)
+        )
 
     def set_fixed(self, id: int, fixed: bool = True) -> None:
         self._graph.set_fixed(int(id), fixed)
@@ -77,8 +78,10 @@ class PoseGraph:
         return {id: self.pose(id) for id in self._graph.node_ids()}
 
     def edges(self) -> list[tuple[int, int, np.ndarray, np.ndarray, bool]]:
-        return [(i, j, rigid_from_quat_xyzw(*pose), info, robust)
-                for i, j, pose, info, robust in self._graph.edges()]  # fmt: skip
+        return [
+            (i, j, rigid_from_quat_xyzw(*pose), info, robust)
+            for i, j, pose, info, robust in self._graph.edges()
+        ]
 
     # --- g2o ---------------------------------------------------------------------------
 
@@ -107,8 +110,14 @@ class PoseGraph:
                     info = np.zeros((6, 6))
                     info[_UPPER] = values[7:]
                     info = info + np.triu(info, 1).T
-                    graph._graph.add_edge(int(fields[1]), int(fields[2]), np.array(values[3:7]),
-                                          np.array(values[:3]), info, False)  # fmt: skip
+                    graph._graph.add_edge(
+                        int(fields[1]),
+                        int(fields[2]),
+                        np.array(values[3:7]),
+                        np.array(values[:3]),
+                        info,
+                        False,
+                    )
                 elif fields[0] == "FIX":
                     for id in fields[1:]:
                         graph.set_fixed(int(id))

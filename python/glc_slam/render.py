@@ -88,11 +88,23 @@ class _RasterizeCpu(torch.autograd.Function):
         depth_sq = torch.empty(height, width, **options)
         alpha = torch.empty(height, width, **options)
         state = _core.raster_forward_cpu(
-            _ptr(means), _ptr(quats_wxyz), _ptr(log_scales), _ptr(opacity_logits),
-            _ptr(colors), means.shape[0], _ptr(cam_from_world), intrinsics, width, height,
-            background.tolist(), _ptr(color), _ptr(depth), _ptr(depth_sq), _ptr(alpha),
+            _ptr(means),
+            _ptr(quats_wxyz),
+            _ptr(log_scales),
+            _ptr(opacity_logits),
+            _ptr(colors),
+            means.shape[0],
+            _ptr(cam_from_world),
+            intrinsics,
+            width,
+            height,
+            background.tolist(),
+            _ptr(color),
+            _ptr(depth),
+            _ptr(depth_sq),
+            _ptr(alpha),
             torch.get_num_threads(),
-        )  # fmt: skip
+        )
         ctx.state = state
         ctx.image_shape = (height, width)
         ctx.save_for_backward(means, quats_wxyz, log_scales, opacity_logits, colors, background)
@@ -118,10 +130,16 @@ class _RasterizeCpu(torch.autograd.Function):
         grad_pose = torch.zeros(4, 4, dtype=torch.float32) if wanted[5] else None
         grad_background = torch.zeros(3, dtype=torch.float32) if wanted[6] else None
         _core.raster_backward_cpu(
-            ctx.state, *(_ptr(t) for t in inputs), means.shape[0], background.tolist(),
-            *(_ptr(g) for g in upstream), *(_ptr(g) for g in grads), _ptr(grad_pose),
-            _ptr(grad_background), torch.get_num_threads(),
-        )  # fmt: skip
+            ctx.state,
+            *(_ptr(t) for t in inputs),
+            means.shape[0],
+            background.tolist(),
+            *(_ptr(g) for g in upstream),
+            *(_ptr(g) for g in grads),
+            _ptr(grad_pose),
+            _ptr(grad_background),
+            torch.get_num_threads(),
+        )
         return (*grads, grad_pose, grad_background, None, None, None)
 
 
@@ -182,15 +200,21 @@ def gaussian_stats(
 ) -> GaussianStats:
     """Per-Gaussian statistics of one view (no gradients): total blending weight, the pixels
     each Gaussian dominates and, with an observed depth map, the numerator of Eq. 5."""
-    tensors = dict(means=means, quats_wxyz=quats_wxyz, log_scales=log_scales,
-                   opacity_logits=opacity_logits, colors=torch.zeros_like(means))  # fmt: skip
+    tensors = dict(
+        means=means,
+        quats_wxyz=quats_wxyz,
+        log_scales=log_scales,
+        opacity_logits=opacity_logits,
+        colors=torch.zeros_like(means),
+    )
     count, device = check_gaussians(tensors)
     intrinsics = check_camera(cam_from_world, K, width, height, device)
     backend = _resolve_backend(backend, device)
     if observed_depth is not None:
         observed_depth = check_observed_depth(observed_depth, width, height, device)
-    gaussians = [tensors[k].contiguous() for k in ("means", "quats_wxyz", "log_scales",
-                                                   "opacity_logits")]  # fmt: skip
+    gaussians = [
+        tensors[k].contiguous() for k in ("means", "quats_wxyz", "log_scales", "opacity_logits")
+    ]
     cam_from_world = cam_from_world.contiguous()
     if backend == "cuda":
         from glc_slam import render_cuda
@@ -207,10 +231,19 @@ def gaussian_stats(
     # `gaussians` and `cam_from_world` stay referenced until the core returns: it reads raw
     # pointers.
     _core.raster_stats_cpu(
-        *(_ptr(t) for t in gaussians), count, _ptr(cam_from_world), intrinsics,
-        width, height, _ptr(observed_depth), _ptr(total_weight), _ptr(dominated),
-        _ptr(depth_error_sum), _ptr(dominated_valid), torch.get_num_threads(),
-    )  # fmt: skip
+        *(_ptr(t) for t in gaussians),
+        count,
+        _ptr(cam_from_world),
+        intrinsics,
+        width,
+        height,
+        _ptr(observed_depth),
+        _ptr(total_weight),
+        _ptr(dominated),
+        _ptr(depth_error_sum),
+        _ptr(dominated_valid),
+        torch.get_num_threads(),
+    )
     return GaussianStats(total_weight, dominated, depth_error_sum, dominated_valid)
 
 

@@ -58,10 +58,17 @@ class RasterizeCuda(torch.autograd.Function):
         buffers = _DeviceBuffers(device)
         gaussians = (means, quats_wxyz, log_scales, opacity_logits, colors)
         state = _core.raster_forward_cuda(
-            [_ptr(t) for t in gaussians], means.shape[0], _ptr(cam_from_world), intrinsics,
-            width, height, _ptr(background), [_ptr(color), _ptr(depth), _ptr(depth_sq),
-            _ptr(alpha)], buffers, _stream(device),
-        )  # fmt: skip
+            [_ptr(t) for t in gaussians],
+            means.shape[0],
+            _ptr(cam_from_world),
+            intrinsics,
+            width,
+            height,
+            _ptr(background),
+            [_ptr(color), _ptr(depth), _ptr(depth_sq), _ptr(alpha)],
+            buffers,
+            _stream(device),
+        )
         ctx.state, ctx.buffers, ctx.image_shape = state, buffers, (height, width)
         ctx.save_for_backward(*gaussians, cam_from_world, background)
         return color, depth, depth_sq, alpha
@@ -74,19 +81,28 @@ class RasterizeCuda(torch.autograd.Function):
         plane = ctx.image_shape
         upstream = [
             torch.zeros(shape, dtype=torch.float32, device=device)
-            if g is None else g.float().contiguous()
-            for g, shape in ((g_color, (*plane, 3)), (g_depth, plane), (g_depth_sq, plane),
-                             (g_alpha, plane))
-        ]  # fmt: skip
+            if g is None
+            else g.float().contiguous()
+            for g, shape in (
+                (g_color, (*plane, 3)),
+                (g_depth, plane),
+                (g_depth_sq, plane),
+                (g_alpha, plane),
+            )
+        ]
         wanted = ctx.needs_input_grad
         grads = [torch.empty_like(t) if wanted[k] else None for k, t in enumerate(gaussians)]
         grad_pose = torch.empty(4, 4, dtype=torch.float32, device=device) if wanted[5] else None
         grad_background = torch.empty(3, dtype=torch.float32, device=device) if wanted[6] else None
         _core.raster_backward_cuda(
-            ctx.state, [_ptr(t) for t in gaussians], _ptr(background),
-            [_ptr(g) for g in upstream], [*(_ptr(g) for g in grads), _ptr(grad_pose),
-            _ptr(grad_background)], _DeviceBuffers(device), _stream(device),
-        )  # fmt: skip
+            ctx.state,
+            [_ptr(t) for t in gaussians],
+            _ptr(background),
+            [_ptr(g) for g in upstream],
+            [*(_ptr(g) for g in grads), _ptr(grad_pose), _ptr(grad_background)],
+            _DeviceBuffers(device),
+            _stream(device),
+        )
         return (*grads, grad_pose, grad_background, None, None, None)
 
 
@@ -99,8 +115,15 @@ def gaussian_stats(gaussians, cam_from_world, intrinsics, width, height, observe
     dominated = torch.empty(count, dtype=torch.int32, device=device)
     dominated_valid = torch.empty(count, dtype=torch.int32, device=device)
     _core.raster_stats_cuda(
-        [*(_ptr(t) for t in gaussians), 0], count, _ptr(cam_from_world), intrinsics, width,
-        height, _ptr(observed_depth), [_ptr(total_weight), _ptr(dominated),
-        _ptr(depth_error_sum), _ptr(dominated_valid)], _DeviceBuffers(device), _stream(device),
-    )  # fmt: skip
+        [*(_ptr(t) for t in gaussians), 0],
+        count,
+        _ptr(cam_from_world),
+        intrinsics,
+        width,
+        height,
+        _ptr(observed_depth),
+        [_ptr(total_weight), _ptr(dominated), _ptr(depth_error_sum), _ptr(dominated_valid)],
+        _DeviceBuffers(device),
+        _stream(device),
+    )
     return total_weight, dominated, depth_error_sum, dominated_valid

@@ -17,7 +17,23 @@ def test_build_info_reports_the_build():
 def test_demo_writes_images(tmp_path):
     from glc_slam.cli import main
 
-    assert main(["demo", "--out", str(tmp_path), "--width", "64", "--height", "48",
-                 "--gaussians", "300", "--repeats", "1"]) == 0  # fmt: skip
+    assert (
+        main(
+            [
+                "demo",
+                "--out",
+                str(tmp_path),
+                "--width",
+                "64",
+                "--height",
+                "48",
+                "--gaussians",
+                "300",
+                "--repeats",
+                "1",
+            ]
+        )
+        == 0
+    )
     for name in ("color.png", "depth.png", "timings.json"):
         assert (tmp_path / name).stat().st_size > 0

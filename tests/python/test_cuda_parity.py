@@ -18,8 +18,14 @@ TENSOR_ARGS = (*GAUSSIAN_ARGS, "cam_from_world", "background")
 def _room(count, width, height, yaw):
     cam_from_world, K = room_camera(width, height, yaw_degrees=yaw)
     scene = room_scene(count, seed=count % 7, clear_of=cam_from_world)
-    return dict(scene, cam_from_world=cam_from_world, K=K, width=width, height=height,
-                background=torch.tensor([0.2, 0.1, 0.3]))  # fmt: skip
+    return dict(
+        scene,
+        cam_from_world=cam_from_world,
+        K=K,
+        width=width,
+        height=height,
+        background=torch.tensor([0.2, 0.1, 0.3]),
+    )
 
 
 def _extreme_sizes(seed):
@@ -74,10 +80,12 @@ def test_cuda_matches_cpu(case):
 
     h, w = scene["height"], scene["width"]
     gen = torch.Generator().manual_seed(7)
-    weights = dict(color=torch.randn(h, w, 3, generator=gen, dtype=torch.float64),
-                   depth=torch.randn(h, w, generator=gen, dtype=torch.float64),
-                   depth_sq=0.3 * torch.randn(h, w, generator=gen, dtype=torch.float64),
-                   alpha=torch.randn(h, w, generator=gen, dtype=torch.float64))  # fmt: skip
+    weights = dict(
+        color=torch.randn(h, w, 3, generator=gen, dtype=torch.float64),
+        depth=torch.randn(h, w, generator=gen, dtype=torch.float64),
+        depth_sq=0.3 * torch.randn(h, w, generator=gen, dtype=torch.float64),
+        alpha=torch.randn(h, w, generator=gen, dtype=torch.float64),
+    )
     _loss(out_cpu, weights).backward()
     _loss(out_gpu, {k: v.cuda() for k, v in weights.items()}).backward()
     for name in TENSOR_ARGS:
@@ -110,9 +118,16 @@ def test_cuda_stats_match_cpu(case):
         s = _to(scene, device, False)
         gaussians = [s[k] for k in ("means", "quats_wxyz", "log_scales", "opacity_logits")]
         results.append(
-            gaussian_stats(*gaussians, s["cam_from_world"], s["K"], w, h,
-                           observed_depth=observed.to(device), backend=device)
-        )  # fmt: skip
+            gaussian_stats(
+                *gaussians,
+                s["cam_from_world"],
+                s["K"],
+                w,
+                h,
+                observed_depth=observed.to(device),
+                backend=device,
+            )
+        )
     cpu, gpu = results
     assert torch.equal(gpu.dominated_pixels.cpu(), cpu.dominated_pixels)
     assert torch.equal(gpu.dominated_valid.cpu(), cpu.dominated_valid)

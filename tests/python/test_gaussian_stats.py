@@ -12,8 +12,9 @@ from scenes_for_tests import random_scene
 @pytest.mark.parametrize("seed", [0, 1, 2])
 def test_stats_match_reference_weights(seed):
     scene = random_scene(150, seed, 48, 36)
-    ref = render_reference(**{k: (v.double() if torch.is_tensor(v) else v)
-                              for k, v in scene.items()})  # fmt: skip
+    ref = render_reference(
+        **{k: (v.double() if torch.is_tensor(v) else v) for k, v in scene.items()}
+    )
     order = ref["order"]
     weights = torch.zeros_like(ref["weights"])
     weights[order] = ref["weights"]  # back to Gaussian index order, (N, H, W)
@@ -21,9 +22,16 @@ def test_stats_match_reference_weights(seed):
     observed = 0.5 + 3 * torch.rand(36, 48, generator=gen)
     observed[::5] = 0  # invalid rows
     stats = gaussian_stats(
-        scene["means"], scene["quats_wxyz"], scene["log_scales"], scene["opacity_logits"],
-        scene["cam_from_world"], scene["K"], 48, 36, observed_depth=observed,
-    )  # fmt: skip
+        scene["means"],
+        scene["quats_wxyz"],
+        scene["log_scales"],
+        scene["opacity_logits"],
+        scene["cam_from_world"],
+        scene["K"],
+        48,
+        36,
+        observed_depth=observed,
+    )
 
     assert torch.allclose(stats.total_weight.double(), weights.sum((1, 2)), atol=1e-5)
     covered = weights.sum(0) > 0
@@ -46,9 +54,15 @@ def test_stats_match_reference_weights(seed):
 def test_stats_without_observed_depth_leave_depth_terms_zero():
     scene = random_scene(40, 5, 32, 24)
     stats = gaussian_stats(
-        scene["means"], scene["quats_wxyz"], scene["log_scales"], scene["opacity_logits"],
-        scene["cam_from_world"], scene["K"], 32, 24,
-    )  # fmt: skip
+        scene["means"],
+        scene["quats_wxyz"],
+        scene["log_scales"],
+        scene["opacity_logits"],
+        scene["cam_from_world"],
+        scene["K"],
+        32,
+        24,
+    )
     assert stats.dominated_pixels.sum() > 0
     assert torch.count_nonzero(stats.depth_error_sum) == 0
     assert torch.count_nonzero(stats.dominated_valid) == 0

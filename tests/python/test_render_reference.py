@@ -8,8 +8,15 @@ from glc_slam.render import rasterize
 from reference_renderer import render_reference
 from scenes_for_tests import random_scene
 
-TENSOR_ARGS = ("means", "quats_wxyz", "log_scales", "opacity_logits", "colors",
-               "cam_from_world", "background")  # fmt: skip
+TENSOR_ARGS = (
+    "means",
+    "quats_wxyz",
+    "log_scales",
+    "opacity_logits",
+    "colors",
+    "cam_from_world",
+    "background",
+)
 CASES = [  # (seed, Gaussians, width, height)
     (0, 1, 37, 29),
     (1, 20, 64, 40),
@@ -32,17 +39,24 @@ def _loss_weights(shape_hw, seed):
 
 
 def _loss(outputs, weights):
-    return sum((getattr(outputs, k, None) if not isinstance(outputs, dict) else outputs[k])
-               .double().mul(w).sum() for k, w in weights.items())  # fmt: skip
+    return sum(
+        (getattr(outputs, k, None) if not isinstance(outputs, dict) else outputs[k])
+        .double()
+        .mul(w)
+        .sum()
+        for k, w in weights.items()
+    )
 
 
 @pytest.mark.parametrize("seed,count,width,height", CASES)
 def test_forward_and_gradients_match_reference(seed, count, width, height):
     scene = random_scene(count, seed, width, height)
-    ours = {k: (scene[k].clone().requires_grad_(True) if k in TENSOR_ARGS else scene[k])
-            for k in scene}  # fmt: skip
-    theirs = {k: (scene[k].double().requires_grad_(True) if k in TENSOR_ARGS else scene[k])
-              for k in scene}  # fmt: skip
+    ours = {
+        k: (scene[k].clone().requires_grad_(True) if k in TENSOR_ARGS else scene[k]) for k in scene
+    }
+    theirs = {
+        k: (scene[k].double().requires_grad_(True) if k in TENSOR_ARGS else scene[k]) for k in scene
+    }
     theirs["K"] = scene["K"].double()
 
     out = rasterize(**ours)

@@ -83,8 +83,19 @@ def test_cuda_backend_needs_a_cuda_build_and_cuda_tensors(scene):
 
 
 def test_observed_depth_is_checked(scene):
-    args = {k: scene[k] for k in ("means", "quats_wxyz", "log_scales", "opacity_logits",
-                                  "cam_from_world", "K", "width", "height")}  # fmt: skip
+    args = {
+        k: scene[k]
+        for k in (
+            "means",
+            "quats_wxyz",
+            "log_scales",
+            "opacity_logits",
+            "cam_from_world",
+            "K",
+            "width",
+            "height",
+        )
+    }
     with pytest.raises(ValueError, match=r"observed_depth must have shape \(24, 32\)"):
         gaussian_stats(**args, observed_depth=torch.zeros(32, 24))
     bad = torch.zeros(24, 32)

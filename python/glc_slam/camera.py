@@ -1,0 +1,65 @@
+"""Pinhole intrinsics that travel with their image size."""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass
+
+import numpy as np
+
+
+@dataclass(frozen=True)
+class Intrinsics:
+    fx: float
+    fy: float
+    cx: float
+    cy: float
+    width: int
+    height: int
+
+    def __post_init__(self):
+        for name in ("fx", "fy", "cx", "cy"):
+            value = getattr(self, name)
+            if not math.isfinite(value):
+                raise ValueError(f"intrinsics: {name} must be finite, got {value}")
+        if self.fx <= 0 or self.fy <= 0:
+            raise ValueError(f"intrinsics: fx and fy must be > 0, got {self.fx}, {self.fy}")
+        if self.width <= 0 or self.height <= 0:
+            raise ValueError(f"intrinsics: image size must be > 0, got {self.width}x{self.height}")
+
+    @property
+    def K(self) -> np.ndarray:  # (3, 3) float64
+        return np.array([[self.fx, 0.0, self.cx], [0.0, self.fy, self.cy], [0.0, 0.0, 1.0]])
+
+    def resized(self, width: int, height: int) -> Intrinsics:
+        """Intrinsics of the same camera with the image resampled to width x height. With
+        pixel centres at integer coordinates, u' = (u + 0.5) * sx - 0.5."""
+        sx, sy = width / self.width, height / self.height
+        return Intrinsics(
+            self.fx * sx,
+            self.fy * sy,
+            (self.cx + 0.5) * sx - 0.5,
+            (self.cy + 0.5) * sy - 0.5,
+            int(width),
+            int(height),
+        )
+
+    def cropped(self, edge: int) -> Intrinsics:
+        """Intrinsics after removing `edge` pixels from every border."""
+        if edge < 0 or 2 * edge >= min(self.width, self.height):
+            raise ValueError(f"crop edge {edge} does not fit a {self.width}x{self.height} image")
+        return Intrinsics(
+            self.fx,
+            self.fy,
+            self.cx - edge,
+            self.cy - edge,
+            self.width - 2 * edge,
+            self.height - 2 * edge,
+        )
+
+    @classmethod
+    def from_K(cls, K, width: int, height: int) -> Intrinsics:
+        K = np.asarray(K, dtype=np.float64)
+        if K.shape[0] < 3 or K.shape[1] < 3:
+            raise ValueError(f"intrinsic matrix must be at least 3x3, got {K.shape}")
+        return cls(float(K[0, 0]), float(K[1, 1]), float(K[0, 2]), float(K[1, 2]), width, height)

@@ -1,0 +1,157 @@
+"""What every dataset shares: the sequence protocol (len, indexing, iteration, stride,
+max_frames, resize) and image readers that fail with the file's name."""
+
+from __future__ import annotations
+
+import warnings
+from abc import ABC, abstractmethod
+from collections.abc import Iterator
+from pathlib import Path
+
+import numpy as np
+from PIL import Image, UnidentifiedImageError
+
+from glc_slam.camera import Intrinsics
+from glc_slam.frame import Frame
+
+
+class DatasetError(ValueError):
+    """A dataset file is missing, unreadable or inconsistent; the message names it."""
+
+
+def read_color(path: Path) -> np.ndarray:  # -> (H, W, 3) float32 in [0, 1]
+    image = _open_image(path)
+    if image.mode not in ("RGB", "RGBA", "L", "P"):
+        raise DatasetError(f"{path}: colour image has unsupported mode {image.mode}")
+    return np.asarray(image.convert("RGB"), dtype=np.float32) / 255.0
+
+
+def read_depth_png(path: Path, scale: float, invalid_values=(0,)) -> np.ndarray:
+    """uint16 PNG -> float32 metres (value / scale); `invalid_values` become 0."""
+    image = _open_image(path)
+    raw = np.asarray(image)
+    if raw.dtype not in (np.uint16, np.int32) or raw.ndim != 2:
+        raise DatasetError(
+            f"{path}: depth must be a single-channel 16-bit PNG, "
+            f"got {raw.dtype} with shape {raw.shape}"
+        )
+    if raw.dtype == np.int32 and (raw.min() < 0 or raw.max() > 65535):
+        raise DatasetError(f"{path}: depth values outside the 16-bit range")
+    raw = raw.astype(np.int64)
+    depth = (raw / float(scale)).astype(np.float32)
+    for value in invalid_values:
+        depth[raw == value] = 0.0
+    return depth
+
+
+def _open_image(path: Path) -> Image.Image:
+    path = Path(path)
+    if not path.is_file():
+        raise DatasetError(f"{path}: file not found")
+    try:
+        image = Image.open(path)
+        image.load()  # decodes now: a truncated file raises here, not later
+    except (UnidentifiedImageError, OSError, SyntaxError) as error:
+        raise DatasetError(f"{path}: unreadable image ({error})") from error
+    return image
+
+
+def read_matrix(path: Path, shape: tuple[int, int]) -> np.ndarray:
+    path = Path(path)
+    if not path.is_file():
+        raise DatasetError(f"{path}: file not found")
+    try:
+        values = np.loadtxt(path, dtype=np.float64)
+    except ValueError as error:
+        raise DatasetError(f"{path}: not a matrix of numbers ({error})") from error
+    if values.size != shape[0] * shape[1]:
+        raise DatasetError(
+            f"{path}: expected a {shape[0]}x{shape[1]} matrix, got {values.size} numbers"
+        )
+    return values.reshape(shape)
+
+
+class Sequence(ABC):
+    """A dataset as a sequence of Frames. Subclasses set self.intrinsics (native resolution)
+    and implement `_num_raw()`, `_load(raw_index) -> Frame` and `_pose(raw_index)`."""
+
+    def __init__(
+        self,
+        path,
+        stride: int = 1,
+        max_frames: int | None = None,
+        resize: tuple[int, int] | None = None,
+    ):
+        self.path = Path(path)
+        if stride < 1:
+            raise ValueError(f"stride must be >= 1, got {stride}")
+        if max_frames is not None and max_frames < 1:
+            raise ValueError(f"max_frames must be >= 1, got {max_frames}")
+        if resize is not None and (len(resize) != 2 or min(resize) <= 0):
+            raise ValueError(f"resize must be (width, height) > 0, got {resize}")
+        self.stride, self.max_frames, self.resize = stride, max_frames, resize
+        self._indices: list[int] | None = None
+
+    # --- for subclasses ---
+    intrinsics: Intrinsics
+
+    @abstractmethod
+    def _num_raw(self) -> int: ...
+
+    @abstractmethod
+    def _load(self, raw_index: int) -> Frame: ...
+
+    @abstractmethod
+    def _pose(self, raw_index: int) -> np.ndarray | None:
+        """Ground-truth world_from_cam (4, 4) without reading any image, or None."""
+
+    def _valid(self, raw_index: int) -> bool:
+        return True
+
+    # --- the protocol ---
+    @property
+    def indices(self) -> list[int]:
+        if self._indices is None:
+            chosen = [i for i in range(0, self._num_raw(), self.stride) if self._valid(i)]
+            self._indices = chosen[: self.max_frames] if self.max_frames else chosen
+            if not self._indices:
+                raise DatasetError(f"{self.path}: no usable frames")
+        return self._indices
+
+    @property
+    def output_intrinsics(self) -> Intrinsics:
+        return self.intrinsics.resized(*self.resize) if self.resize else self.intrinsics
+
+    def __len__(self) -> int:
+        return len(self.indices)
+
+    def __getitem__(self, i: int) -> Frame:
+        if not -len(self) <= i < len(self):
+            raise IndexError(f"frame {i} out of range for a sequence of {len(self)}")
+        frame = self._load(self.indices[i])
+        frame.index = i if i >= 0 else len(self) + i
+        return frame.resized(*self.resize) if self.resize else frame
+
+    def __iter__(self) -> Iterator[Frame]:
+        for i in range(len(self)):
+            yield self[i]
+
+    def ground_truth(self) -> np.ndarray | None:  # (N, 4, 4) or None
+        poses = [self._pose(i) for i in self.indices]
+        return None if any(p is None for p in poses) else np.stack(poses)
+
+    def __repr__(self) -> str:
+        k = self.output_intrinsics
+        return f"{type(self).__name__}({self.path}, {len(self)} frames, {k.width}x{k.height})"
+
+
+def warn_skip(message: str) -> None:
+    warnings.warn(message, stacklevel=3)
+
+
+def check_same_size(color: np.ndarray, depth: np.ndarray, color_path, depth_path) -> None:
+    if color.shape[:2] != depth.shape:
+        raise DatasetError(
+            f"{color_path} is {color.shape[1]}x{color.shape[0]} but {depth_path} "
+            f"is {depth.shape[1]}x{depth.shape[0]}"
+        )

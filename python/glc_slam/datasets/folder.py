@@ -1,0 +1,147 @@
+"""The generic folder format, for users' own data (and what `glc-slam synth` writes):
+
+    DIR/intrinsics.json   {"fx", "fy", "cx", "cy", "width", "height", "depth_scale"}
+    DIR/rgb/<name>.png|jpg  colour, 8-bit
+    DIR/depth/<name>.png    uint16, metres = value / depth_scale, 0 = invalid
+    DIR/poses.txt           optional, TUM format "timestamp tx ty tz qx qy qz qw", one line
+                            per frame in name order (world_from_cam, quaternion xyzw)
+
+Colour and depth files are paired by name (without extension), in sorted order."""
+
+from __future__ import annotations
+
+import json
+from pathlib import Path
+
+import numpy as np
+
+from glc_slam.camera import Intrinsics
+from glc_slam.datasets.base import (
+    DatasetError,
+    Sequence,
+    check_same_size,
+    read_color,
+    read_depth_png,
+)
+from glc_slam.frame import Frame
+
+INTRINSICS_KEYS = ("fx", "fy", "cx", "cy", "width", "height", "depth_scale")
+
+
+def looks_like(path: Path) -> bool:
+    return (path / "intrinsics.json").is_file() and (path / "depth").is_dir()
+
+
+class Folder(Sequence):
+    def __init__(self, path, **options):
+        super().__init__(path, **options)
+        info_path = self.path / "intrinsics.json"
+        if not info_path.is_file():
+            raise DatasetError(f"{info_path}: file not found")
+        try:
+            info = json.loads(info_path.read_text())
+        except json.JSONDecodeError as error:
+            raise DatasetError(f"{info_path}: not valid JSON ({error})") from error
+        missing = [k for k in INTRINSICS_KEYS if k not in info]
+        if missing:
+            raise DatasetError(
+                f"{info_path}: missing entry {missing[0]!r} (needs {', '.join(INTRINSICS_KEYS)})"
+            )
+        self.intrinsics = Intrinsics(
+            float(info["fx"]),
+            float(info["fy"]),
+            float(info["cx"]),
+            float(info["cy"]),
+            int(info["width"]),
+            int(info["height"]),
+        )
+        self.depth_scale = float(info["depth_scale"])
+        depths = {p.stem: p for p in (self.path / "depth").glob("*.png")}
+        colors = {
+            p.stem: p
+            for ext in ("png", "jpg", "jpeg")
+            for p in (self.path / "rgb").glob(f"*.{ext}")
+        }
+        if not depths:
+            raise DatasetError(f"{self.path / 'depth'}: no .png depth images")
+        missing_rgb = sorted(set(depths) - set(colors))
+        if missing_rgb:
+            raise DatasetError(f"{self.path / 'rgb'}: no colour image named {missing_rgb[0]}.*")
+        missing_depth = sorted(set(colors) - set(depths))
+        if missing_depth:
+            raise DatasetError(
+                f"{self.path / 'depth'}: no depth image {missing_depth[0]}.png for "
+                f"{colors[missing_depth[0]]}"
+            )
+        self.names = sorted(depths)
+        self.depths, self.colors = depths, colors
+        self.stamps = np.arange(len(self.names), dtype=np.float64)
+        self.poses = None
+        poses_path = self.path / "poses.txt"
+        if poses_path.exists():
+            from glc_slam.io.tum import read_tum
+
+            self.stamps, self.poses = read_tum(poses_path)
+            if len(self.poses) != len(self.names):
+                raise DatasetError(
+                    f"{poses_path}: {len(self.poses)} poses for {len(self.names)} frames"
+                )
+
+    def _num_raw(self) -> int:
+        return len(self.names)
+
+    def _pose(self, raw_index: int) -> np.ndarray | None:
+        return None if self.poses is None else self.poses[raw_index]
+
+    def _load(self, raw_index: int) -> Frame:
+        name = self.names[raw_index]
+        rgb = read_color(self.colors[name])
+        depth = read_depth_png(self.depths[name], self.depth_scale)
+        check_same_size(rgb, depth, self.colors[name], self.depths[name])
+        if rgb.shape[:2] != (self.intrinsics.height, self.intrinsics.width):
+            raise DatasetError(
+                f"{self.colors[name]}: image is {rgb.shape[1]}x{rgb.shape[0]}, "
+                f"intrinsics.json says {self.intrinsics.width}x{self.intrinsics.height}"
+            )
+        return Frame(
+            raw_index,
+            float(self.stamps[raw_index]),
+            rgb,
+            depth,
+            self.intrinsics,
+            self._pose(raw_index),
+        )
+
+
+def write_folder(out_dir, frames, intrinsics: Intrinsics, depth_scale: float = 1000.0) -> Path:
+    """Writes frames (an iterable of Frame) in this format; returns the folder."""
+    from PIL import Image
+
+    from glc_slam.io.tum import write_tum
+
+    out = Path(out_dir)
+    (out / "rgb").mkdir(parents=True, exist_ok=True)
+    (out / "depth").mkdir(parents=True, exist_ok=True)
+    stamps, poses = [], []
+    for frame in frames:
+        name = f"{frame.index:06d}"
+        Image.fromarray((np.clip(frame.rgb, 0, 1) * 255 + 0.5).astype(np.uint8)).save(
+            out / "rgb" / f"{name}.png"
+        )
+        raw = np.clip(np.round(frame.depth * depth_scale), 0, 65535).astype(np.uint16)
+        Image.fromarray(raw).save(out / "depth" / f"{name}.png")
+        stamps.append(frame.timestamp)
+        poses.append(frame.world_from_cam)
+    info = dict(
+        fx=intrinsics.fx,
+        fy=intrinsics.fy,
+        cx=intrinsics.cx,
+        cy=intrinsics.cy,
+        width=intrinsics.width,
+        height=intrinsics.height,
+        depth_scale=depth_scale,
+    )
+    (out / "intrinsics.json").write_text(json.dumps(info, indent=2))
+    if poses and all(p is not None for p in poses):
+        write_tum(out / "poses.txt", np.asarray(stamps), np.stack(poses))
+    return out

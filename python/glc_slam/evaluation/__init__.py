@@ -1,0 +1,18 @@
+"""Evaluation: trajectory error (evo), rendering metrics, mesh reconstruction metrics, plots."""
+
+from glc_slam.evaluation.mesh import mesh_metrics, tsdf_mesh
+from glc_slam.evaluation.rendering import depth_l1, lpips, ms_ssim, psnr, ssim
+from glc_slam.evaluation.trajectory import ate_rmse, ate_statistics, plot_trajectory
+
+__all__ = [
+    "ate_rmse",
+    "ate_statistics",
+    "depth_l1",
+    "lpips",
+    "mesh_metrics",
+    "ms_ssim",
+    "plot_trajectory",
+    "psnr",
+    "ssim",
+    "tsdf_mesh",
+]

@@ -1,0 +1,77 @@
+"""One RGB-D frame: what every dataset yields and what System.process consumes."""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+import numpy as np
+
+from glc_slam.camera import Intrinsics
+
+
+@dataclass
+class Frame:
+    index: int
+    timestamp: float  # seconds (or the frame index where a dataset has no clock)
+    rgb: np.ndarray  # (H, W, 3) float32 in [0, 1]
+    depth: np.ndarray  # (H, W) float32 metres, 0 = invalid
+    intrinsics: Intrinsics
+    world_from_cam: np.ndarray | None = None  # (4, 4) float64 ground truth, OpenCV camera
+
+    def __post_init__(self):
+        h, w = self.intrinsics.height, self.intrinsics.width
+        if self.rgb.shape != (h, w, 3) or self.rgb.dtype != np.float32:
+            raise ValueError(
+                f"frame {self.index}: rgb must be float32 ({h}, {w}, 3), "
+                f"got {self.rgb.dtype} {self.rgb.shape}"
+            )
+        if self.depth.shape != (h, w) or self.depth.dtype != np.float32:
+            raise ValueError(
+                f"frame {self.index}: depth must be float32 ({h}, {w}), "
+                f"got {self.depth.dtype} {self.depth.shape}"
+            )
+        if self.world_from_cam is not None:
+            self.world_from_cam = np.asarray(self.world_from_cam, dtype=np.float64)
+            if self.world_from_cam.shape != (4, 4):
+                raise ValueError(f"frame {self.index}: world_from_cam must be 4x4")
+
+    @property
+    def width(self) -> int:
+        return self.intrinsics.width
+
+    @property
+    def height(self) -> int:
+        return self.intrinsics.height
+
+    def resized(self, width: int, height: int) -> Frame:
+        """Colour resampled with area averaging, depth with nearest neighbour (so that no
+        depth is invented across edges); intrinsics rescaled."""
+        import cv2
+
+        if (width, height) == (self.width, self.height):
+            return self
+        rgb = cv2.resize(self.rgb, (width, height), interpolation=cv2.INTER_AREA)
+        depth = cv2.resize(self.depth, (width, height), interpolation=cv2.INTER_NEAREST)
+        return Frame(
+            self.index,
+            self.timestamp,
+            rgb.astype(np.float32),
+            depth.astype(np.float32),
+            self.intrinsics.resized(width, height),
+            self.world_from_cam,
+        )
+
+    def points_world(self) -> np.ndarray:  # (M, 3) back-projected valid depth, world frame
+        if self.world_from_cam is None:
+            raise ValueError(f"frame {self.index} has no world_from_cam")
+        return transform_points(self.world_from_cam, self.points_cam())
+
+    def points_cam(self) -> np.ndarray:  # (M, 3) back-projected valid depth, camera frame
+        v, u = np.nonzero(self.depth > 0)
+        z = self.depth[v, u].astype(np.float64)
+        k = self.intrinsics
+        return np.stack([(u - k.cx) / k.fx * z, (v - k.cy) / k.fy * z, z], -1)
+
+
+def transform_points(b_from_a: np.ndarray, points_a: np.ndarray) -> np.ndarray:
+    return points_a @ b_from_a[:3, :3].T + b_from_a[:3, 3]

@@ -1,0 +1,151 @@
+"""Evaluation against evo on cases with a known answer, metrics, and the file formats."""
+
+import shutil
+import subprocess
+import sys
+from pathlib import Path
+
+import numpy as np
+import pytest
+
+from glc_slam.evaluation import (
+    ate_rmse,
+    depth_l1,
+    lpips,
+    mesh_metrics,
+    ms_ssim,
+    plot_trajectory,
+    psnr,
+    ssim,
+    tsdf_mesh,
+)
+from glc_slam.geometry import rigid_from_quat_xyzw
+from glc_slam.io.ply import FIELDS, read_gaussians_ply, write_gaussians_ply
+from glc_slam.io.tum import read_tum, write_tum
+
+
+def _trajectory(n=60, seed=0):
+    rng = np.random.default_rng(seed)
+    poses = []
+    for k in range(n):
+        q = np.array([0.1 * np.sin(k / 7), 0.2 * np.cos(k / 9), 0.05 * k / n, 1.0])
+        poses.append(
+            rigid_from_quat_xyzw(
+                q / np.linalg.norm(q), [np.cos(k / 10), 0.1 * k / n, np.sin(k / 10)]
+            )
+        )
+    return np.stack(poses), rng
+
+
+def test_ate_known_answers():
+    gt, rng = _trajectory()
+    offset = rigid_from_quat_xyzw([0.2, -0.1, 0.3, 0.9], [1.0, -2.0, 0.5])
+    moved = offset @ gt
+    assert ate_rmse(moved, gt, align=True) < 1e-9  # a rigid transform is aligned away
+    shifted = gt.copy()
+    shifted[:, :3, 3] += [0.03, 0.0, 0.04]
+    assert ate_rmse(shifted, gt, align=False) == pytest.approx(0.05, abs=1e-12)
+    noisy = gt.copy()
+    noisy[:, :3, 3] += rng.normal(0, 0.01, size=(len(gt), 3))
+    assert 0.012 < ate_rmse(noisy, gt) < 0.02  # ~sqrt(3) * 1 cm, a little less after alignment
+
+
+def test_ate_equals_evo_ape_command(tmp_path):
+    evo_ape = shutil.which("evo_ape") or str(Path(sys.executable).parent / "evo_ape")
+    if not Path(evo_ape).exists():
+        pytest.skip("evo_ape (installed with evo) not found")
+    gt, rng = _trajectory(80, 1)
+    est = rigid_from_quat_xyzw([0, 0, 0.1, 1], [0.5, 0, 0]) @ gt
+    est[:, :3, 3] += rng.normal(0, 0.02, size=(80, 3))
+    stamps = np.arange(80, dtype=float)
+    write_tum(tmp_path / "gt.txt", stamps, gt)
+    write_tum(tmp_path / "est.txt", stamps, est)
+    out = subprocess.run(
+        [evo_ape, "tum", str(tmp_path / "gt.txt"), str(tmp_path / "est.txt"), "-a"],
+        capture_output=True,
+        text=True,
+        check=True,
+    ).stdout
+    rmse = float(
+        next(line.split()[1] for line in out.splitlines() if line.strip().startswith("rmse"))
+    )
+    assert ate_rmse(est, gt) == pytest.approx(rmse, rel=1e-5)
+
+
+def test_tum_files_as_evo_expects(tmp_path):
+    gt, _ = _trajectory(5)
+    write_tum(tmp_path / "t.txt", np.arange(5) * 0.1, gt)
+    lines = (tmp_path / "t.txt").read_text().splitlines()
+    assert all(len(line.split(" ")) == 8 and not line.endswith(" ") for line in lines)
+    stamps, poses = read_tum(tmp_path / "t.txt")
+    assert np.allclose(poses, gt, atol=1e-8) and np.allclose(stamps, np.arange(5) * 0.1)
+    from evo.tools import file_interface
+
+    traj = file_interface.read_tum_trajectory_file(str(tmp_path / "t.txt"))
+    assert np.allclose(np.stack(traj.poses_se3), gt, atol=1e-8)
+
+
+def test_trajectory_plot(tmp_path):
+    gt, rng = _trajectory()
+    est = gt.copy()
+    est[:, :3, 3] += rng.normal(0, 0.02, size=(len(gt), 3))
+    path = plot_trajectory(tmp_path / "traj.png", est, gt, loops=[(0, 50)])
+    assert path.stat().st_size > 10_000
+
+
+def test_rendering_metrics():
+    rng = np.random.default_rng(0)
+    image = rng.random((180, 200, 3)).astype(np.float32)
+    assert psnr(np.clip(image + 0.1, 0, 2), image) == pytest.approx(20.0)
+    assert ssim(image, image) == pytest.approx(1.0, abs=1e-6)
+    mild = ssim(np.clip(image + rng.normal(0, 0.05, image.shape), 0, 1), image)
+    strong = ssim(np.clip(image + rng.normal(0, 0.3, image.shape), 0, 1), image)
+    assert 1.0 > mild > strong
+    assert ms_ssim(image, image) == pytest.approx(1.0, abs=1e-5)
+    value = lpips(image, image)
+    assert value is None or value < 1e-3  # unavailable without local weights, never invented
+    depth = np.full((10, 10), 2.0)
+    observed = depth.copy()
+    observed[0] = 0  # invalid pixels do not count
+    assert depth_l1(depth + 0.05, observed) == pytest.approx(0.05)
+
+
+def test_mesh_metrics_on_known_offsets():
+    from glc_slam.datasets.synthetic import _Scene
+
+    vertices, faces = _Scene(0).mesh()
+    same = mesh_metrics(vertices, faces, vertices, faces, threshold=0.05, samples=100_000)
+    assert same["f1"] > 0.95 and same["accuracy"] < 0.02
+    moved = mesh_metrics(
+        vertices + [0.1, 0, 0], faces, vertices, faces, threshold=0.01, samples=50_000
+    )
+    assert moved["f1"] < 0.3 and moved["accuracy"] > 0.02
+
+
+def test_tsdf_mesh_without_open3d_says_so():
+    try:
+        import open3d  # noqa: F401
+    except ImportError:
+        with pytest.raises(RuntimeError, match="needs Open3D"):
+            tsdf_mesh([], [])
+    else:
+        pytest.skip("Open3D is installed; the meshing path is exercised elsewhere")
+
+
+def test_gaussian_ply_round_trip_and_header(tmp_path):
+    rng = np.random.default_rng(0)
+    n = 50
+    arrays = dict(
+        means=rng.normal(size=(n, 3)),
+        quats_wxyz=rng.normal(size=(n, 4)),
+        log_scales=rng.normal(size=(n, 3)),
+        opacity_logits=rng.normal(size=(n, 1)),
+        colors=rng.random((n, 3)),
+    )
+    path = write_gaussians_ply(tmp_path / "g.ply", **arrays)
+    header = path.read_bytes().split(b"end_header\n")[0].decode().splitlines()
+    assert header[:3] == ["ply", "format binary_little_endian 1.0", f"element vertex {n}"]
+    assert [line.split()[-1] for line in header[3:]] == list(FIELDS)
+    back = read_gaussians_ply(path)
+    for key, value in arrays.items():
+        assert np.allclose(back[key], value, atol=1e-6), key
