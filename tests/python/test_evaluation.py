@@ -122,14 +122,21 @@ def test_mesh_metrics_on_known_offsets():
     assert moved["f1"] < 0.3 and moved["accuracy"] > 0.02
 
 
-def test_tsdf_mesh_without_open3d_says_so():
-    try:
-        import open3d  # noqa: F401
-    except ImportError:
-        with pytest.raises(RuntimeError, match="needs Open3D"):
-            tsdf_mesh([], [])
-    else:
-        pytest.skip("Open3D is installed; the meshing path is exercised elsewhere")
+def test_tsdf_mesh_of_the_synthetic_room_matches_its_ground_truth():
+    from glc_slam import datasets
+
+    seq = datasets.Synthetic(seed=0, width=160, height=120, num_frames=40)
+    frames = [seq[i] for i in range(0, 40, 2)]
+    vertices, faces = tsdf_mesh(frames, [f.world_from_cam for f in frames], voxel_size=0.02)
+    gt_vertices, gt_faces = seq.mesh()
+    # The frames see about a third of the room, so completion/recall are low by design; score
+    # accuracy (reconstruction -> truth) and precision. Measured: 2.1 cm and 0.82 at 3 cm
+    # (2 cm voxels, 160x120 depth, residual errors at object silhouettes).
+    metrics = mesh_metrics(vertices, faces, gt_vertices, gt_faces, threshold=0.03, samples=100_000)
+    assert metrics["accuracy"] < 0.03
+    assert metrics["precision"] > 0.75
+    with pytest.raises(ValueError, match="one pose per frame"):
+        tsdf_mesh(frames, [])
 
 
 def test_gaussian_ply_round_trip_and_header(tmp_path):
