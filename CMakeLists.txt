@@ -104,6 +104,8 @@ if(SKBUILD)
   endif()
   target_link_libraries(_core PRIVATE glc_core)
   install(TARGETS _core LIBRARY DESTINATION glc_slam)
+  # The YAML configs travel inside the package, so that `glc-slam run` finds them anywhere.
+  install(DIRECTORY configs/ DESTINATION glc_slam/configs)
 endif()
 
 # --- C++ tests ---

@@ -87,8 +87,8 @@ void BindPoseGraph(py::module_& m) {
            [](const PoseGraph& g) {
              py::list edges;
              for (const auto& e : g.Edges())
-               edges.append(py::make_tuple(e.i, e.j, RigidTuple(e.i_from_j), e.information,
-                                           e.robust));
+               edges.append(
+                   py::make_tuple(e.i, e.j, RigidTuple(e.i_from_j), e.information, e.robust));
              return edges;
            })
       .def("cost", &PoseGraph::Cost)

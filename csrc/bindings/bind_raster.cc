@@ -46,7 +46,7 @@ Camera<float> MakeCamera(uintptr_t cam_from_world, const std::array<float, 4>& f
 
 void BindRaster(py::module_& m) {
   py::class_<ForwardState<float>>(m, "RasterStateF32",
-                                   "What a CPU forward pass keeps for its backward pass.")
+                                  "What a CPU forward pass keeps for its backward pass.")
       .def_property_readonly("instances", &ForwardState<float>::Instances,
                              "Gaussian-tile pairs that were blended.");
 
@@ -54,9 +54,9 @@ void BindRaster(py::module_& m) {
       "raster_forward_cpu",
       [](uintptr_t means, uintptr_t quats_wxyz, uintptr_t log_scales, uintptr_t opacity_logits,
          uintptr_t colors, int64_t count, uintptr_t cam_from_world,
-         std::array<float, 4> fx_fy_cx_cy, int width, int height,
-         std::array<float, 3> background, uintptr_t out_color, uintptr_t out_depth,
-         uintptr_t out_depth_sq, uintptr_t out_alpha, int num_threads) {
+         std::array<float, 4> fx_fy_cx_cy, int width, int height, std::array<float, 3> background,
+         uintptr_t out_color, uintptr_t out_depth, uintptr_t out_depth_sq, uintptr_t out_alpha,
+         int num_threads) {
         raster::Images<float> out{Ptr<float>(out_color), Ptr<float>(out_depth),
                                   Ptr<float>(out_depth_sq), Ptr<float>(out_alpha)};
         raster::Options options;
@@ -77,10 +77,9 @@ void BindRaster(py::module_& m) {
          uintptr_t out_quats_wxyz, uintptr_t out_log_scales, uintptr_t out_opacity_logits,
          uintptr_t out_colors, uintptr_t out_cam_from_world, uintptr_t out_background,
          int num_threads) {
-        raster::ImageGrads<float> grad_images{Ptr<const float>(grad_color),
-                                              Ptr<const float>(grad_depth),
-                                              Ptr<const float>(grad_depth_sq),
-                                              Ptr<const float>(grad_alpha)};
+        raster::ImageGrads<float> grad_images{
+            Ptr<const float>(grad_color), Ptr<const float>(grad_depth),
+            Ptr<const float>(grad_depth_sq), Ptr<const float>(grad_alpha)};
         raster::Grads<float> grads;
         grads.means = Ptr<float>(out_means);
         grads.quats_wxyz = Ptr<float>(out_quats_wxyz);
@@ -92,8 +91,7 @@ void BindRaster(py::module_& m) {
         raster::Options options;
         options.num_threads = num_threads;
         raster::BackwardCpu(state,
-                            Gaussians(means, quats_wxyz, log_scales, opacity_logits, colors,
-                                      count),
+                            Gaussians(means, quats_wxyz, log_scales, opacity_logits, colors, count),
                             background.data(), grad_images, grads, options);
       },
       py::call_guard<py::gil_scoped_release>());
@@ -105,8 +103,7 @@ void BindRaster(py::module_& m) {
          int height, uintptr_t observed_depth, uintptr_t out_total_weight,
          uintptr_t out_dominated_pixels, uintptr_t out_depth_error_sum,
          uintptr_t out_dominated_valid, int num_threads) {
-        raster::Stats<float> out{Ptr<float>(out_total_weight),
-                                 Ptr<int32_t>(out_dominated_pixels),
+        raster::Stats<float> out{Ptr<float>(out_total_weight), Ptr<int32_t>(out_dominated_pixels),
                                  Ptr<float>(out_depth_error_sum),
                                  Ptr<int32_t>(out_dominated_valid)};
         raster::Options options;

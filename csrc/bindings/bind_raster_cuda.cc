@@ -43,8 +43,7 @@ raster::GaussianParams<float> Gaussians(const std::array<uintptr_t, 5>& ptrs, in
   return g;
 }
 
-raster::Camera<float> Intrinsics(const std::array<float, 4>& fx_fy_cx_cy, int width,
-                                 int height) {
+raster::Camera<float> Intrinsics(const std::array<float, 4>& fx_fy_cx_cy, int width, int height) {
   const float identity[16] = {1, 0, 0, 0, 0, 1, 0, 0, 0, 0, 1, 0, 0, 0, 0, 1};
   return raster::MakeCamera(identity, fx_fy_cx_cy[0], fx_fy_cx_cy[1], fx_fy_cx_cy[2],
                             fx_fy_cx_cy[3], width, height);
@@ -66,18 +65,17 @@ void BindRasterCuda(py::module_& m) {
         raster::ValidateCamera(camera);
         raster::Images<float> out{Ptr<float>(images[0]), Ptr<float>(images[1]),
                                   Ptr<float>(images[2]), Ptr<float>(images[3])};
-        return raster::cuda::ForwardCuda(Gaussians(gaussians, count), camera,
-                                         Ptr<const float>(cam_from_world),
-                                         Ptr<const float>(background), out,
-                                         WrapAllocator(allocate), stream);
+        return raster::cuda::ForwardCuda(
+            Gaussians(gaussians, count), camera, Ptr<const float>(cam_from_world),
+            Ptr<const float>(background), out, WrapAllocator(allocate), stream);
       },
       py::call_guard<py::gil_scoped_release>());
 
   m.def(
       "raster_backward_cuda",
-      [](const ForwardStateCuda& state, std::array<uintptr_t, 5> gaussians,
-         uintptr_t background, std::array<uintptr_t, 4> grad_images,
-         std::array<uintptr_t, 7> grads_out, const py::function& allocate, uintptr_t stream) {
+      [](const ForwardStateCuda& state, std::array<uintptr_t, 5> gaussians, uintptr_t background,
+         std::array<uintptr_t, 4> grad_images, std::array<uintptr_t, 7> grads_out,
+         const py::function& allocate, uintptr_t stream) {
         raster::ImageGrads<float> upstream{
             Ptr<const float>(grad_images[0]), Ptr<const float>(grad_images[1]),
             Ptr<const float>(grad_images[2]), Ptr<const float>(grad_images[3])};
@@ -101,9 +99,8 @@ void BindRasterCuda(py::module_& m) {
         raster::Stats<float> out{Ptr<float>(stats_out[0]), Ptr<int32_t>(stats_out[1]),
                                  Ptr<float>(stats_out[2]), Ptr<int32_t>(stats_out[3])};
         raster::cuda::StatsCuda(Gaussians(gaussians, count), camera,
-                                Ptr<const float>(cam_from_world),
-                                Ptr<const float>(observed_depth), out, WrapAllocator(allocate),
-                                stream);
+                                Ptr<const float>(cam_from_world), Ptr<const float>(observed_depth),
+                                out, WrapAllocator(allocate), stream);
       },
       py::call_guard<py::gil_scoped_release>());
 }

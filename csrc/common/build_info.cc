@@ -1,8 +1,9 @@
 #include "common/build_info.h"
 
-#include <Eigen/Core>
 #include <ceres/ceres.h>
 #include <ceres/version.h>
+
+#include <Eigen/Core>
 
 namespace glc {
 namespace {
@@ -18,7 +19,7 @@ bool CeresOptionsValid() {
 }  // namespace
 
 #if GLC_WITH_CUDA
-int CudaDeviceCountImpl();       // cuda_info.cu
+int CudaDeviceCountImpl();         // cuda_info.cu
 std::string CudaRuntimeVersion();  // cuda_info.cu
 #endif
 
@@ -39,8 +40,7 @@ BuildInfo GetBuildInfo() {
   info.cuda_runtime_version = CudaRuntimeVersion();
 #endif
   info.ceres_version = CeresOptionsValid() ? CERES_VERSION_STRING : "unusable";
-  info.ceres_suitesparse =
-      ceres::IsSparseLinearAlgebraLibraryTypeAvailable(ceres::SUITE_SPARSE);
+  info.ceres_suitesparse = ceres::IsSparseLinearAlgebraLibraryTypeAvailable(ceres::SUITE_SPARSE);
   info.eigen_version = std::to_string(EIGEN_WORLD_VERSION) + "." +
                        std::to_string(EIGEN_MAJOR_VERSION) + "." +
                        std::to_string(EIGEN_MINOR_VERSION);

@@ -8,7 +8,7 @@ namespace glc {
 struct BuildInfo {
   std::string version;
   bool cuda_compiled = false;
-  std::string cuda_architectures;  // CMAKE_CUDA_ARCHITECTURES, empty without CUDA
+  std::string cuda_architectures;    // CMAKE_CUDA_ARCHITECTURES, empty without CUDA
   std::string cuda_runtime_version;  // e.g. "13.0", empty without CUDA
   std::string ceres_version;
   bool ceres_suitesparse = false;  // Ceres can use SuiteSparse (SPARSE_NORMAL_CHOLESKY)

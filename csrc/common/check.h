@@ -18,7 +18,7 @@ template <typename... Parts>
 }  // namespace glc
 
 // GLC_CHECK_ARG(condition, "message parts", ...) throws when the condition is false.
-#define GLC_CHECK_ARG(condition, ...)                  \
-  do {                                                 \
+#define GLC_CHECK_ARG(condition, ...)                         \
+  do {                                                        \
     if (!(condition)) glc::ThrowInvalidArgument(__VA_ARGS__); \
   } while (false)

@@ -43,15 +43,14 @@ void PoseGraph::AddEdge(const Edge& edge) {
   const Information& info = edge.information;
   GLC_CHECK_ARG(info.allFinite(), "edge (", edge.i, ", ", edge.j, "): information is not finite");
   const double scale = std::max(1.0, info.cwiseAbs().maxCoeff());
-  GLC_CHECK_ARG((info - info.transpose()).cwiseAbs().maxCoeff() <= 1e-9 * scale, "edge (",
-                edge.i, ", ", edge.j, "): information is not symmetric");
-  const double min_eigenvalue = Eigen::SelfAdjointEigenSolver<Information>(info,
-                                                                           Eigen::EigenvaluesOnly)
-                                    .eigenvalues()
-                                    .minCoeff();
+  GLC_CHECK_ARG((info - info.transpose()).cwiseAbs().maxCoeff() <= 1e-9 * scale, "edge (", edge.i,
+                ", ", edge.j, "): information is not symmetric");
+  const double min_eigenvalue =
+      Eigen::SelfAdjointEigenSolver<Information>(info, Eigen::EigenvaluesOnly)
+          .eigenvalues()
+          .minCoeff();
   GLC_CHECK_ARG(min_eigenvalue >= -1e-9 * scale, "edge (", edge.i, ", ", edge.j,
-                "): information is not positive semi-definite (eigenvalue ", min_eigenvalue,
-                ")");
+                "): information is not positive semi-definite (eigenvalue ", min_eigenvalue, ")");
   Edge stored = edge;
   stored.i_from_j.q.normalize();
   edges_.push_back(stored);
@@ -147,8 +146,7 @@ Summary PoseGraph::Optimize(const Options& options) {
   ceres::Solver::Summary result;
   const auto start = std::chrono::steady_clock::now();
   ceres::Solve(solver, &problem, &result);
-  summary.time_s =
-      std::chrono::duration<double>(std::chrono::steady_clock::now() - start).count();
+  summary.time_s = std::chrono::duration<double>(std::chrono::steady_clock::now() - start).count();
   summary.iterations = static_cast<int>(result.iterations.size()) - 1;
   summary.initial_cost = result.initial_cost;
   summary.final_cost = result.final_cost;

@@ -60,11 +60,11 @@ struct Grads {
 // Per-Gaussian statistics of one view (no gradients).
 template <typename T>
 struct Stats {
-  T* total_weight = nullptr;              // (N,)  sum over pixels of w_i
-  int32_t* dominated_pixels = nullptr;    // (N,)  pixels where w_i is the largest weight
-  T* depth_error_sum = nullptr;           // (N,)  sum over dominated pixels with D > 0 of
-                                          //       w_i (D - Z_i)^2  (numerator of Eq. 5)
-  int32_t* dominated_valid = nullptr;     // (N,)  dominated pixels with D > 0
+  T* total_weight = nullptr;            // (N,)  sum over pixels of w_i
+  int32_t* dominated_pixels = nullptr;  // (N,)  pixels where w_i is the largest weight
+  T* depth_error_sum = nullptr;         // (N,)  sum over dominated pixels with D > 0 of
+                                        //       w_i (D - Z_i)^2  (numerator of Eq. 5)
+  int32_t* dominated_valid = nullptr;   // (N,)  dominated pixels with D > 0
 };
 
 struct Options {
@@ -77,19 +77,18 @@ struct Options {
 template <typename T>
 struct ForwardState {
   Camera<T> camera;
-  std::vector<Projected<T>> projected;   // (N,)
-  std::vector<int64_t> tile_offsets;     // (tiles + 1,) start of each tile's list
-  std::vector<int32_t> tile_gaussians;   // (instances,) Gaussian ids, tile-major, Z order
-  std::vector<T> final_transmittance;    // (H, W)
-  std::vector<int32_t> list_end;         // (H, W) entries of the tile list walked (exclusive)
+  std::vector<Projected<T>> projected;  // (N,)
+  std::vector<int64_t> tile_offsets;    // (tiles + 1,) start of each tile's list
+  std::vector<int32_t> tile_gaussians;  // (instances,) Gaussian ids, tile-major, Z order
+  std::vector<T> final_transmittance;   // (H, W)
+  std::vector<int32_t> list_end;        // (H, W) entries of the tile list walked (exclusive)
 
   int64_t Instances() const { return static_cast<int64_t>(tile_gaussians.size()); }
 };
 
 // A camera from a row-major 4x4 cam_from_world (its last row is ignored) and pinhole K.
 template <typename T>
-Camera<T> MakeCamera(const T* cam_from_world_4x4, T fx, T fy, T cx, T cy, int width,
-                     int height) {
+Camera<T> MakeCamera(const T* cam_from_world_4x4, T fx, T fy, T cx, T cy, int width, int height) {
   Camera<T> camera;
   for (int k = 0; k < 12; ++k) camera.cam_from_world[k] = cam_from_world_4x4[k];
   camera.fx = fx;
@@ -113,12 +112,12 @@ std::unique_ptr<ForwardState<T>> ForwardCpu(const GaussianParams<T>& gaussians,
 
 template <typename T>
 void BackwardCpu(const ForwardState<T>& state, const GaussianParams<T>& gaussians,
-                 const T background[3], const ImageGrads<T>& grad_images,
-                 const Grads<T>& grads, const Options& options);
+                 const T background[3], const ImageGrads<T>& grad_images, const Grads<T>& grads,
+                 const Options& options);
 
 // observed_depth (H, W) may be null; depth_error_sum and dominated_valid are then zero.
 template <typename T>
-void StatsCpu(const GaussianParams<T>& gaussians, const Camera<T>& camera,
-              const T* observed_depth, const Stats<T>& out, const Options& options);
+void StatsCpu(const GaussianParams<T>& gaussians, const Camera<T>& camera, const T* observed_depth,
+              const Stats<T>& out, const Options& options);
 
 }  // namespace glc::raster

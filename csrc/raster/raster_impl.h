@@ -10,7 +10,10 @@
 //     R              = rotation of quat_wxyz / |quat_wxyz|
 //     Sigma          = R S S^T R^T,                 S = diag(s)
 //     p_cam (X,Y,Z)  = W mean + t,                  cam_from_world = [W t; 0 1]
-//     culled when Z < 0.01 m (kNearPlane) or when any projected quantity is not finite
+//     culled when Z < 0.01 m (kNearPlane), when the mean lies outside the view frustum widened
+//       by 30 % (|X/Z| > 1.3 max(cx + 0.5, W - 0.5 - cx) / fx, likewise for Y/Z with fy, cy, H;
+//       without it a splat just in front of the camera plane but far off-axis projects to an
+//       ellipse that covers the whole image), or when any projected quantity is not finite
 //     J              = [fx/Z, 0, -fx X/Z^2; 0, fy/Z, -fy Y/Z^2]     (pinhole Jacobian at p_cam)
 //     Sigma_2d       = J W Sigma W^T J^T + 0.3 I   (EWA splatting with a low-pass filter)
 //     conic          = Sigma_2d^-1 = [a b; b c]
@@ -47,6 +50,7 @@ inline constexpr double kAlphaMax = 0.99;
 inline constexpr double kAlphaMin = 1.0 / 255.0;
 inline constexpr double kTransmittanceMin = 1e-4;
 inline constexpr double kExtentSigmas = 3.0;
+inline constexpr double kFrustumMargin = 1.3;
 
 // Pinhole camera. cam_from_world is row-major 3x4 [W | t] (the last row of the 4x4 is 0 0 0 1).
 template <typename T>
@@ -63,10 +67,11 @@ struct Camera {
 // the Gaussian is visible iff it is non-empty.
 template <typename T>
 struct Projected {
-  T u, v;           // mean_2d, pixels
-  T a, b, c;        // conic [a b; b c]
-  T depth;          // Z of the mean in the camera frame, metres
-  T opacity;        // sigmoid(opacity_logit)
+  T u, v;         // mean_2d, pixels
+  T a, b, c;      // conic [a b; b c]
+  T depth;        // Z of the mean in the camera frame, metres
+  T opacity;      // sigmoid(opacity_logit)
+  T power_floor;  // log(1/255 / opacity): where power is below it, alpha < 1/255 (no exp)
   int32_t tile_min_x, tile_min_y, tile_max_x, tile_max_y;
 
   GLC_HOST_DEVICE bool Visible() const {
@@ -92,6 +97,8 @@ GLC_HOST_DEVICE double Exp(double x) { return exp(x); }
 GLC_HOST_DEVICE float Sqrt(float x) { return sqrtf(x); }
 GLC_HOST_DEVICE double Sqrt(double x) { return sqrt(x); }
 GLC_HOST_DEVICE float Floor(float x) { return floorf(x); }
+GLC_HOST_DEVICE float Log(float x) { return logf(x); }
+GLC_HOST_DEVICE double Log(double x) { return log(x); }
 GLC_HOST_DEVICE double Floor(double x) { return floor(x); }
 
 template <typename T>
@@ -173,6 +180,18 @@ GLC_HOST_DEVICE Projected<T> ProjectGaussian(const T mean[3], const T quat_wxyz[
   const T Y = P[4] * mean[0] + P[5] * mean[1] + P[6] * mean[2] + P[7];
   const T Z = P[8] * mean[0] + P[9] * mean[1] + P[10] * mean[2] + P[11];
   if (!(Z >= T(kNearPlane)) || !IsFinite(X) || !IsFinite(Y) || !IsFinite(Z)) return out;
+  const T half_w = cam.cx + T(0.5) > T(cam.width) - T(0.5) - cam.cx
+                       ? cam.cx + T(0.5)
+                       : T(cam.width) - T(0.5) - cam.cx;
+  const T half_h = cam.cy + T(0.5) > T(cam.height) - T(0.5) - cam.cy
+                       ? cam.cy + T(0.5)
+                       : T(cam.height) - T(0.5) - cam.cy;
+  const T x_over_z = X / Z, y_over_z = Y / Z;
+  if (!(x_over_z * cam.fx <= T(kFrustumMargin) * half_w &&
+        -x_over_z * cam.fx <= T(kFrustumMargin) * half_w) ||
+      !(y_over_z * cam.fy <= T(kFrustumMargin) * half_h &&
+        -y_over_z * cam.fy <= T(kFrustumMargin) * half_h))
+    return out;
 
   const T qnorm = Sqrt(quat_wxyz[0] * quat_wxyz[0] + quat_wxyz[1] * quat_wxyz[1] +
                        quat_wxyz[2] * quat_wxyz[2] + quat_wxyz[3] * quat_wxyz[3]);
@@ -204,7 +223,8 @@ GLC_HOST_DEVICE Projected<T> ProjectGaussian(const T mean[3], const T quat_wxyz[
   out.c = S2[0][0] / det;
   out.depth = Z;
   out.opacity = Sigmoid(opacity_logit);
-  if (!IsFinite(out.u) || !IsFinite(out.v) || !IsFinite(out.opacity)) return out;
+  if (!IsFinite(out.u) || !IsFinite(out.v) || !(out.opacity > T(0))) return out;
+  out.power_floor = Log(T(kAlphaMin) / out.opacity);
 
   const T mid = T(0.5) * (S2[0][0] + S2[1][1]);
   const T disc = mid * mid - det;
@@ -229,7 +249,8 @@ GLC_HOST_DEVICE T PixelAlpha(const Projected<T>& g, T px, T py, T* power_out, bo
   const T power = T(-0.5) * (g.a * dx * dx + g.c * dy * dy) - g.b * dx * dy;
   *power_out = power;
   *clamped = false;
-  if (power > T(0)) return T(0);
+  // The early-out only skips work: a Gaussian that passes it still meets the exact test.
+  if (power > T(0) || power < g.power_floor) return T(0);
   T alpha = g.opacity * Exp(power);
   if (alpha > T(kAlphaMax)) {
     alpha = T(kAlphaMax);
@@ -286,10 +307,9 @@ GLC_HOST_DEVICE void PixelAlphaBackward(const Projected<T>& g, T px, T py, T alp
 template <typename T>
 GLC_HOST_DEVICE void ProjectGaussianBackward(const T mean[3], const T quat_wxyz[4],
                                              const T log_scale[3], const Camera<T>& cam,
-                                             const Projected<T>& proj,
-                                             const ProjectedGrad<T>& G, T d_mean[3],
-                                             T d_quat[4], T d_log_scale[3], T* d_opacity_logit,
-                                             T d_W[3][3], T d_t[3]) {
+                                             const Projected<T>& proj, const ProjectedGrad<T>& G,
+                                             T d_mean[3], T d_quat[4], T d_log_scale[3],
+                                             T* d_opacity_logit, T d_W[3][3], T d_t[3]) {
   const T* P = cam.cam_from_world;
   const T W[3][3] = {{P[0], P[1], P[2]}, {P[4], P[5], P[6]}, {P[8], P[9], P[10]}};
   const T X = P[0] * mean[0] + P[1] * mean[1] + P[2] * mean[2] + P[3];
@@ -372,8 +392,8 @@ GLC_HOST_DEVICE void ProjectGaussianBackward(const T mean[3], const T quat_wxyz[
   }
   // R -> unit quaternion -> quaternion.
   const T w = q[0], x = q[1], y = q[2], z = q[3];
-  const T gw = 2 * (-z * G_R[0][1] + y * G_R[0][2] + z * G_R[1][0] - x * G_R[1][2] -
-                    y * G_R[2][0] + x * G_R[2][1]);
+  const T gw = 2 * (-z * G_R[0][1] + y * G_R[0][2] + z * G_R[1][0] - x * G_R[1][2] - y * G_R[2][0] +
+                    x * G_R[2][1]);
   const T gx = 2 * (y * G_R[0][1] + z * G_R[0][2] + y * G_R[1][0] - 2 * x * G_R[1][1] -
                     w * G_R[1][2] + z * G_R[2][0] + w * G_R[2][1] - 2 * x * G_R[2][2]);
   const T gy = 2 * (-2 * y * G_R[0][0] + x * G_R[0][1] + w * G_R[0][2] + x * G_R[1][0] +

@@ -22,4 +22,27 @@ def has_cuda() -> bool:
     return "cuda" in render.available_backends() and _core.cuda_device_count() > 0
 
 
-__all__ = ["Frame", "Intrinsics", "__version__", "build_info", "has_cuda", "render"]
+__all__ = [
+    "Frame",
+    "Intrinsics",
+    "System",
+    "SystemConfig",
+    "__version__",
+    "build_info",
+    "has_cuda",
+    "render",
+]
+
+
+def __getattr__(name: str):
+    # System and SystemConfig pull in the SLAM stack (YAML, SciPy, ...); load them on first
+    # use so that the rasterizer alone imports with torch and numpy only.
+    if name == "System":
+        from glc_slam.system import System
+
+        return System
+    if name == "SystemConfig":
+        from glc_slam.config import SystemConfig
+
+        return SystemConfig
+    raise AttributeError(f"module 'glc_slam' has no attribute {name!r}")

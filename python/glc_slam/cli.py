@@ -36,6 +36,29 @@ def _synth(args: argparse.Namespace) -> int:
     return 0
 
 
+def _run(args: argparse.Namespace) -> int:
+    from glc_slam.config import SystemConfig
+    from glc_slam.run import default_config_path, run
+
+    overrides = list(args.overrides)
+    if args.config and "=" in args.config and not args.config.endswith((".yaml", ".yml")):
+        overrides.insert(0, args.config)  # `glc-slam run key=value`: no config file given
+        args.config = None
+    path = Path(args.config) if args.config else default_config_path()
+    if args.data:
+        overrides.append(f"data.path={args.data}")
+    if args.device:
+        overrides.append(f"device={args.device}")
+    config = SystemConfig.from_yaml(path, overrides)
+    out = Path(args.out or config.output)
+    metrics = run(config, out)
+    summary = f"{metrics['frames']} frames at {metrics['fps']:.2f} fps"
+    if "ate_rmse_m" in metrics:
+        summary += f", ATE RMSE {metrics['ate_rmse_m'] * 100:.2f} cm"
+    print(f"{summary}; wrote {out}/ (trajectory.txt, metrics.json, map.ply, trajectory.png)")
+    return 0
+
+
 def _info(_: argparse.Namespace) -> int:
     from glc_slam import build_info
 
@@ -53,6 +76,13 @@ def main(argv: list[str] | None = None) -> int:
     demo.add_argument("--gaussians", type=int, default=20000)
     demo.add_argument("--repeats", type=int, default=3)
     demo.set_defaults(func=_demo)
+    run = sub.add_parser("run", help="run SLAM on a sequence (default: the synthetic loop)")
+    run.add_argument("config", nargs="?", help="YAML config (default: configs/synthetic.yaml)")
+    run.add_argument("overrides", nargs="*", help="section.key=value overrides")
+    run.add_argument("--data", help="dataset folder (sets data.path)")
+    run.add_argument("--out", help="output folder (default: the config's output)")
+    run.add_argument("--device", choices=("cpu", "cuda", "auto"))
+    run.set_defaults(func=_run)
     synth = sub.add_parser("synth", help="write the synthetic loop sequence as a folder")
     synth.add_argument("--out", required=True, help="output folder")
     synth.add_argument("--seed", type=int, default=0)

@@ -87,3 +87,53 @@ def rigid_from_quat_xyzw(quat_xyzw, translation) -> np.ndarray:  # -> (4, 4)
     T[:3, :3] = rotation_from_quat_xyzw(quat_xyzw)
     T[:3, 3] = translation
     return T
+
+
+def quat_wxyz_from_rotations(R: np.ndarray) -> np.ndarray:  # (M, 3, 3) -> (M, 4)
+    """Vectorised rotation -> unit quaternion (w >= 0), by the same largest-component rule."""
+    R = np.asarray(R, dtype=np.float64)
+    m = len(R)
+    trace = R[:, 0, 0] + R[:, 1, 1] + R[:, 2, 2]
+    diag = np.stack([trace, R[:, 0, 0], R[:, 1, 1], R[:, 2, 2]], 1)
+    k = np.argmax(diag, axis=1)
+    q = np.empty((m, 4))
+    s = np.sqrt(np.maximum(1.0 + 2 * diag[np.arange(m), k] - trace, 1e-12)) * 2  # = 4 * comp
+    c0, c1, c2, c3 = k == 0, k == 1, k == 2, k == 3
+    q[c0] = np.stack(
+        [
+            s[c0] / 4,
+            (R[c0, 2, 1] - R[c0, 1, 2]) / s[c0],
+            (R[c0, 0, 2] - R[c0, 2, 0]) / s[c0],
+            (R[c0, 1, 0] - R[c0, 0, 1]) / s[c0],
+        ],
+        1,
+    )
+    q[c1] = np.stack(
+        [
+            (R[c1, 2, 1] - R[c1, 1, 2]) / s[c1],
+            s[c1] / 4,
+            (R[c1, 0, 1] + R[c1, 1, 0]) / s[c1],
+            (R[c1, 0, 2] + R[c1, 2, 0]) / s[c1],
+        ],
+        1,
+    )
+    q[c2] = np.stack(
+        [
+            (R[c2, 0, 2] - R[c2, 2, 0]) / s[c2],
+            (R[c2, 0, 1] + R[c2, 1, 0]) / s[c2],
+            s[c2] / 4,
+            (R[c2, 1, 2] + R[c2, 2, 1]) / s[c2],
+        ],
+        1,
+    )
+    q[c3] = np.stack(
+        [
+            (R[c3, 1, 0] - R[c3, 0, 1]) / s[c3],
+            (R[c3, 0, 2] + R[c3, 2, 0]) / s[c3],
+            (R[c3, 1, 2] + R[c3, 2, 1]) / s[c3],
+            s[c3] / 4,
+        ],
+        1,
+    )
+    q /= np.linalg.norm(q, axis=1, keepdims=True)
+    return np.where(q[:, :1] < 0, -q, q)

@@ -64,12 +64,12 @@ TEST_P(CpuGradient, AllInputsMatchCentralDifferences) {
   ASSERT_GT(base.state->Instances(), 0);
 
   const int n = 6;
-  std::vector<double> g_means(3 * n), g_quats(4 * n), g_scales(3 * n), g_logits(n),
-      g_colors(3 * n), g_pose(16), g_background(3);
-  Grads<double> grads{g_means.data(),  g_quats.data(),  g_scales.data(),  g_logits.data(),
-                      g_colors.data(), g_pose.data(),   g_background.data()};
-  ImageGrads<double> upstream{weights.color.data(), weights.depth.data(),
-                              weights.depth_sq.data(), weights.alpha.data()};
+  std::vector<double> g_means(3 * n), g_quats(4 * n), g_scales(3 * n), g_logits(n), g_colors(3 * n),
+      g_pose(16), g_background(3);
+  Grads<double> grads{g_means.data(),  g_quats.data(), g_scales.data(),    g_logits.data(),
+                      g_colors.data(), g_pose.data(),  g_background.data()};
+  ImageGrads<double> upstream{weights.color.data(), weights.depth.data(), weights.depth_sq.data(),
+                              weights.alpha.data()};
   Options options;
   options.num_threads = 2;
   BackwardCpu(*base.state, scene.Params(), scene.background, upstream, grads, options);
@@ -88,8 +88,8 @@ TEST_P(CpuGradient, AllInputsMatchCentralDifferences) {
                    const char* name) {
     for (size_t k = 0; k < params.size(); ++k) {
       const double expected = numeric(&params[k]);
-      EXPECT_NEAR(analytic[k], expected, 1e-5 * (1 + std::abs(expected))) << name << "[" << k
-                                                                           << "]";
+      EXPECT_NEAR(analytic[k], expected, 1e-5 * (1 + std::abs(expected)))
+          << name << "[" << k << "]";
     }
   };
   check(scene.means, g_means, "means");
@@ -115,8 +115,8 @@ TEST(CpuForward, PoseOnlyModeGivesTheSamePoseGradient) {
   const int pixels = scene.camera.width * scene.camera.height;
   const LossWeights weights(pixels, 9);
   const Rendered base = Render(scene);
-  ImageGrads<double> upstream{weights.color.data(), weights.depth.data(),
-                              weights.depth_sq.data(), weights.alpha.data()};
+  ImageGrads<double> upstream{weights.color.data(), weights.depth.data(), weights.depth_sq.data(),
+                              weights.alpha.data()};
   std::vector<double> full_pose(16), pose_only(16), g_means(60);
   Grads<double> full;
   full.means = g_means.data();

@@ -31,8 +31,8 @@ template <typename T>
 Camera<T> TestCamera(int width, int height) {
   const T c = std::cos(T(0.1)), s = std::sin(T(0.1));
   const T pose[16] = {c, 0, s, T(0.05), 0, 1, 0, T(-0.02), -s, 0, c, T(0.1), 0, 0, 0, 1};
-  return MakeCamera<T>(pose, T(40), T(44), T(width) / 2 - T(0.5), T(height) / 2 - T(0.5),
-                       width, height);
+  return MakeCamera<T>(pose, T(40), T(44), T(width) / 2 - T(0.5), T(height) / 2 - T(0.5), width,
+                       height);
 }
 
 template <typename T>
@@ -43,10 +43,9 @@ Scene<T> RandomScene(int count, unsigned seed, int width = 40, int height = 30) 
   scene.camera = TestCamera<T>(width, height);
   for (int i = 0; i < count; ++i) {
     scene.means.insert(scene.means.end(), {T(0.6 * u(rng)), T(0.4 * u(rng)), T(2.5 + u(rng))});
-    scene.quats.insert(scene.quats.end(), {T(1 + 0.5 * u(rng)), T(0.5 * u(rng)),
-                                           T(0.5 * u(rng)), T(0.5 * u(rng))});
-    scene.log_scales.insert(scene.log_scales.end(), {T(-2.3 + 0.4 * u(rng)),
-                                                     T(-2.3 + 0.4 * u(rng)),
+    scene.quats.insert(scene.quats.end(),
+                       {T(1 + 0.5 * u(rng)), T(0.5 * u(rng)), T(0.5 * u(rng)), T(0.5 * u(rng))});
+    scene.log_scales.insert(scene.log_scales.end(), {T(-2.3 + 0.4 * u(rng)), T(-2.3 + 0.4 * u(rng)),
                                                      T(-2.3 + 0.4 * u(rng))});
     scene.logits.push_back(T(0.5 * u(rng)));
     scene.colors.insert(scene.colors.end(),

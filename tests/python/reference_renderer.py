@@ -12,6 +12,7 @@ LOW_PASS = 0.3
 ALPHA_MAX = 0.99
 ALPHA_MIN = 1.0 / 255.0
 T_MIN = 1e-4
+FRUSTUM = 1.3
 
 
 def quat_wxyz_to_rotation(q: torch.Tensor) -> torch.Tensor:  # (N, 4) unit -> (N, 3, 3)
@@ -49,7 +50,16 @@ def render_reference(
     fx, fy, cx, cy = K[0, 0], K[1, 1], K[0, 2], K[1, 2]
     p = means @ W.T + t
     X, Y, Z = p.unbind(-1)
+    half_w = max(float(K[0, 2]) + 0.5, width - 0.5 - float(K[0, 2]))
+    half_h = max(float(K[1, 2]) + 0.5, height - 0.5 - float(K[1, 2]))
     in_front = Z >= NEAR
+    with torch.no_grad():  # the widened-frustum cull of the means
+        Zd = torch.where(in_front, Z, torch.ones_like(Z))
+        in_front = (
+            in_front
+            & ((X / Zd * K[0, 0]).abs() <= FRUSTUM * half_w)
+            & ((Y / Zd * K[1, 1]).abs() <= FRUSTUM * half_h)
+        )
     # Culled Gaussians get harmless stand-in values so that no inf/NaN reaches autograd.
     Zs = torch.where(in_front, Z, torch.ones_like(Z))
     q = quats_wxyz / quats_wxyz.norm(dim=-1, keepdim=True)

@@ -22,8 +22,8 @@ namespace glc::raster {
 
 template <typename T>
 void BackwardCpu(const ForwardState<T>& state, const GaussianParams<T>& gaussians,
-                 const T background[3], const ImageGrads<T>& grad_images,
-                 const Grads<T>& grads, const Options& options) {
+                 const T background[3], const ImageGrads<T>& grad_images, const Grads<T>& grads,
+                 const Options& options) {
   const Camera<T>& camera = state.camera;
   const int64_t n = gaussians.count;
   const int workers = std::max(1, std::min<int>(ResolveThreadCount(options.num_threads),
@@ -31,8 +31,7 @@ void BackwardCpu(const ForwardState<T>& state, const GaussianParams<T>& gaussian
   const int64_t tiles = static_cast<int64_t>(camera.TilesX()) * camera.TilesY();
 
   // Per-worker accumulators so that no two threads write the same memory.
-  std::vector<std::vector<ProjectedGrad<T>>> proj_grads(workers,
-                                                        std::vector<ProjectedGrad<T>>(n));
+  std::vector<std::vector<ProjectedGrad<T>>> proj_grads(workers, std::vector<ProjectedGrad<T>>(n));
   std::vector<std::vector<T>> color_grads(workers, std::vector<T>(3 * n, T(0)));
   std::vector<std::array<T, 3>> background_grads(workers, std::array<T, 3>{0, 0, 0});
 
@@ -49,8 +48,8 @@ void BackwardCpu(const ForwardState<T>& state, const GaussianParams<T>& gaussian
         const T g_depth = grad_images.depth[pixel], g_depth_sq = grad_images.depth_sq[pixel],
                 g_alpha = grad_images.alpha[pixel];
         const T t_final = state.final_transmittance[pixel];
-        T later = t_final * (g_rgb[0] * background[0] + g_rgb[1] * background[1] +
-                             g_rgb[2] * background[2]);
+        T later = t_final *
+                  (g_rgb[0] * background[0] + g_rgb[1] * background[1] + g_rgb[2] * background[2]);
         for (int ch = 0; ch < 3; ++ch) background_grads[worker][ch] += t_final * g_rgb[ch];
         T transmittance = t_final;
         for (int64_t k = begin + state.list_end[pixel] - 1; k >= begin; --k) {
@@ -97,13 +96,12 @@ void BackwardCpu(const ForwardState<T>& state, const GaussianParams<T>& gaussian
   std::vector<std::array<T, 12>> pose_grads(workers, std::array<T, 12>{});
   ParallelForStrided(n, workers, [&](int worker, int64_t i) {
     const Projected<T>& proj = state.projected[i];
-    T d_mean[3] = {0, 0, 0}, d_quat[4] = {0, 0, 0, 0}, d_log_scale[3] = {0, 0, 0},
-      d_logit = 0;
+    T d_mean[3] = {0, 0, 0}, d_quat[4] = {0, 0, 0, 0}, d_log_scale[3] = {0, 0, 0}, d_logit = 0;
     if (proj.Visible()) {
       T d_W[3][3] = {{0, 0, 0}, {0, 0, 0}, {0, 0, 0}}, d_t[3] = {0, 0, 0};
       ProjectGaussianBackward(gaussians.means + 3 * i, gaussians.quats_wxyz + 4 * i,
-                              gaussians.log_scales + 3 * i, camera, proj, proj_grads[0][i],
-                              d_mean, d_quat, d_log_scale, &d_logit, d_W, d_t);
+                              gaussians.log_scales + 3 * i, camera, proj, proj_grads[0][i], d_mean,
+                              d_quat, d_log_scale, &d_logit, d_W, d_t);
       std::array<T, 12>& pose = pose_grads[worker];
       for (int r = 0; r < 3; ++r) {
         for (int c = 0; c < 3; ++c) pose[4 * r + c] += d_W[r][c];
@@ -133,7 +131,7 @@ template void BackwardCpu<float>(const ForwardState<float>&, const GaussianParam
                                  const float[3], const ImageGrads<float>&, const Grads<float>&,
                                  const Options&);
 template void BackwardCpu<double>(const ForwardState<double>&, const GaussianParams<double>&,
-                                  const double[3], const ImageGrads<double>&,
-                                  const Grads<double>&, const Options&);
+                                  const double[3], const ImageGrads<double>&, const Grads<double>&,
+                                  const Options&);
 
 }  // namespace glc::raster

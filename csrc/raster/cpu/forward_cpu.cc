@@ -64,8 +64,10 @@ template std::unique_ptr<ForwardState<float>> ForwardCpu<float>(const GaussianPa
                                                                 const float[3],
                                                                 const Images<float>&,
                                                                 const Options&);
-template std::unique_ptr<ForwardState<double>> ForwardCpu<double>(
-    const GaussianParams<double>&, const Camera<double>&, const double[3],
-    const Images<double>&, const Options&);
+template std::unique_ptr<ForwardState<double>> ForwardCpu<double>(const GaussianParams<double>&,
+                                                                  const Camera<double>&,
+                                                                  const double[3],
+                                                                  const Images<double>&,
+                                                                  const Options&);
 
 }  // namespace glc::raster

@@ -11,8 +11,8 @@
 namespace glc::raster {
 
 template <typename T>
-void StatsCpu(const GaussianParams<T>& gaussians, const Camera<T>& camera,
-              const T* observed_depth, const Stats<T>& out, const Options& options) {
+void StatsCpu(const GaussianParams<T>& gaussians, const Camera<T>& camera, const T* observed_depth,
+              const Stats<T>& out, const Options& options) {
   ValidateCamera(camera);
   const int64_t n = gaussians.count;
   const int workers = std::max(1, std::min<int>(ResolveThreadCount(options.num_threads),
@@ -88,7 +88,7 @@ void StatsCpu(const GaussianParams<T>& gaussians, const Camera<T>& camera,
 
 template void StatsCpu<float>(const GaussianParams<float>&, const Camera<float>&, const float*,
                               const Stats<float>&, const Options&);
-template void StatsCpu<double>(const GaussianParams<double>&, const Camera<double>&,
-                               const double*, const Stats<double>&, const Options&);
+template void StatsCpu<double>(const GaussianParams<double>&, const Camera<double>&, const double*,
+                               const Stats<double>&, const Options&);
 
 }  // namespace glc::raster

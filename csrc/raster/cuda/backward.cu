@@ -204,8 +204,8 @@ void BackwardCuda(const ForwardStateCuda& state, const GaussianParams<float>& ga
   const dim3 grid(camera.TilesX(), camera.TilesY()), block(kTileSize, kTileSize);
   BlendBackwardKernel<<<grid, block, 0, stream>>>(
       camera.width, camera.height, state.tile_ranges, state.tile_gaussians, state.projected,
-      gaussians.colors, background, state.final_transmittance, state.list_end, grad_images,
-      accum, grads.background);
+      gaussians.colors, background, state.final_transmittance, state.list_end, grad_images, accum,
+      grads.background);
   if (n > 0 && (grads.WantsGaussianGrads() || grads.cam_from_world)) {
     constexpr int kThreads = 256;
     ProjectBackwardKernel<<<Blocks(n, kThreads), kThreads, 0, stream>>>(

@@ -81,7 +81,7 @@ Binning ProjectAndBinCuda(const GaussianParams<float>& gaussians, const Camera<f
   int64_t* offsets = Allocate<int64_t>(allocate, n);
   constexpr int kThreads = 256;
   ProjectKernel<<<Blocks(n, kThreads), kThreads, 0, stream>>>(gaussians, camera, cam_from_world,
-                                                               bins.projected, tiles_touched);
+                                                              bins.projected, tiles_touched);
   size_t scan_bytes = 0;
   CheckCuda(cub::DeviceScan::InclusiveSum(nullptr, scan_bytes, tiles_touched, offsets, n, stream),
             "scan size");
@@ -102,7 +102,7 @@ Binning ProjectAndBinCuda(const GaussianParams<float>& gaussians, const Camera<f
   bins.tile_gaussians = Allocate<int32_t>(allocate, m);
   if (m == 0) return bins;
   EmitKernel<<<Blocks(n, kThreads), kThreads, 0, stream>>>(n, tiles_x, bins.projected, offsets,
-                                                            keys_in, values_in);
+                                                           keys_in, values_in);
   const int end_bit = 32 + SignificantBits(static_cast<uint32_t>(tiles));
   size_t sort_bytes = 0;
   CheckCuda(cub::DeviceRadixSort::SortPairs(nullptr, sort_bytes, keys_in, keys_out, values_in,

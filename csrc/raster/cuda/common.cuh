@@ -34,7 +34,8 @@ __device__ __forceinline__ Camera<float> LoadCamera(const Camera<float>& intrins
 
 __device__ __forceinline__ float WarpSum(float value) {
 #pragma unroll
-  for (int offset = 16; offset > 0; offset /= 2) value += __shfl_down_sync(kFullMask, value, offset);
+  for (int offset = 16; offset > 0; offset /= 2)
+    value += __shfl_down_sync(kFullMask, value, offset);
   return value;
 }
 

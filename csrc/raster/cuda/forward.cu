@@ -9,10 +9,9 @@ namespace {
 __global__ void __launch_bounds__(kBlockPixels)
     ForwardKernel(int width, int height, const int2* __restrict__ ranges,
                   const int32_t* __restrict__ tile_gaussians,
-                  const Projected<float>* __restrict__ projected,
-                  const float* __restrict__ colors, const float* __restrict__ background,
-                  Images<float> out, float* __restrict__ final_transmittance,
-                  int32_t* __restrict__ list_end) {
+                  const Projected<float>* __restrict__ projected, const float* __restrict__ colors,
+                  const float* __restrict__ background, Images<float> out,
+                  float* __restrict__ final_transmittance, int32_t* __restrict__ list_end) {
   __shared__ Projected<float> batch[kBlockPixels];
   __shared__ float3 batch_color[kBlockPixels];
   const int tile = blockIdx.y * gridDim.x + blockIdx.x;
@@ -88,10 +87,9 @@ ForwardStateCuda ForwardCuda(const GaussianParams<float>& gaussians, const Camer
   state.final_transmittance = static_cast<float*>(allocate(pixels * sizeof(float)));
   state.list_end = static_cast<int32_t*>(allocate(pixels * sizeof(int32_t)));
   const dim3 grid(camera.TilesX(), camera.TilesY()), block(kTileSize, kTileSize);
-  ForwardKernel<<<grid, block, 0, stream>>>(camera.width, camera.height, bins.tile_ranges,
-                                            bins.tile_gaussians, bins.projected, gaussians.colors,
-                                            background, out, state.final_transmittance,
-                                            state.list_end);
+  ForwardKernel<<<grid, block, 0, stream>>>(
+      camera.width, camera.height, bins.tile_ranges, bins.tile_gaussians, bins.projected,
+      gaussians.colors, background, out, state.final_transmittance, state.list_end);
   CheckCuda(cudaGetLastError(), "forward kernel");
   return state;
 }

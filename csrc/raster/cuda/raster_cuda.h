@@ -9,11 +9,11 @@
 // caching allocator on the Python side), and all work is queued on the caller's stream.
 #pragma once
 
+#include <vector_types.h>
+
 #include <cstddef>
 #include <cstdint>
 #include <functional>
-
-#include <vector_types.h>
 
 #include "raster/raster.h"
 
@@ -29,13 +29,13 @@ using DeviceAllocator = std::function<void*(size_t bytes)>;
 struct ForwardStateCuda {
   Camera<float> camera;
   const float* cam_from_world = nullptr;  // (4, 4) device, row-major
-  int64_t count = 0;                     // N
-  int64_t instances = 0;                 // Gaussian-tile pairs
-  Projected<float>* projected = nullptr; // (N,)
-  int2* tile_ranges = nullptr;           // (tiles,) [start, end) into tile_gaussians
-  int32_t* tile_gaussians = nullptr;     // (instances,) sorted by (tile, depth)
-  float* final_transmittance = nullptr;  // (H, W)
-  int32_t* list_end = nullptr;           // (H, W) entries walked, relative to the range start
+  int64_t count = 0;                      // N
+  int64_t instances = 0;                  // Gaussian-tile pairs
+  Projected<float>* projected = nullptr;  // (N,)
+  int2* tile_ranges = nullptr;            // (tiles,) [start, end) into tile_gaussians
+  int32_t* tile_gaussians = nullptr;      // (instances,) sorted by (tile, depth)
+  float* final_transmittance = nullptr;   // (H, W)
+  int32_t* list_end = nullptr;            // (H, W) entries walked, relative to the range start
 };
 
 // camera.cam_from_world is ignored: the pose is read on the device from cam_from_world.
@@ -53,7 +53,6 @@ void BackwardCuda(const ForwardStateCuda& state, const GaussianParams<float>& ga
 void StatsCuda(const GaussianParams<float>& gaussians, const Camera<float>& camera,
                const float* cam_from_world,  // (4, 4) device
                const float* observed_depth,  // (H, W) device or null
-               const Stats<float>& out,
-               const DeviceAllocator& allocate, uintptr_t stream);
+               const Stats<float>& out, const DeviceAllocator& allocate, uintptr_t stream);
 
 }  // namespace glc::raster::cuda

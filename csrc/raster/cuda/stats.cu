@@ -85,8 +85,7 @@ void StatsCuda(const GaussianParams<float>& gaussians, const Camera<float>& came
   const Binning bins = ProjectAndBinCuda(gaussians, camera, cam_from_world, allocate, stream);
   const dim3 grid(camera.TilesX(), camera.TilesY()), block(kTileSize, kTileSize);
   StatsKernel<<<grid, block, 0, stream>>>(camera.width, camera.height, bins.tile_ranges,
-                                          bins.tile_gaussians, bins.projected, observed_depth,
-                                          out);
+                                          bins.tile_gaussians, bins.projected, observed_depth, out);
   CheckCuda(cudaGetLastError(), "statistics kernel");
 }
 

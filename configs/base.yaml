@@ -1,0 +1,44 @@
+# Defaults for every dataset: the GLC-SLAM paper's values where it gives them (k = 5
+# keyframes per mapping iteration, lambda = 0.2 in the colour loss, alpha_thre 0.6), and
+# Gaussian-SLAM's otherwise (submap thresholds 0.5 m / 50 deg, tracking weights, learning
+# rates). Radii and thresholds are in metres and degrees, never squared.
+device: auto
+seed: 0
+output: out
+tracking:
+  iterations: 60
+  rotation_lr: 0.002
+  translation_lr: 0.01
+  color_weight: 0.6
+  alpha_threshold: 0.95
+  inlier_factor: 20.0
+  failure_ratio: 5.0
+  failure_extra_iterations: 2.0
+keyframes:
+  overlap_threshold: 0.8
+  max_interval: 10
+  observed_weight: 1.0
+submaps:
+  translation_threshold: 0.5
+  rotation_threshold: 50.0
+mapping:
+  iterations: 30
+  first_iterations: 100
+  keyframes_per_iteration: 5
+  selection: uncertainty
+  include_current: true
+  color_weight: 1.0
+  depth_weight: 1.0
+  reg_weight: 10.0
+  ssim_weight: 0.2
+  uncertainty_floor: 0.0001
+  pruning_opacity: 0.1
+seeding:
+  alpha_threshold: 0.6
+  depth_error_factor: 20.0
+  points_per_keyframe: 20000
+  first_points: 40000
+  radius: 0.01
+  neighbours: 8
+  initial_opacity: 0.5
+  max_depth: 6.0

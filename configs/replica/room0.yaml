@@ -1,0 +1,17 @@
+# Replica room0 (NICE-SLAM layout, 1200x680). Gaussian-SLAM's Replica values: tracking 60
+# iterations, colour weight 0.95, rotation/translation steps 2e-4 / 2e-3, pruning 0.1.
+inherit_from: ../base.yaml
+data:
+  kind: replica
+  path: data/Replica/room0
+tracking:
+  iterations: 60
+  color_weight: 0.95
+  rotation_lr: 0.0002
+  translation_lr: 0.002
+mapping:
+  iterations: 100
+  first_iterations: 1000
+  pruning_opacity: 0.1
+seeding:
+  radius: 0.01

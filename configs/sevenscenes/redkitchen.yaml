@@ -1,0 +1,19 @@
+# 7-Scenes (Kinect v1, 640x480, depth in mm). The shared clip is frames 150-199 of
+# redkitchen seq-01; pass --data to point at a sequence folder.
+inherit_from: ../base.yaml
+data:
+  kind: 7scenes
+  path: ../shared/data/7scenes_redkitchen_150-199
+  width: 160
+  height: 120
+tracking:
+  translation_lr: 0.01
+  rotation_lr: 0.003
+mapping:
+  iterations: 10
+  first_iterations: 40
+  pruning_opacity: 0.1
+seeding:
+  first_points: 8000
+  points_per_keyframe: 3000
+  radius: 0.02

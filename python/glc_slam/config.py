@@ -1,0 +1,221 @@
+"""Typed configuration: YAML files with inheritance, dotted overrides, validated ranges.
+
+A YAML file may name a parent with `inherit_from: relative/or/absolute.yaml`; its keys
+override the parent's, recursively. Overrides from the command line are `section.key=value`
+strings parsed as YAML scalars. Every value is checked against its declared type and range,
+and errors name the key. Thresholds are physical units (metres, degrees, pixels).
+"""
+
+from __future__ import annotations
+
+import dataclasses
+import math
+from dataclasses import dataclass, field
+from pathlib import Path
+from typing import Any, get_type_hints
+
+import yaml
+
+
+def _range(low=None, high=None, choices=None):
+    return {"low": low, "high": high, "choices": choices}
+
+
+def _f(default, low=None, high=None, choices=None, doc=""):
+    return field(default=default, metadata={**_range(low, high, choices), "doc": doc})
+
+
+@dataclass
+class DataConfig:
+    kind: str = _f(
+        "synthetic", choices=("synthetic", "replica", "tum", "scannet", "7scenes", "folder", "auto")
+    )
+    path: str = _f("", doc="dataset folder (unused for synthetic)")
+    stride: int = _f(1, low=1)
+    max_frames: int = _f(0, low=0, doc="0 = all")
+    width: int = _f(0, low=0, doc="resize to this width (0 = native)")
+    height: int = _f(0, low=0)
+    crop_edge: int = _f(0, low=0, doc="TUM: border cropped after undistortion, pixels")
+    synthetic_frames: int = _f(100, low=2)
+    synthetic_seed: int = _f(0)
+
+
+@dataclass
+class TrackingConfig:
+    iterations: int = _f(40, low=1, high=10000)
+    rotation_lr: float = _f(2e-3, low=0.0, high=1.0, doc="Adam step on the twist's rotation")
+    translation_lr: float = _f(5e-3, low=0.0, high=1.0, doc="Adam step, metres")
+    color_weight: float = _f(0.6, low=0.0, high=1.0, doc="lambda_c of Eq. 7")
+    alpha_threshold: float = _f(0.95, low=0.0, high=1.0, doc="M_alpha: rendered alpha above")
+    inlier_factor: float = _f(20.0, low=1.0, doc="M_inlier: |depth error| < factor x median")
+    failure_ratio: float = _f(5.0, low=1.0, doc="initial loss > ratio x running median = failure")
+    failure_extra_iterations: float = _f(2.0, low=1.0, doc="iterations multiplier on failure")
+
+
+@dataclass
+class KeyframeConfig:
+    overlap_threshold: float = _f(0.8, low=0.0, high=1.0, doc="new keyframe when r_o below")
+    max_interval: int = _f(10, low=1, doc="a keyframe at least every this many frames")
+    observed_weight: float = _f(1.0, low=0.0, doc="a Gaussian is observed when sum w >= this")
+
+
+@dataclass
+class SubmapConfig:
+    translation_threshold: float = _f(0.5, low=0.0, doc="metres from the global keyframe")
+    rotation_threshold: float = _f(50.0, low=0.0, high=180.0, doc="degrees")
+
+
+@dataclass
+class MappingConfig:
+    iterations: int = _f(30, low=0, high=100000, doc="per keyframe")
+    first_iterations: int = _f(100, low=0, doc="for the first keyframe of a submap")
+    keyframes_per_iteration: int = _f(5, low=1, doc="k of the selection")
+    selection: str = _f("uncertainty", choices=("uncertainty", "random"))
+    include_current: bool = _f(True, doc="the newest keyframe is always among the k")
+    color_weight: float = _f(1.0, low=0.0, doc="lambda_color of Eq. 13")
+    depth_weight: float = _f(1.0, low=0.0, doc="lambda_depth")
+    reg_weight: float = _f(10.0, low=0.0, doc="lambda_reg")
+    ssim_weight: float = _f(0.2, low=0.0, high=1.0, doc="lambda of Eq. 11")
+    uncertainty_floor: float = _f(1e-4, low=1e-12, doc="U floor of Eq. 10, m^2")
+    pruning_opacity: float = _f(0.1, low=0.0, high=1.0)
+    lr_means: float = _f(1e-4, low=0.0)
+    lr_colors: float = _f(2.5e-3, low=0.0)
+    lr_opacity: float = _f(0.05, low=0.0)
+    lr_scales: float = _f(5e-3, low=0.0)
+    lr_quats: float = _f(1e-3, low=0.0)
+
+
+@dataclass
+class SeedingConfig:
+    alpha_threshold: float = _f(0.6, low=0.0, high=1.0, doc="alpha_thre")
+    depth_error_factor: float = _f(20.0, low=1.0, doc="large error: > factor x median")
+    points_per_keyframe: int = _f(20000, low=1)
+    first_points: int = _f(40000, low=1, doc="for the first keyframe of a submap")
+    radius: float = _f(0.02, low=0.0, doc="metres; no new Gaussian within this of an old one")
+    neighbours: int = _f(8, low=3, doc="k of the nearest-neighbour scale estimate")
+    initial_opacity: float = _f(0.5, low=1e-4, high=0.9999)
+    max_depth: float = _f(6.0, low=0.0, doc="metres; farther points are not seeded")
+
+
+@dataclass
+class SystemConfig:
+    device: str = _f("auto", choices=("auto", "cpu", "cuda"))
+    seed: int = _f(0)
+    output: str = _f("out", doc="folder for results of `glc-slam run`")
+    data: DataConfig = field(default_factory=DataConfig)
+    tracking: TrackingConfig = field(default_factory=TrackingConfig)
+    keyframes: KeyframeConfig = field(default_factory=KeyframeConfig)
+    submaps: SubmapConfig = field(default_factory=SubmapConfig)
+    mapping: MappingConfig = field(default_factory=MappingConfig)
+    seeding: SeedingConfig = field(default_factory=SeedingConfig)
+
+    # --- construction -------------------------------------------------------------------
+    @classmethod
+    def from_dict(cls, values: dict) -> SystemConfig:
+        config = cls()
+        _update(config, values, "")
+        return config
+
+    @classmethod
+    def from_yaml(cls, path, overrides: list[str] | None = None) -> SystemConfig:
+        values = load_yaml_with_inheritance(Path(path))
+        for item in overrides or []:
+            _apply_override(values, item)
+        return cls.from_dict(values)
+
+    def to_dict(self) -> dict:
+        return dataclasses.asdict(self)
+
+    def write(self, path) -> Path:
+        path = Path(path)
+        path.write_text(yaml.safe_dump(self.to_dict(), sort_keys=False))
+        return path
+
+    def with_overrides(self, overrides: list[str]) -> SystemConfig:
+        values = self.to_dict()
+        for item in overrides:
+            _apply_override(values, item)
+        return SystemConfig.from_dict(values)
+
+
+def load_yaml_with_inheritance(path: Path, seen: tuple = ()) -> dict:
+    path = path.resolve()
+    if path in seen:
+        raise ValueError(f"{path}: inheritance cycle")
+    if not path.is_file():
+        raise FileNotFoundError(f"config file not found: {path}")
+    values = yaml.safe_load(path.read_text()) or {}
+    if not isinstance(values, dict):
+        raise ValueError(f"{path}: a config file must hold a mapping")
+    parent = values.pop("inherit_from", None)
+    if parent is None:
+        return values
+    base = load_yaml_with_inheritance((path.parent / parent), (*seen, path))
+    return _merge(base, values)
+
+
+def _merge(base: dict, top: dict) -> dict:
+    out = dict(base)
+    for key, value in top.items():
+        out[key] = (
+            _merge(out[key], value)
+            if isinstance(value, dict) and isinstance(out.get(key), dict)
+            else value
+        )
+    return out
+
+
+def _apply_override(values: dict, item: str) -> None:
+    if "=" not in item:
+        raise ValueError(f"override {item!r} must look like section.key=value")
+    key, raw = item.split("=", 1)
+    parts = key.strip().split(".")
+    node = values
+    for part in parts[:-1]:
+        node = node.setdefault(part, {})
+        if not isinstance(node, dict):
+            raise ValueError(f"override {item!r}: {part} is not a section")
+    node[parts[-1]] = yaml.safe_load(raw) if raw.strip() else ""
+
+
+def _update(obj, values: dict, prefix: str) -> None:
+    if not isinstance(values, dict):
+        raise ValueError(f"{prefix.rstrip('.') or 'config'} must be a mapping")
+    hints = get_type_hints(type(obj))
+    fields = {f.name: f for f in dataclasses.fields(obj)}
+    for key, value in values.items():
+        name = prefix + key
+        if key not in fields:
+            raise ValueError(f"unknown config key {name!r} (known: {', '.join(sorted(fields))})")
+        current = getattr(obj, key)
+        if dataclasses.is_dataclass(current):
+            _update(current, value, name + ".")
+            continue
+        setattr(obj, key, _check(name, value, hints[key], fields[key].metadata))
+
+
+def _check(name: str, value: Any, kind, meta: dict) -> Any:
+    if kind is bool:
+        if not isinstance(value, bool):
+            raise ValueError(f"{name} must be true or false, got {value!r}")
+    elif kind is int:
+        if isinstance(value, bool) or not isinstance(value, int):
+            raise ValueError(f"{name} must be an integer, got {value!r}")
+    elif kind is float:
+        if (
+            isinstance(value, bool)
+            or not isinstance(value, (int, float))
+            or not math.isfinite(value)
+        ):
+            raise ValueError(f"{name} must be a finite number, got {value!r}")
+        value = float(value)
+    elif kind is str and not isinstance(value, str):
+        raise ValueError(f"{name} must be a string, got {value!r}")
+    low, high, choices = meta.get("low"), meta.get("high"), meta.get("choices")
+    if choices is not None and value not in choices:
+        raise ValueError(f"{name} must be one of {list(choices)}, got {value!r}")
+    if low is not None and value < low:
+        raise ValueError(f"{name} must be >= {low}, got {value}")
+    if high is not None and value > high:
+        raise ValueError(f"{name} must be <= {high}, got {value}")
+    return value

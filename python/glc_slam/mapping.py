@@ -1,0 +1,187 @@
+"""Local mapping (the paper's section IV-B): seeding new Gaussians and optimising the active
+submap with the loss of Eq. 10-13 on k selected keyframes per iteration."""
+
+from __future__ import annotations
+
+import numpy as np
+import torch
+from scipy.spatial import cKDTree
+
+from glc_slam.config import MappingConfig, SeedingConfig
+from glc_slam.geometry import quat_wxyz_from_rotations
+from glc_slam.render import depth_uncertainty, rasterize
+from glc_slam.uncertainty import KeyframeSelector, window_statistics
+
+
+def densification_mask(out, depth: torch.Tensor, config: SeedingConfig) -> torch.Tensor:
+    """Pixels to seed: valid depth within range, and rendered alpha below alpha_threshold or
+    a rendered depth far (> factor x median error) behind the observed one."""
+    valid = (depth > 0) & (depth < config.max_depth)
+    if out is None:
+        return valid
+    alpha = out.alpha.detach()
+    depth_hat = out.depth.detach() / alpha.clamp_min(1e-6)
+    error = (depth_hat - depth).abs()
+    covered = valid & (alpha > 0.5)
+    median = error[covered].median() if bool(covered.any()) else torch.tensor(0.0)
+    behind = (depth_hat > depth) & (error > config.depth_error_factor * median)
+    return valid & ((alpha < config.alpha_threshold) | behind)
+
+
+def seed_gaussians(
+    submap,
+    rgb,
+    depth,
+    K,
+    world_from_cam,
+    out,
+    config: SeedingConfig,
+    max_points: int,
+    keyframe_id: int,
+    generator: torch.Generator,
+) -> int:
+    """Adds Gaussians at back-projected pixels of the densification mask that have no
+    Gaussian of the submap within config.radius metres (a KD-tree query). Each new Gaussian
+    is anisotropic: its axes and scales come from a PCA of its `neighbours` nearest points
+    (old and new), the thin axis along the surface normal. Returns how many were added."""
+    mask = densification_mask(out, depth, config)
+    v, u = torch.nonzero(mask, as_tuple=True)
+    if len(v) == 0:
+        return 0
+    if len(v) > max_points:
+        pick = torch.randperm(len(v), generator=generator)[:max_points].to(v.device)
+        v, u = v[pick], u[pick]
+    z = depth[v, u].double().cpu().numpy()
+    un, vn = u.cpu().numpy(), v.cpu().numpy()
+    fx, fy, cx, cy = K[0, 0], K[1, 1], K[0, 2], K[1, 2]
+    cam = np.stack([(un - cx) / fx * z, (vn - cy) / fy * z, z], -1)
+    points = cam @ world_from_cam[:3, :3].T + world_from_cam[:3, 3]
+    colors = rgb[v, u].cpu().numpy()
+    existing = submap.tensors["means"].detach().cpu().numpy().astype(np.float64)
+    if len(existing) and config.radius > 0:
+        distance, _ = cKDTree(existing).query(points, distance_upper_bound=config.radius)
+        fresh = ~np.isfinite(distance)  # inf: nothing within the radius
+        points, colors = points[fresh], colors[fresh]
+    if len(points) == 0:
+        return 0
+    cloud = np.concatenate([existing, points]) if len(existing) else points
+    k = min(config.neighbours, len(cloud) - 1)
+    if k < 3:
+        return 0
+    _, index = cKDTree(cloud).query(points, k=k + 1)
+    neighbours = cloud[index[:, 1:]]  # (M, k, 3), without the point itself
+    offsets = neighbours - points[:, None]
+    mean_sq = (offsets**2).sum(-1).mean(1)
+    spread = np.sqrt(mean_sq)  # typical neighbour distance
+    centred = neighbours - neighbours.mean(1, keepdims=True)
+    cov = np.einsum("mki,mkj->mij", centred, centred) / k
+    eigenvalues, eigenvectors = np.linalg.eigh(cov)  # ascending: the normal first
+    scales = np.clip(np.sqrt(np.maximum(eigenvalues, 0)), 0.1 * spread[:, None], spread[:, None])
+    flip = np.linalg.det(eigenvectors) < 0
+    eigenvectors[flip, :, 0] *= -1
+    quats = quat_wxyz_from_rotations(eigenvectors)
+    logit = float(np.log(config.initial_opacity / (1 - config.initial_opacity)))
+    new = dict(
+        means=torch.from_numpy(points).float(),
+        quats_wxyz=torch.from_numpy(quats).float(),
+        log_scales=torch.from_numpy(np.log(np.maximum(scales, 1e-6))).float(),
+        opacity_logits=torch.full((len(points), 1), logit),
+        colors=torch.from_numpy(colors).float(),
+    )
+    submap.append(new, keyframe_id)
+    return len(points)
+
+
+def mapping_loss(out, rgb, depth, log_scales, config: MappingConfig) -> torch.Tensor:
+    """Eq. 13: lambda_color L_color + lambda_depth L_depth + lambda_reg L_reg with
+    L_depth = mean over valid pixels of |D - D_hat| / max(U, floor), the weights normalised
+    to mean 1 (so that the loss scale does not depend on how well the map already fits);
+    L_color = (1 - lambda) L1 + lambda (1 - SSIM); L_reg = mean |s - mean_axes(s)|."""
+    from torchmetrics.functional.image import structural_similarity_index_measure as ssim
+
+    valid = depth > 0
+    uncertainty = depth_uncertainty(out, depth).detach().clamp_min(config.uncertainty_floor)
+    weight = torch.where(valid, 1.0 / uncertainty, torch.zeros_like(uncertainty))
+    weight = weight / weight[valid].mean().clamp_min(1e-12) if bool(valid.any()) else weight
+    depth_loss = (weight * (out.depth - depth).abs()).sum() / valid.sum().clamp_min(1)
+    l1 = (out.color - rgb).abs().mean()
+    structure = ssim(out.color.permute(2, 0, 1)[None], rgb.permute(2, 0, 1)[None], data_range=1.0)
+    color_loss = (1 - config.ssim_weight) * l1 + config.ssim_weight * (1 - structure)
+    scales = log_scales.exp()
+    reg = (scales - scales.mean(1, keepdim=True)).abs().mean() if len(scales) else 0.0
+    return (
+        config.color_weight * color_loss
+        + config.depth_weight * depth_loss
+        + config.reg_weight * reg
+    )
+
+
+class SubmapOptimiser:
+    """Runs the mapping iterations of one submap; keeps the selection labels across calls."""
+
+    def __init__(self, config: MappingConfig, observed_weight: float, generator: torch.Generator):
+        self.config, self.observed_weight, self.generator = config, observed_weight, generator
+        self.selector = KeyframeSelector()
+
+    def choose(self, keyframes, nu, visibility) -> list[int]:
+        cfg = self.config
+        count = len(keyframes)
+        k = min(cfg.keyframes_per_iteration, count)
+        forced = [count - 1] if cfg.include_current else []
+        if cfg.selection == "random":
+            pool = torch.randperm(count - len(forced), generator=self.generator).tolist()
+            return forced + pool[: k - len(forced)]
+        chosen = self.selector.select(nu, visibility, k)
+        if forced and forced[0] not in chosen:
+            chosen = forced + chosen[: k - 1]
+        return chosen
+
+    def optimise(self, submap, iterations: int) -> dict:
+        cfg = self.config
+        if iterations == 0 or submap.count == 0:
+            return {"iterations": 0, "pruned": 0}
+        keyframes = submap.keyframes
+        nu = visibility = None
+        if cfg.selection == "uncertainty":
+            nu, visibility = window_statistics(submap, keyframes, self.observed_weight)
+        params = {
+            k: v.detach().clone().requires_grad_(True) for k, v in submap.render_args().items()
+        }
+        optimiser = torch.optim.Adam(
+            [
+                {"params": [params["means"]], "lr": cfg.lr_means},
+                {"params": [params["colors"]], "lr": cfg.lr_colors},
+                {"params": [params["opacity_logits"]], "lr": cfg.lr_opacity},
+                {"params": [params["log_scales"]], "lr": cfg.lr_scales},
+                {"params": [params["quats_wxyz"]], "lr": cfg.lr_quats},
+            ]
+        )
+        poses = [
+            torch.as_tensor(
+                np.linalg.inv(kf.world_from_cam), dtype=torch.float32, device=submap.device
+            )
+            for kf in keyframes
+        ]
+        for _ in range(iterations):
+            chosen = self.choose(keyframes, nu, visibility)
+            loss = 0.0
+            for index in chosen:
+                kf = keyframes[index]
+                out = rasterize(
+                    **params,
+                    cam_from_world=poses[index],
+                    K=kf.K,
+                    width=kf.depth.shape[1],
+                    height=kf.depth.shape[0],
+                )
+                loss = loss + mapping_loss(out, kf.rgb, kf.depth, params["log_scales"], cfg)
+            optimiser.zero_grad(set_to_none=True)
+            (loss / len(chosen)).backward()
+            optimiser.step()
+        for k, v in params.items():
+            submap.tensors[k] = v.detach()
+        keep = torch.sigmoid(submap.tensors["opacity_logits"][:, 0]) >= cfg.pruning_opacity
+        pruned = int((~keep).sum())
+        if pruned:
+            submap.keep(keep)
+        return {"iterations": iterations, "pruned": pruned}

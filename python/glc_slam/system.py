@@ -1,0 +1,245 @@
+"""glc_slam.System: the per-frame SLAM loop (tracking, keyframes, submaps, seeding, mapping).
+
+    system = glc_slam.System(config)          # SystemConfig, dict, YAML path or None
+    for frame in sequence:
+        result = system.process(frame)        # pose, keyframe?, submap id, timings
+    output = system.finish()                  # trajectory and submaps
+
+Poses: keyframes store world_from_cam; every other frame stores kf_from_cam relative to its
+reference keyframe (the last keyframe when it was tracked), so that it follows its keyframe
+when loop closure moves it. The first frame's pose is its ground truth when the frame has one
+(so that results are expressed in the dataset's frame), the identity otherwise.
+"""
+
+from __future__ import annotations
+
+import time
+from dataclasses import dataclass, field
+from pathlib import Path
+
+import numpy as np
+import torch
+
+from glc_slam.config import SystemConfig
+from glc_slam.frame import Frame
+from glc_slam.gaussians import Keyframe, Submap
+from glc_slam.keyframes import overlap_ratio
+from glc_slam.mapping import SubmapOptimiser, seed_gaussians
+from glc_slam.render import gaussian_stats, rasterize
+from glc_slam.se3 import relative_motion
+from glc_slam.tracking import Tracker
+
+
+@dataclass
+class FrameResult:
+    index: int
+    world_from_cam: np.ndarray  # (4, 4)
+    is_keyframe: bool
+    submap_id: int
+    new_submap: bool
+    timings: dict = field(default_factory=dict)  # seconds per stage
+    tracking_loss: float = float("nan")
+    tracking_fallback: bool = False
+    gaussians: int = 0
+
+
+@dataclass
+class SlamOutput:
+    trajectory: np.ndarray  # (N, 4, 4) world_from_cam
+    timestamps: np.ndarray  # (N,)
+    keyframe_frames: list  # frame index of every keyframe
+    submaps: list  # Submap (on the CPU)
+
+
+@dataclass
+class _PoseRecord:
+    reference_keyframe: int  # keyframe id; the frame itself when it is a keyframe
+    kf_from_cam: np.ndarray  # identity for keyframes
+
+
+def _resolve_device(name: str) -> torch.device:
+    if name == "auto":
+        import glc_slam
+
+        name = "cuda" if glc_slam.has_cuda() else "cpu"
+    if name == "cuda" and not torch.cuda.is_available():
+        raise RuntimeError("device: cuda was asked for but torch sees no CUDA device")
+    return torch.device(name)
+
+
+class System:
+    def __init__(self, config: SystemConfig | dict | str | Path | None = None):
+        if config is None:
+            config = SystemConfig()
+        elif isinstance(config, dict):
+            config = SystemConfig.from_dict(config)
+        elif isinstance(config, (str, Path)):
+            config = SystemConfig.from_yaml(config)
+        self.config = config
+        self.device = _resolve_device(config.device)
+        self.generator = torch.Generator().manual_seed(config.seed)
+        self.tracker = Tracker(config.tracking)
+        self.submaps: list[Submap] = []
+        self.keyframes: dict[int, Keyframe] = {}  # id -> Keyframe (every submap's)
+        self.keyframe_submap: dict[int, int] = {}
+        self.records: list[_PoseRecord] = []
+        self.timestamps: list[float] = []
+        self.last_keyframe: int | None = None
+        self.frames_since_keyframe = 0
+        self.optimisers: dict[int, SubmapOptimiser] = {}
+
+    # --- public API -----------------------------------------------------------------------
+    @property
+    def active_submap(self) -> Submap | None:
+        return self.submaps[-1] if self.submaps else None
+
+    def trajectory(self) -> np.ndarray:  # (N, 4, 4) world_from_cam of the processed frames
+        if not self.records:
+            return np.zeros((0, 4, 4))
+        return np.stack([self._world_from_cam(r) for r in self.records])
+
+    def process(self, frame: Frame) -> FrameResult:
+        if not isinstance(frame, Frame):
+            raise TypeError(f"process() takes a glc_slam.Frame, got {type(frame).__name__}")
+        timings: dict[str, float] = {}
+        start = time.perf_counter()
+        rgb = torch.from_numpy(np.ascontiguousarray(frame.rgb)).to(self.device)
+        depth = torch.from_numpy(np.ascontiguousarray(frame.depth)).to(self.device)
+        K = frame.intrinsics.K
+        index = len(self.records)
+        self.timestamps.append(frame.timestamp)
+
+        if index == 0:
+            world_from_cam = frame.world_from_cam if frame.world_from_cam is not None else np.eye(4)
+            loss, fallback = float("nan"), False
+        else:
+            t = time.perf_counter()
+            previous = self._world_from_cam(self.records[-1])
+            before = self._world_from_cam(self.records[-2]) if index >= 2 else previous
+            init = np.linalg.inv(previous @ np.linalg.inv(before) @ previous)  # Eq. 6
+            result = self.tracker.track(
+                self.active_submap,
+                rgb,
+                depth,
+                K,
+                init,
+                np.linalg.inv(previous),
+                has_velocity=index >= 2,
+            )
+            world_from_cam = np.linalg.inv(result.cam_from_world)
+            loss, fallback = result.final_loss, result.fallback
+            timings["tracking"] = time.perf_counter() - t
+
+        t = time.perf_counter()
+        is_keyframe = index == 0 or self._needs_keyframe(world_from_cam, K, depth)
+        timings["keyframe_check"] = time.perf_counter() - t
+        new_submap = False
+        if is_keyframe:
+            new_submap = index == 0 or self._exceeds_submap_motion(world_from_cam)
+            self._insert_keyframe(index, world_from_cam, rgb, depth, K, new_submap, timings)
+            self.records.append(_PoseRecord(self.last_keyframe, np.eye(4)))
+            self.frames_since_keyframe = 0
+        else:
+            world_from_kf = self.keyframes[self.last_keyframe].world_from_cam
+            self.records.append(
+                _PoseRecord(self.last_keyframe, np.linalg.inv(world_from_kf) @ world_from_cam)
+            )
+            self.frames_since_keyframe += 1
+        timings["total"] = time.perf_counter() - start
+        return FrameResult(
+            index,
+            world_from_cam,
+            is_keyframe,
+            self.active_submap.id,
+            new_submap,
+            timings,
+            loss,
+            fallback,
+            self.active_submap.count,
+        )
+
+    def finish(self) -> SlamOutput:
+        submaps = [s.to("cpu") for s in self.submaps]
+        keyframe_frames = [kf.frame_index for kf in self.keyframes.values()]
+        return SlamOutput(self.trajectory(), np.asarray(self.timestamps), keyframe_frames, submaps)
+
+    # --- internals --------------------------------------------------------------------------
+    def _world_from_cam(self, record: _PoseRecord) -> np.ndarray:
+        return self.keyframes[record.reference_keyframe].world_from_cam @ record.kf_from_cam
+
+    def _observed(self, world_from_cam, K, shape) -> torch.Tensor:
+        submap = self.active_submap
+        args = submap.render_args()
+        cam_from_world = torch.as_tensor(
+            np.linalg.inv(world_from_cam), dtype=torch.float32, device=self.device
+        )
+        stats = gaussian_stats(
+            args["means"],
+            args["quats_wxyz"],
+            args["log_scales"],
+            args["opacity_logits"],
+            cam_from_world,
+            K,
+            shape[1],
+            shape[0],
+        )
+        return stats.total_weight >= self.config.keyframes.observed_weight
+
+    def _needs_keyframe(self, world_from_cam, K, depth) -> bool:
+        if self.frames_since_keyframe + 1 >= self.config.keyframes.max_interval:
+            return True
+        last = self.keyframes[self.last_keyframe]
+        if self.active_submap.count == 0:
+            return True
+        current = self._observed(world_from_cam, K, depth.shape)
+        previous = self._observed(last.world_from_cam, last.K, last.depth.shape)
+        return overlap_ratio(current, previous) < self.config.keyframes.overlap_threshold
+
+    def _exceeds_submap_motion(self, world_from_cam) -> bool:
+        anchor = self.keyframes[self.active_submap.global_keyframe_id].world_from_cam
+        translation, rotation = relative_motion(anchor, world_from_cam)
+        cfg = self.config.submaps
+        return translation > cfg.translation_threshold or rotation > cfg.rotation_threshold
+
+    def _insert_keyframe(self, index, world_from_cam, rgb, depth, K, new_submap, timings):
+        keyframe_id = len(self.keyframes)
+        if new_submap:
+            if self.submaps:
+                self.submaps[-1].to("cpu")  # frozen submaps leave the compute device
+            self.submaps.append(Submap(len(self.submaps), keyframe_id, self.device))
+            self.optimisers[self.submaps[-1].id] = SubmapOptimiser(
+                self.config.mapping, self.config.keyframes.observed_weight, self.generator
+            )
+        submap = self.active_submap
+        keyframe = Keyframe(keyframe_id, index, world_from_cam, rgb, depth, K)
+        self.keyframes[keyframe_id] = keyframe
+        self.keyframe_submap[keyframe_id] = submap.id
+        submap.keyframes.append(keyframe)
+        self.last_keyframe = keyframe_id
+
+        t = time.perf_counter()
+        out = None
+        if submap.count:
+            cam_from_world = torch.as_tensor(
+                np.linalg.inv(world_from_cam), dtype=torch.float32, device=self.device
+            )
+            with torch.no_grad():
+                out = rasterize(
+                    **submap.render_args(),
+                    cam_from_world=cam_from_world,
+                    K=K,
+                    width=depth.shape[1],
+                    height=depth.shape[0],
+                )
+        first = len(submap.keyframes) == 1
+        seeding = self.config.seeding
+        budget = seeding.first_points if first else seeding.points_per_keyframe
+        seed_gaussians(
+            submap, rgb, depth, K, world_from_cam, out, seeding, budget, keyframe_id, self.generator
+        )
+        timings["seeding"] = time.perf_counter() - t
+        t = time.perf_counter()
+        mapping = self.config.mapping
+        iterations = mapping.first_iterations if first else mapping.iterations
+        self.optimisers[submap.id].optimise(submap, iterations)
+        timings["mapping"] = time.perf_counter() - t

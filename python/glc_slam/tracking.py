@@ -1,0 +1,124 @@
+"""Frame-to-model tracking (the paper's section IV-A, Eq. 6 and 7).
+
+The pose is initialised by constant velocity, cam_from_world_i = (cam_from_world_{i-1}
+world_from_cam_{i-2}) cam_from_world_{i-1} (Eq. 6 on SE(3)), then refined by optimising a
+twist xi applied on the left, cam_from_world = exp(xi) cam_from_world_init, with Adam (separate
+steps for rotation and translation) on
+
+    L = sum M_inlier M_alpha (lambda_c |C_hat - C|_1 + (1 - lambda_c) |D_hat - D|_1) / (H W)
+
+against the active submap, where D_hat = depth / alpha, M_alpha = [alpha > alpha_threshold]
+and M_inlier = [|D_hat - D| < inlier_factor x median]. The lowest-loss pose of the run is
+returned. Losses stay on the device during the loop; the best is picked after it.
+
+Failure fallback: when the loss at the initial pose exceeds failure_ratio x the running
+median of past initial losses, the constant-velocity guess is deemed wrong; tracking then
+also starts from the previous pose (zero velocity), both runs get failure_extra_iterations x
+the iterations, and the zero-velocity result replaces the other only when its final loss is
+below 0.7 x the other's (the loss is a masked sum, so a pose that sees less of the map can
+score a little lower without being better). This is reported in the result.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+import numpy as np
+import torch
+
+from glc_slam.config import TrackingConfig
+from glc_slam.render import rasterize
+from glc_slam.se3 import se3_exp
+
+
+@dataclass
+class TrackingResult:
+    cam_from_world: np.ndarray  # (4, 4) float64
+    initial_loss: float
+    final_loss: float
+    iterations: int
+    fallback: bool
+
+
+def tracking_loss(out, rgb, depth, config: TrackingConfig) -> torch.Tensor:
+    """rgb (H, W, 3), depth (H, W) observed; out: RenderOutput."""
+    alpha = out.alpha
+    depth_hat = out.depth / alpha.detach().clamp_min(1e-6)
+    valid = depth > 0
+    mask = (alpha.detach() > config.alpha_threshold) & valid
+    depth_error = (depth_hat - depth).abs()
+    masked = torch.where(mask, depth_error.detach(), torch.full_like(depth_error, float("nan")))
+    median = torch.nanmedian(masked)
+    inlier = depth_error.detach() < config.inlier_factor * torch.nan_to_num(median, nan=0.0)
+    weight = (mask & inlier).float()
+    color_error = (out.color - rgb).abs().mean(-1)
+    per_pixel = config.color_weight * color_error + (1 - config.color_weight) * depth_error
+    return (weight * per_pixel).sum() / depth.numel()
+
+
+class Tracker:
+    def __init__(self, config: TrackingConfig):
+        self.config = config
+        self.history: list[float] = []
+
+    def _optimise(self, submap, rgb, depth, K, init: torch.Tensor, iterations: int):
+        cfg = self.config
+        device = rgb.device
+        rho = torch.zeros(3, device=device, requires_grad=True)
+        phi = torch.zeros(3, device=device, requires_grad=True)
+        optimiser = torch.optim.Adam(
+            [{"params": [rho], "lr": cfg.translation_lr}, {"params": [phi], "lr": cfg.rotation_lr}]
+        )
+        gaussians = {k: v.detach() for k, v in submap.render_args().items()}
+        height, width = depth.shape
+        losses = torch.empty(iterations + 1, device=device)
+        twists = torch.empty(iterations + 1, 6, device=device)
+        for step in range(iterations + 1):
+            xi = torch.cat([rho, phi])
+            cam_from_world = se3_exp(xi) @ init
+            out = rasterize(
+                **gaussians, cam_from_world=cam_from_world, K=K, width=width, height=height
+            )
+            loss = tracking_loss(out, rgb, depth, cfg)
+            losses[step] = loss.detach()
+            twists[step] = xi.detach()
+            if step == iterations:
+                break
+            optimiser.zero_grad(set_to_none=True)
+            loss.backward()
+            optimiser.step()
+        best = int(torch.argmin(losses))  # one read-back, after the loop
+        pose = (se3_exp(twists[best]) @ init).detach()
+        return pose, float(losses[0]), float(losses[best])
+
+    def track(
+        self,
+        submap,
+        rgb,
+        depth,
+        K,
+        init_cam_from_world,
+        previous_cam_from_world,
+        has_velocity: bool = True,
+    ) -> TrackingResult:
+        """has_velocity=False (the first tracked frame: no motion history yet) gives the run
+        the fallback's iteration budget from the start."""
+        cfg = self.config
+        device = rgb.device
+        init = torch.as_tensor(init_cam_from_world, dtype=torch.float32, device=device)
+        iterations = (
+            cfg.iterations if has_velocity else int(cfg.iterations * cfg.failure_extra_iterations)
+        )
+        pose, initial, final = self._optimise(submap, rgb, depth, K, init, iterations)
+        fallback = False
+        median = float(np.median(self.history)) if len(self.history) >= 3 else None
+        self.history = (self.history + [initial])[-50:]
+        if median is not None and initial > cfg.failure_ratio * max(median, 1e-9):
+            fallback = True
+            iterations = int(cfg.iterations * cfg.failure_extra_iterations)
+            previous = torch.as_tensor(previous_cam_from_world, dtype=torch.float32, device=device)
+            pose, _, final = self._optimise(submap, rgb, depth, K, init, iterations)
+            still_pose, _, still_final = self._optimise(submap, rgb, depth, K, previous, iterations)
+            if still_final < 0.7 * final:
+                pose, final = still_pose, still_final
+        return TrackingResult(pose.cpu().double().numpy(), initial, final, iterations, fallback)

@@ -1,0 +1,89 @@
+"""End-to-end SLAM on the CPU: the synthetic loop and the real 7-Scenes clip, with ATE bounds."""
+
+import json
+
+import numpy as np
+import pytest
+
+from conftest import SHARED_DATA
+from glc_slam import datasets
+from glc_slam.config import SystemConfig
+from glc_slam.evaluation import ate_rmse
+from glc_slam.run import default_config_path, run
+from glc_slam.system import System
+
+SEVEN = SHARED_DATA / "7scenes_redkitchen_150-199"
+
+
+def _run(config, sequence):
+    system = System(config)
+    results = [system.process(frame) for frame in sequence]
+    return system, results
+
+
+def test_synthetic_sequence_tracks_within_bound():
+    """30 frames (a third of the loop, ~3 m of travel, 10 cm and 4 degrees between frames) at
+    96x72. Tracking that works keeps the error at a few centimetres (measured: see below);
+    a diverging tracker leaves the room within a few frames (errors of decimetres), so a
+    bound of 6 cm separates the two with margin for the sensor noise (measured 2.0 cm on 2
+    CPU threads)."""
+    config = SystemConfig.from_yaml(default_config_path(), ["data.max_frames=30"])
+    sequence = datasets.Synthetic(width=96, height=72, num_frames=100, max_frames=30)
+    system, results = _run(config, sequence)
+    trajectory = system.trajectory()
+    gt = sequence.ground_truth()
+    ate = ate_rmse(trajectory, gt)
+    unaligned = ate_rmse(trajectory, gt, align=False)
+    print(
+        f"synthetic ATE {ate * 100:.2f} cm (unaligned {unaligned * 100:.2f}), "
+        f"keyframes {len(system.keyframes)}"
+    )
+    assert ate < 0.06  # measured 2.0 cm
+    assert sum(r.is_keyframe for r in results) >= 6
+    assert len(system.submaps) >= 2  # 3 m of travel crosses the 0.5 m submap threshold
+    assert all(s.count > 0 for s in system.submaps)
+    assert all(s.tensors["means"].device.type == "cpu" for s in system.submaps)
+
+
+def test_seven_scenes_clip_tracks_within_bound():
+    """The 50 real Kinect frames (redkitchen 150-199) at 160x120. The camera moves ~0.5 m;
+    KinectFusion's ground truth itself carries millimetres of error and colour and depth are
+    not registered. Measured 3.7 cm (2 CPU threads); bound 5 cm."""
+    if not SEVEN.exists():
+        pytest.skip(f"{SEVEN} not present")
+    config = SystemConfig.from_yaml(
+        default_config_path().parent / "sevenscenes" / "redkitchen.yaml", ["device=cpu"]
+    )
+    sequence = datasets.open(SEVEN, resize=(160, 120))
+    system, _ = _run(config, sequence)
+    ate = ate_rmse(system.trajectory(), sequence.ground_truth())
+    print(f"7-Scenes ATE {ate * 100:.2f} cm")
+    assert ate < 0.05
+
+
+def test_cli_run_writes_outputs(tmp_path):
+    config = SystemConfig.from_yaml(
+        default_config_path(),
+        [
+            "data.max_frames=6",
+            "data.width=64",
+            "data.height=48",
+            "tracking.iterations=5",
+            "mapping.iterations=2",
+            "mapping.first_iterations=5",
+        ],
+    )
+    metrics = run(config, tmp_path, progress=None)
+    for name in (
+        "config.yaml",
+        "trajectory.txt",
+        "trajectory_gt.txt",
+        "metrics.json",
+        "map.ply",
+        "trajectory.png",
+    ):
+        assert (tmp_path / name).stat().st_size > 0, name
+    written = json.loads((tmp_path / "metrics.json").read_text())
+    assert written["frames"] == 6 and np.isfinite(written["ate_rmse_m"])
+    assert set(written["seconds_per_frame"]) >= {"tracking", "mapping", "total"}
+    assert metrics["gaussians"] > 0

@@ -1,0 +1,128 @@
+"""Unit tests of the SLAM core's pieces with known answers."""
+
+import numpy as np
+import pytest
+import torch
+
+from glc_slam.config import SystemConfig
+from glc_slam.gaussians import Submap
+from glc_slam.keyframes import overlap_ratio
+from glc_slam.mapping import seed_gaussians
+from glc_slam.se3 import se3_exp
+from glc_slam.uncertainty import KeyframeSelector, informative_scores
+
+
+def test_overlap_ratio_is_intersection_over_union():
+    a = torch.tensor([1, 1, 1, 0, 0], dtype=torch.bool)
+    b = torch.tensor([0, 1, 1, 1, 0], dtype=torch.bool)
+    assert overlap_ratio(a, b) == pytest.approx(2 / 4)
+    assert overlap_ratio(a, a) == 1.0
+    assert overlap_ratio(torch.zeros(5, dtype=torch.bool), torch.zeros(5, dtype=torch.bool)) == 0.0
+
+
+def test_greedy_selection_follows_uncertainty_and_labels():
+    # Five Gaussians, four keyframes; scores are the mean nu over what a keyframe sees,
+    # counting only Gaussians still labelled unobserved.
+    nu = torch.tensor([5.0, 4.0, 1.0, 1.0, 0.5])
+    visibility = torch.tensor(
+        [[1, 1, 0, 0, 0], [1, 0, 0, 0, 0], [0, 0, 1, 1, 1], [0, 0, 0, 1, 0]], dtype=torch.bool
+    )
+    scores = informative_scores(nu, visibility, torch.ones(5, dtype=torch.bool))
+    assert torch.allclose(scores, torch.tensor([4.5, 5.0, 2.5 / 3, 1.0]))
+    selector = KeyframeSelector()
+    first = selector.select(nu, visibility, 2)
+    assert first == [1, 0]  # 1 scores 5.0 alone; after it, 0 still covers nu=4 (score 2.0)
+    assert selector.unobserved.tolist() == [False, False, True, True, True]
+    second = selector.select(nu, visibility, 2)
+    assert second == [3, 2]  # 3 scores 1/1 against 2's 2.5/3; then 2 covers the rest
+    # All Gaussians are now labelled observed: the next call starts afresh.
+    third = selector.select(nu, visibility, 1)
+    assert third == [1] and selector.unobserved.sum() == 4
+
+
+def test_seeding_respects_the_radius_in_metres():
+    config = SystemConfig().seeding
+    config.radius = 0.05
+    submap = Submap(0, 0, torch.device("cpu"))
+    K = np.array([[50.0, 0, 31.5], [0, 50.0, 23.5], [0, 0, 1]])
+    depth = torch.full((48, 64), 2.0)
+    rgb = torch.rand(48, 64, 3)
+    gen = torch.Generator().manual_seed(0)
+    added = seed_gaussians(submap, rgb, depth, K, np.eye(4), None, config, 200, 0, gen)
+    assert added == 200 and submap.count == 200
+    means = submap.tensors["means"].numpy()
+    assert np.allclose(means[:, 2], 2.0)
+    # Seeding the same view again: every candidate lies within 5 cm of an existing Gaussian
+    # (pixels are 4 cm apart at 2 m, and all of them are now covered densely enough)...
+    from scipy.spatial import cKDTree
+
+    added_again = seed_gaussians(submap, rgb, depth, K, np.eye(4), None, config, 5000, 1, gen)
+    tree = cKDTree(means)
+    new = submap.tensors["means"].numpy()[200:]
+    assert len(new) == added_again
+    assert (tree.query(new)[0] > 0.05).all()  # ...so only points farther than the radius came in
+    # Scales are anisotropic: thin along the plane's normal (z), wide in it.
+    scales = submap.tensors["log_scales"].exp().numpy()
+    assert np.median(scales.min(1) / scales.max(1)) < 0.3
+    assert set(submap.keyframe_ids.tolist()) <= {0, 1}
+
+
+def test_se3_exp_matches_rodrigues_and_is_differentiable_at_zero():
+    xi = torch.tensor([0.1, -0.2, 0.3, 0.0, 0.0, np.pi / 2], dtype=torch.float64)
+    T = se3_exp(xi)
+    assert torch.allclose(
+        T[:3, :3],
+        torch.tensor([[0.0, -1, 0], [1, 0, 0], [0, 0, 1]], dtype=torch.float64),
+        atol=1e-12,
+    )
+    zero = torch.zeros(6, requires_grad=True)
+    se3_exp(zero).sum().backward()
+    assert torch.isfinite(zero.grad).all()
+
+
+def test_non_keyframe_poses_follow_their_keyframe():
+    from glc_slam import datasets
+    from glc_slam.system import System
+
+    config = SystemConfig().with_overrides(
+        [
+            "tracking.iterations=3",
+            "mapping.iterations=1",
+            "mapping.first_iterations=2",
+            "seeding.first_points=500",
+            "seeding.points_per_keyframe=200",
+            "keyframes.max_interval=3",
+            "keyframes.overlap_threshold=0.0",
+        ]
+    )
+    system = System(config)
+    for frame in datasets.Synthetic(width=40, height=30, num_frames=60, max_frames=5):
+        system.process(frame)
+    before = system.trajectory()
+    records = system.records
+    assert [r.reference_keyframe for r in records] == [0, 0, 0, 1, 1]
+    # Move keyframe 1 (frame 3) by a correction: frame 4 moves with it, frames 0-2 do not.
+    correction = np.eye(4)
+    correction[:3, 3] = [0.1, 0.0, -0.2]
+    system.keyframes[1].world_from_cam = correction @ system.keyframes[1].world_from_cam
+    after = system.trajectory()
+    assert np.allclose(after[:3], before[:3])
+    assert np.allclose(after[3:], correction @ before[3:])
+
+
+def test_config_validation_names_the_key(tmp_path):
+    with pytest.raises(ValueError, match="tracking.iterations must be >= 1"):
+        SystemConfig.from_dict({"tracking": {"iterations": 0}})
+    with pytest.raises(ValueError, match="mapping.selection must be one of"):
+        SystemConfig.from_dict({"mapping": {"selection": "best"}})
+    with pytest.raises(ValueError, match="unknown config key 'tracking.iters'"):
+        SystemConfig.from_dict({"tracking": {"iters": 3}})
+    base = tmp_path / "base.yaml"
+    base.write_text("tracking:\n  iterations: 7\n  color_weight: 0.5\n")
+    child = tmp_path / "child.yaml"
+    child.write_text("inherit_from: base.yaml\ntracking:\n  iterations: 9\n")
+    config = SystemConfig.from_yaml(child, ["mapping.iterations=4", "device=cpu"])
+    assert config.tracking.iterations == 9 and config.tracking.color_weight == 0.5
+    assert config.mapping.iterations == 4 and config.device == "cpu"
+    written = config.write(tmp_path / "resolved.yaml")
+    assert SystemConfig.from_yaml(written).to_dict() == config.to_dict()
