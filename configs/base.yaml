@@ -42,3 +42,13 @@ seeding:
   neighbours: 8
   initial_opacity: 0.5
   max_depth: 6.0
+loop:
+  enabled: false       # experimental, see README
+  s_local: 0.8
+  exclude_recent_submaps: 1
+  temporal_gap: 5
+  min_overlap: 0.2
+  min_inliers: 20
+  fit_keyframes: 5
+  clusters: 16
+  refine_iterations: 10

@@ -98,6 +98,29 @@ class SeedingConfig:
 
 
 @dataclass
+class LoopConfig:
+    enabled: bool = _f(
+        False,
+        doc="experimental: detection and verification work, but the "
+        "synthetic loop is not yet retrieved (see the issue notes)",
+    )
+    s_local: float = _f(0.8, low=-1.0, high=1.0, doc="local loop similarity threshold")
+    exclude_recent_submaps: int = _f(1, low=0, doc="global search skips this many recent submaps")
+    temporal_gap: int = _f(5, low=0, doc="local search skips keyframes this close in id")
+    min_overlap: float = _f(0.2, low=0.0, high=1.0, doc="geometry check: r_o after registration")
+    min_inliers: int = _f(20, low=6, doc="PnP RANSAC inliers for a registration")
+    fit_keyframes: int = _f(5, low=1, doc="keyframes whose features initialise NetVLAD's centres")
+    clusters: int = _f(16, low=2)
+    seed: int = _f(0)
+    odometry_sigma_m: float = _f(0.02, low=1e-6, doc="sequential edge: translation sigma")
+    odometry_sigma_deg: float = _f(1.0, low=1e-6)
+    loop_sigma_m: float = _f(0.02, low=1e-6, doc="loop edge sigma at 100 PnP inliers")
+    loop_sigma_deg: float = _f(1.0, low=1e-6)
+    robust_scale: float = _f(1.0, low=1e-6, doc="Cauchy scale on loop edges, in sigmas")
+    refine_iterations: int = _f(10, low=0, doc="mapping iterations after map adjustment")
+
+
+@dataclass
 class SystemConfig:
     device: str = _f("auto", choices=("auto", "cpu", "cuda"))
     seed: int = _f(0)
@@ -108,6 +131,7 @@ class SystemConfig:
     submaps: SubmapConfig = field(default_factory=SubmapConfig)
     mapping: MappingConfig = field(default_factory=MappingConfig)
     seeding: SeedingConfig = field(default_factory=SeedingConfig)
+    loop: LoopConfig = field(default_factory=LoopConfig)
 
     # --- construction -------------------------------------------------------------------
     @classmethod

@@ -136,7 +136,7 @@ class SubmapOptimiser:
             chosen = forced + chosen[: k - 1]
         return chosen
 
-    def optimise(self, submap, iterations: int) -> dict:
+    def optimise(self, submap, iterations: int, prune: bool = True) -> dict:
         cfg = self.config
         if iterations == 0 or submap.count == 0:
             return {"iterations": 0, "pruned": 0}
@@ -181,6 +181,8 @@ class SubmapOptimiser:
         for k, v in params.items():
             submap.tensors[k] = v.detach()
         keep = torch.sigmoid(submap.tensors["opacity_logits"][:, 0]) >= cfg.pruning_opacity
+        if not prune:
+            keep[:] = True
         pruned = int((~keep).sum())
         if pruned:
             submap.keep(keep)

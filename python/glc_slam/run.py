@@ -8,6 +8,7 @@ and trajectory.png.
 
 from __future__ import annotations
 
+import dataclasses
 import json
 import resource
 import sys
@@ -103,13 +104,17 @@ def run(config: SystemConfig, out_dir: Path, progress=sys.stderr) -> dict:
         "device": str(system.device),
         "peak_host_memory_mib": resource.getrusage(resource.RUSAGE_SELF).ru_maxrss / 1024,
     }
+    metrics["loops"] = [dataclasses.asdict(loop) for loop in output.loops]
     if system.device.type == "cuda":
         metrics["peak_gpu_memory_mib"] = torch.cuda.max_memory_allocated() / 2**20
     if gt is not None:
         write_tum(out_dir / "trajectory_gt.txt", output.timestamps, gt)
         metrics["ate_rmse_m"] = ate_rmse(output.trajectory, gt)
         metrics["ate_rmse_unaligned_m"] = ate_rmse(output.trajectory, gt, align=False)
-        plot_trajectory(out_dir / "trajectory.png", output.trajectory, gt, title=str(sequence))
+        accepted = [(lp.query_frame, lp.match_frame) for lp in output.loops if lp.accepted]
+        plot_trajectory(
+            out_dir / "trajectory.png", output.trajectory, gt, title=str(sequence), loops=accepted
+        )
     gaussians = {
         k: torch.cat([s.tensors[k] for s in output.submaps]) for k in output.submaps[0].tensors
     }

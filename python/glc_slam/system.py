@@ -49,6 +49,7 @@ class SlamOutput:
     timestamps: np.ndarray  # (N,)
     keyframe_frames: list  # frame index of every keyframe
     submaps: list  # Submap (on the CPU)
+    loops: list = field(default_factory=list)  # loop candidates (glc_slam.loop.closer.Loop)
 
 
 @dataclass
@@ -87,6 +88,13 @@ class System:
         self.last_keyframe: int | None = None
         self.frames_since_keyframe = 0
         self.optimisers: dict[int, SubmapOptimiser] = {}
+        self.loop_closer = None
+        if config.loop.enabled:
+            from glc_slam.loop.closer import LoopCloser
+
+            self.loop_closer = LoopCloser(
+                config.loop, config.tracking, config.keyframes.observed_weight, self.device
+            )
 
     # --- public API -----------------------------------------------------------------------
     @property
@@ -161,7 +169,9 @@ class System:
     def finish(self) -> SlamOutput:
         submaps = [s.to("cpu") for s in self.submaps]
         keyframe_frames = [kf.frame_index for kf in self.keyframes.values()]
-        return SlamOutput(self.trajectory(), np.asarray(self.timestamps), keyframe_frames, submaps)
+        return SlamOutput(
+            self.trajectory(), np.asarray(self.timestamps), keyframe_frames, submaps, self.loops
+        )
 
     # --- internals --------------------------------------------------------------------------
     def _world_from_cam(self, record: _PoseRecord) -> np.ndarray:
@@ -243,3 +253,11 @@ class System:
         iterations = mapping.first_iterations if first else mapping.iterations
         self.optimisers[submap.id].optimise(submap, iterations)
         timings["mapping"] = time.perf_counter() - t
+        if self.loop_closer is not None:
+            t = time.perf_counter()
+            self.loop_closer.add_keyframe(self, keyframe, new_submap)
+            timings["loop_closure"] = time.perf_counter() - t
+
+    @property
+    def loops(self) -> list:
+        return [] if self.loop_closer is None else list(self.loop_closer.loops)

@@ -121,4 +121,15 @@ class Tracker:
             still_pose, _, still_final = self._optimise(submap, rgb, depth, K, previous, iterations)
             if still_final < 0.7 * final:
                 pose, final = still_pose, still_final
-        return TrackingResult(pose.cpu().double().numpy(), initial, final, iterations, fallback)
+        return TrackingResult(
+            _orthonormalised(pose.cpu().double().numpy()), initial, final, iterations, fallback
+        )
+
+
+def _orthonormalised(T: np.ndarray) -> np.ndarray:
+    """The nearest rigid transform: float32 products drift off SO(3) by ~1e-6 per frame."""
+    u, _, vt = np.linalg.svd(T[:3, :3])
+    out = T.copy()
+    out[:3, :3] = u @ np.diag([1.0, 1.0, np.linalg.det(u @ vt)]) @ vt
+    out[3] = [0.0, 0.0, 0.0, 1.0]
+    return out

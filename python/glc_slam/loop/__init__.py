@@ -1,0 +1,2 @@
+"""Loop closure: place recognition (NetVLAD over a pretrained CNN), keyframe databases, and
+map adjustment after pose-graph optimisation (the paper's section IV-C)."""

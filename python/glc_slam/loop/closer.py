@@ -1,0 +1,271 @@
+"""Hierarchical loop closure (the paper's section IV-C).
+
+For every keyframe: a NetVLAD descriptor goes into the local database (keyframes of the
+active submap) and, for a submap's first keyframe, into the global one. A node and a
+sequential edge (its relative pose to the previous keyframe) go into the pose graph, which is
+kept across triggers and only grows.
+
+Detection:
+- global, when a new submap starts: the most similar global keyframe of an older submap (the
+  most recent `exclude_recent_submaps` excluded), accepted above the dynamic threshold
+  s_global = the minimum similarity between the new global keyframe and the keyframes of the
+  submap just finished;
+- local, for other keyframes: the most similar keyframe of the active submap that is not a
+  temporal neighbour, accepted above s_local.
+Registration: ORB matches lifted to 3D with the candidate's depth give a PnP-RANSAC estimate
+(OpenCV); it is refined by tracking the keyframe against the candidate's submap (photometric +
+depth, the tracker's loss). Geometry check: the overlap ratio r_o of the Gaussians the two
+keyframes observe in the candidate's submap after registration must exceed min_overlap.
+Accepted loops become robust edges (Cauchy) with an information matrix from the number of PnP
+inliers; the graph is optimised (Ceres LM), every keyframe takes its optimised pose, and
+every submap's Gaussians follow their keyframes (Eq. 15); non-keyframe poses follow through
+their reference keyframes.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass, field
+
+import numpy as np
+import torch
+
+from glc_slam.keyframes import overlap_ratio
+from glc_slam.loop.adjustment import adjust_submap
+from glc_slam.loop.descriptors import KeyframeDatabase, PlaceRecognizer
+from glc_slam.posegraph import PoseGraph
+from glc_slam.render import gaussian_stats
+from glc_slam.tracking import Tracker
+
+
+@dataclass
+class Loop:
+    query_keyframe: int
+    match_keyframe: int
+    query_frame: int
+    match_frame: int
+    kind: str  # "global" or "local"
+    similarity: float
+    overlap: float
+    inliers: int
+    residual: float  # the registration's final tracking loss
+    accepted: bool
+    reason: str = ""
+
+
+@dataclass
+class _Pending:
+    keyframes: list = field(default_factory=list)
+
+
+def _observed(submap, world_from_cam, K, shape, weight) -> torch.Tensor:
+    args = submap.render_args()
+    view = torch.as_tensor(np.linalg.inv(world_from_cam), dtype=torch.float32, device=submap.device)
+    stats = gaussian_stats(
+        args["means"],
+        args["quats_wxyz"],
+        args["log_scales"],
+        args["opacity_logits"],
+        view,
+        K,
+        shape[1],
+        shape[0],
+    )
+    return stats.total_weight >= weight
+
+
+def pnp_estimate(query, match, min_inliers: int):
+    """ORB features of the two keyframes; the match's depth lifts its keypoints to 3D; PnP
+    RANSAC gives query_cam_from_match_cam. Returns (4x4, inliers) or (None, inliers)."""
+    import cv2
+
+    def gray(kf):
+        return (kf.rgb.detach().cpu().numpy() * 255).astype(np.uint8).mean(-1).astype(np.uint8)
+
+    orb = cv2.ORB_create(nfeatures=1500, scaleFactor=1.2, nlevels=4, edgeThreshold=8, patchSize=15)
+    kq, dq = orb.detectAndCompute(gray(query), None)
+    km, dm = orb.detectAndCompute(gray(match), None)
+    if dq is None or dm is None or len(kq) < min_inliers or len(km) < min_inliers:
+        return None, 0
+    matches = cv2.BFMatcher(cv2.NORM_HAMMING, crossCheck=True).match(dm, dq)
+    depth = match.depth.detach().cpu().numpy()
+    K = match.K
+    object_points, image_points = [], []
+    for m in matches:
+        u, v = km[m.queryIdx].pt
+        z = (
+            depth[int(round(v)), int(round(u))]
+            if 0 <= round(v) < depth.shape[0] and 0 <= round(u) < depth.shape[1]
+            else 0
+        )
+        if z <= 0:
+            continue
+        object_points.append([(u - K[0, 2]) / K[0, 0] * z, (v - K[1, 2]) / K[1, 1] * z, z])
+        image_points.append(kq[m.trainIdx].pt)
+    if len(object_points) < min_inliers:
+        return None, len(object_points)
+    ok, rvec, tvec, inliers = cv2.solvePnPRansac(
+        np.asarray(object_points, np.float64),
+        np.asarray(image_points, np.float64),
+        query.K,
+        None,
+        iterationsCount=200,
+        reprojectionError=3.0,
+        confidence=0.999,
+    )
+    count = 0 if inliers is None else len(inliers)
+    if not ok or count < min_inliers:
+        return None, count
+    T = np.eye(4)
+    T[:3, :3] = cv2.Rodrigues(rvec)[0]
+    T[:3, 3] = tvec[:, 0]
+    return T, count
+
+
+class LoopCloser:
+    def __init__(self, config, tracking_config, observed_weight: float, device: torch.device):
+        self.config, self.observed_weight, self.device = config, observed_weight, device
+        self.tracker = Tracker(tracking_config)
+        self.recognizer: PlaceRecognizer | None = None
+        self.global_db, self.local_db = KeyframeDatabase(), KeyframeDatabase()
+        self.descriptors: dict[int, torch.Tensor] = {}
+        self.graph = PoseGraph()
+        self.pending = _Pending()
+        self.loops: list[Loop] = []
+        self.previous_keyframe: int | None = None
+
+    # --- descriptors ---
+    def _describe_pending(self) -> None:
+        cfg = self.config
+        if self.recognizer is None:
+            self.recognizer = PlaceRecognizer(cfg.clusters, self.device)
+        if not self.recognizer.vlad.initialised:
+            if len(self.pending.keyframes) < cfg.fit_keyframes:
+                return
+            self.recognizer.fit([kf.rgb for kf, _ in self.pending.keyframes], seed=cfg.seed)
+        for kf, is_global in self.pending.keyframes:
+            d = self.recognizer.describe(kf.rgb)
+            self.descriptors[kf.id] = d
+            if is_global:
+                self.global_db.add(kf.id, d)
+        self.pending.keyframes.clear()
+
+    # --- pose graph ---
+    def _add_to_graph(self, keyframe) -> None:
+        self.graph.add_node(keyframe.id, keyframe.world_from_cam)
+        if self.previous_keyframe is not None:
+            previous = self._keyframes[self.previous_keyframe]
+            relative = np.linalg.inv(previous.world_from_cam) @ keyframe.world_from_cam
+            sigma_t, sigma_r = (
+                self.config.odometry_sigma_m,
+                np.radians(self.config.odometry_sigma_deg),
+            )
+            info = np.diag([1 / sigma_t**2] * 3 + [1 / sigma_r**2] * 3)
+            self.graph.add_edge(previous.id, keyframe.id, relative, info)
+        self.previous_keyframe = keyframe.id
+
+    # --- the per-keyframe entry point ---
+    def add_keyframe(self, system, keyframe, new_submap: bool) -> list[Loop]:
+        self._keyframes = system.keyframes
+        self._add_to_graph(keyframe)
+        self.pending.keyframes.append((keyframe, new_submap))
+        self._describe_pending()
+        if keyframe.id not in self.descriptors:
+            return []
+        query = self.descriptors[keyframe.id]
+        submap_of = system.keyframe_submap
+        active = submap_of[keyframe.id]
+        found = []
+        if new_submap and active >= 1 + self.config.exclude_recent_submaps:
+            finished = [
+                k for k, s in submap_of.items() if s == active - 1 and k in self.descriptors
+            ]
+            threshold = min((float(query @ self.descriptors[k]) for k in finished), default=1.0)
+            old = [
+                k
+                for k in self.global_db.ids
+                if submap_of[k] < active - self.config.exclude_recent_submaps
+            ]
+            best = self.global_db.best(
+                query, exclude=[k for k in self.global_db.ids if k not in old]
+            )
+            if best is not None and best[1] >= threshold:
+                found.append(self._verify(system, keyframe, best[0], best[1], "global"))
+        elif not new_submap:
+            neighbours = [
+                k for k in self.local_db.ids if abs(k - keyframe.id) <= self.config.temporal_gap
+            ]
+            best = self.local_db.best(query, exclude=neighbours)
+            if best is not None and best[1] >= self.config.s_local:
+                found.append(self._verify(system, keyframe, best[0], best[1], "local"))
+        if new_submap:
+            self.local_db = KeyframeDatabase()
+        self.local_db.add(keyframe.id, query)
+        accepted = [loop for loop in found if loop.accepted]
+        self.loops.extend(found)
+        if accepted:
+            self._close(system)
+        return found
+
+    def _verify(self, system, query, match_id: int, similarity: float, kind: str) -> Loop:
+        cfg = self.config
+        match = system.keyframes[match_id]
+        submap = system.submaps[system.keyframe_submap[match_id]]
+        loop = Loop(
+            query.id,
+            match_id,
+            query.frame_index,
+            match.frame_index,
+            kind,
+            similarity,
+            0.0,
+            0,
+            float("nan"),
+            False,
+        )
+        query_from_match, inliers = pnp_estimate(query, match, cfg.min_inliers)
+        loop.inliers = inliers
+        if query_from_match is None:
+            loop.reason = "registration failed (too few PnP inliers)"
+            return loop
+        init = match.world_from_cam @ np.linalg.inv(
+            query_from_match
+        )  # world_from_query, match's frame
+        device = submap.device
+        rgb, depth = query.rgb.to(device), query.depth.to(device)
+        result = self.tracker.track(
+            submap, rgb, depth, query.K, np.linalg.inv(init), np.linalg.inv(init)
+        )
+        world_from_query = np.linalg.inv(result.cam_from_world)
+        loop.residual = result.final_loss
+        seen_query = _observed(
+            submap, world_from_query, query.K, query.depth.shape, self.observed_weight
+        )
+        seen_match = _observed(
+            submap, match.world_from_cam, match.K, match.depth.shape, self.observed_weight
+        )
+        loop.overlap = overlap_ratio(seen_query, seen_match)
+        if loop.overlap < cfg.min_overlap:
+            loop.reason = f"geometry check: overlap {loop.overlap:.2f} < {cfg.min_overlap}"
+            return loop
+        match_from_query = np.linalg.inv(match.world_from_cam) @ world_from_query
+        scale = np.sqrt(100.0 / max(inliers, 1))
+        sigma_t, sigma_r = cfg.loop_sigma_m * scale, np.radians(cfg.loop_sigma_deg) * scale
+        info = np.diag([1 / sigma_t**2] * 3 + [1 / sigma_r**2] * 3)
+        self.graph.add_edge(match_id, query.id, match_from_query, info, robust=True)
+        loop.accepted = True
+        return loop
+
+    def _close(self, system) -> None:
+        before = {k: kf.world_from_cam.copy() for k, kf in system.keyframes.items()}
+        self.graph.optimize(
+            max_iterations=100, robust_loss="cauchy", robust_scale=self.config.robust_scale
+        )
+        optimised = self.graph.poses()
+        corrections = {}
+        for k, kf in system.keyframes.items():
+            kf.world_from_cam = optimised[k]
+            corrections[k] = optimised[k] @ np.linalg.inv(before[k])
+        for submap in system.submaps:
+            adjust_submap(submap, corrections)
+        optimiser = system.optimisers[system.active_submap.id]
+        optimiser.optimise(system.active_submap, self.config.refine_iterations, prune=False)

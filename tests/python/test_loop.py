@@ -1,0 +1,126 @@
+"""Loop closure pieces: descriptors on real frames, map adjustment, the geometry check."""
+
+import numpy as np
+import pytest
+import torch
+
+from conftest import SHARED_DATA
+from glc_slam import datasets
+from glc_slam.gaussians import Submap
+from glc_slam.geometry import rigid_from_quat_xyzw
+from glc_slam.loop.adjustment import adjust_submap
+from glc_slam.loop.descriptors import KeyframeDatabase, NetVLAD, PlaceRecognizer
+
+SEVEN = SHARED_DATA / "7scenes_redkitchen_150-199"
+
+
+def test_descriptor_prefers_the_neighbouring_frame_on_real_data():
+    if not SEVEN.exists():
+        pytest.skip(f"{SEVEN} not present")
+    seq = datasets.open(SEVEN, stride=2)  # 25 frames, 2 frames apart
+    recognizer = PlaceRecognizer(clusters=8)
+    recognizer.fit([seq[i].rgb for i in range(0, 25, 4)])
+    descriptors = torch.stack([recognizer.describe(f.rgb) for f in seq])
+    assert torch.allclose(descriptors.norm(dim=1), torch.ones(len(seq)), atol=1e-5)
+    similarity = descriptors @ descriptors.T
+    wins = sum(bool(similarity[i, i + 1] > similarity[i, (i + 12) % 25]) for i in range(24))
+    assert wins >= 21  # a frame resembles its neighbour more than one 24 frames away
+
+
+def test_netvlad_layer_shapes_and_normalisation():
+    layer = NetVLAD(clusters=4, dim=8)
+    layer.init_centres(torch.nn.functional.normalize(torch.randn(100, 8), dim=1))
+    out = layer(torch.randn(2, 8, 5, 6))
+    assert out.shape == (2, 32) and torch.allclose(out.norm(dim=1), torch.ones(2))
+    intra = out.reshape(2, 4, 8).norm(dim=2)
+    assert torch.allclose(intra, torch.full((2, 4), 0.5), atol=1e-5)  # 4 unit blocks / 2
+
+
+def test_database_returns_the_most_similar_keyframe():
+    db = KeyframeDatabase()
+    basis = torch.eye(4)
+    for k in range(4):
+        db.add(k, basis[k])
+    query = torch.nn.functional.normalize(torch.tensor([0.1, 0.9, 0.4, 0.0]), dim=0)
+    assert db.best(query)[0] == 1
+    assert db.best(query, exclude=[1])[0] == 2
+
+
+def test_map_adjustment_moves_each_gaussian_by_its_keyframe_correction():
+    rng = np.random.default_rng(0)
+    submap = Submap(0, 0, torch.device("cpu"))
+    for keyframe in range(3):
+        n = 10
+        submap.append(
+            dict(
+                means=torch.randn(n, 3),
+                quats_wxyz=torch.nn.functional.normalize(torch.randn(n, 4), dim=1),
+                log_scales=torch.zeros(n, 3),
+                opacity_logits=torch.zeros(n, 1),
+                colors=torch.rand(n, 3),
+            ),
+            keyframe,
+        )
+    before_means = submap.tensors["means"].clone()
+    before_quats = submap.tensors["quats_wxyz"].clone()
+    corrections = {
+        0: rigid_from_quat_xyzw(rng.normal(size=4) / 2, rng.normal(size=3)),
+        2: np.eye(4),
+    }
+    corrections[0][:3, :3] = rigid_from_quat_xyzw(np.array([0.1, 0.2, 0.3, 0.9]), [0, 0, 0])[:3, :3]
+    moved = adjust_submap(submap, corrections)
+    assert moved == 20
+    C = corrections[0]
+    expected = before_means[:10].double().numpy() @ C[:3, :3].T + C[:3, 3]
+    assert np.allclose(submap.tensors["means"][:10].numpy(), expected, atol=1e-5)
+    assert torch.equal(submap.tensors["means"][10:], before_means[10:])  # keyframe 1: untouched
+    # Rotations: R(q') = C_R R(q).
+    from reference_renderer import quat_wxyz_to_rotation
+
+    R_new = quat_wxyz_to_rotation(
+        torch.nn.functional.normalize(submap.tensors["quats_wxyz"][:10], dim=1)
+    ).double()
+    R_old = quat_wxyz_to_rotation(torch.nn.functional.normalize(before_quats[:10], dim=1)).double()
+    assert torch.allclose(R_new, torch.as_tensor(C[:3, :3]) @ R_old, atol=1e-5)
+
+
+def _short_run(frames=14):
+    from glc_slam.config import SystemConfig
+    from glc_slam.run import default_config_path
+    from glc_slam.system import System
+
+    config = SystemConfig.from_yaml(
+        default_config_path(),
+        [
+            "loop.enabled=true",
+            "loop.fit_keyframes=2",
+            "tracking.iterations=10",
+            "mapping.iterations=3",
+            "mapping.first_iterations=10",
+        ],
+    )
+    system = System(config)
+    sequence = datasets.Synthetic(width=96, height=72, num_frames=60, max_frames=frames)
+    for frame in sequence:
+        system.process(frame)
+    return system
+
+
+def test_false_loop_candidate_is_rejected_and_forced_false_edge_is_downweighted():
+    system = _short_run()
+    closer = system.loop_closer
+    first, last = system.keyframes[0], system.keyframes[max(system.keyframes)]
+    # The last keyframe looks ~80 degrees away from the first: not the same place.
+    loop = closer._verify(system, last, first.id, similarity=0.9, kind="local")
+    assert not loop.accepted and loop.reason
+    # Force a grossly wrong loop edge (2 m off) into the graph as a robust edge: the Cauchy
+    # loss keeps the keyframe poses where the sequential edges put them.
+    before = closer.graph.poses()
+    wrong = np.linalg.inv(first.world_from_cam) @ last.world_from_cam
+    wrong[:3, 3] += [2.0, 0.0, -1.0]
+    info = np.diag([2500.0] * 3 + [3000.0] * 3)
+    closer.graph.add_edge(first.id, last.id, wrong, info, robust=True)
+    closer.graph.optimize(robust_loss="cauchy", robust_scale=1.0)
+    after = closer.graph.poses()
+    shift = max(np.linalg.norm(after[k][:3, 3] - before[k][:3, 3]) for k in before)
+    assert shift < 0.05
