@@ -43,12 +43,12 @@ seeding:
   initial_opacity: 0.5
   max_depth: 6.0
 loop:
-  enabled: false       # experimental, see README
+  enabled: true
   s_local: 0.8
   exclude_recent_submaps: 1
   temporal_gap: 5
   min_overlap: 0.2
-  min_inliers: 20
+  min_inliers: 15
   fit_keyframes: 5
   clusters: 16
   refine_iterations: 10

@@ -99,16 +99,12 @@ class SeedingConfig:
 
 @dataclass
 class LoopConfig:
-    enabled: bool = _f(
-        False,
-        doc="experimental: detection and verification work, but the "
-        "synthetic loop is not yet retrieved (see the issue notes)",
-    )
+    enabled: bool = _f(True, doc="loop closure on/off (the ablation switch)")
     s_local: float = _f(0.8, low=-1.0, high=1.0, doc="local loop similarity threshold")
     exclude_recent_submaps: int = _f(1, low=0, doc="global search skips this many recent submaps")
     temporal_gap: int = _f(5, low=0, doc="local search skips keyframes this close in id")
     min_overlap: float = _f(0.2, low=0.0, high=1.0, doc="geometry check: r_o after registration")
-    min_inliers: int = _f(20, low=6, doc="PnP RANSAC inliers for a registration")
+    min_inliers: int = _f(15, low=6, doc="PnP RANSAC inliers for a registration")
     fit_keyframes: int = _f(5, low=1, doc="keyframes whose features initialise NetVLAD's centres")
     clusters: int = _f(16, low=2)
     seed: int = _f(0)

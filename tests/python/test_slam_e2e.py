@@ -27,7 +27,9 @@ def test_synthetic_sequence_tracks_within_bound():
     a diverging tracker leaves the room within a few frames (errors of decimetres), so a
     bound of 6 cm separates the two with margin for the sensor noise (measured 2.0 cm on 2
     CPU threads)."""
-    config = SystemConfig.from_yaml(default_config_path(), ["data.max_frames=30"])
+    config = SystemConfig.from_yaml(
+        default_config_path(), ["data.max_frames=30", "loop.enabled=false"]
+    )
     sequence = datasets.Synthetic(width=96, height=72, num_frames=100, max_frames=30)
     system, results = _run(config, sequence)
     trajectory = system.trajectory()
@@ -87,3 +89,24 @@ def test_cli_run_writes_outputs(tmp_path):
     assert written["frames"] == 6 and np.isfinite(written["ate_rmse_m"])
     assert set(written["seconds_per_frame"]) >= {"tracking", "mapping", "total"}
     assert metrics["gaussians"] > 0
+
+
+def test_loop_closure_on_the_synthetic_loop_closes_the_revisit_and_lowers_the_ate(tmp_path):
+    """The built-in default (100 frames, the last ~8 % revisiting the start) with and
+    without loop closure. With it, a loop must join a frame of the last lap's end (>= 90)
+    to one of the first (<= 10), and the ATE must drop (measured: 2.48 vs 6.83 cm)."""
+    ates = {}
+    for enabled in (False, True):
+        config = SystemConfig.from_yaml(
+            default_config_path(), [f"loop.enabled={str(enabled).lower()}"]
+        )
+        metrics = run(config, tmp_path / str(enabled), progress=None)
+        ates[enabled] = metrics["ate_rmse_m"]
+        if enabled:
+            accepted = [lp for lp in metrics["loops"] if lp["accepted"]]
+            assert any(lp["query_frame"] >= 90 and lp["match_frame"] <= 10 for lp in accepted), (
+                accepted
+            )
+            assert all(lp["overlap"] >= config.loop.min_overlap for lp in accepted)
+    print(f"ATE without loop closure {ates[False] * 100:.2f} cm, with {ates[True] * 100:.2f} cm")
+    assert ates[True] < 0.75 * ates[False]

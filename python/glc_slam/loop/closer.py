@@ -6,12 +6,16 @@ sequential edge (its relative pose to the previous keyframe) go into the pose gr
 kept across triggers and only grows.
 
 Detection:
-- global, when a new submap starts: the most similar global keyframe of an older submap (the
-  most recent `exclude_recent_submaps` excluded), accepted above the dynamic threshold
+- global, when a new submap starts: the most similar keyframe of an older submap (the most
+  recent `exclude_recent_submaps` excluded), accepted above the dynamic threshold
   s_global = the minimum similarity between the new global keyframe and the keyframes of the
   submap just finished;
 - local, for other keyframes: the most similar keyframe of the active submap that is not a
   temporal neighbour, accepted above s_local.
+  The paper searches the global keyframes (one per submap) only; on the synthetic loop the
+  revisited view's nearest keyframe was never a submap's first one (the true match ranked
+  first among all keyframes, but no global keyframe scored above false ones), so the search
+  covers every keyframe of the older submaps; the global database keeps the global ones.
 Registration: ORB matches lifted to 3D with the candidate's depth give a PnP-RANSAC estimate
 (OpenCV); it is refined by tracking the keyframe against the candidate's submap (photometric +
 depth, the tracker's loss). Geometry check: the overlap ratio r_o of the Gaussians the two
@@ -127,6 +131,7 @@ class LoopCloser:
         self.tracker = Tracker(tracking_config)
         self.recognizer: PlaceRecognizer | None = None
         self.global_db, self.local_db = KeyframeDatabase(), KeyframeDatabase()
+        self.all_db = KeyframeDatabase()
         self.descriptors: dict[int, torch.Tensor] = {}
         self.graph = PoseGraph()
         self.pending = _Pending()
@@ -145,6 +150,7 @@ class LoopCloser:
         for kf, is_global in self.pending.keyframes:
             d = self.recognizer.describe(kf.rgb)
             self.descriptors[kf.id] = d
+            self.all_db.add(kf.id, d)
             if is_global:
                 self.global_db.add(kf.id, d)
         self.pending.keyframes.clear()
@@ -180,14 +186,9 @@ class LoopCloser:
                 k for k, s in submap_of.items() if s == active - 1 and k in self.descriptors
             ]
             threshold = min((float(query @ self.descriptors[k]) for k in finished), default=1.0)
-            old = [
-                k
-                for k in self.global_db.ids
-                if submap_of[k] < active - self.config.exclude_recent_submaps
-            ]
-            best = self.global_db.best(
-                query, exclude=[k for k in self.global_db.ids if k not in old]
-            )
+            newest = active - self.config.exclude_recent_submaps
+            recent = [k for k in self.all_db.ids if submap_of[k] >= newest]
+            best = self.all_db.best(query, exclude=recent)
             if best is not None and best[1] >= threshold:
                 found.append(self._verify(system, keyframe, best[0], best[1], "global"))
         elif not new_submap:
