@@ -107,6 +107,11 @@ class LoopConfig:
     min_inliers: int = _f(15, low=6, doc="PnP RANSAC inliers for a registration")
     fit_keyframes: int = _f(5, low=1, doc="keyframes whose features initialise NetVLAD's centres")
     clusters: int = _f(16, low=2)
+    netvlad_checkpoint: str = _f(
+        "",
+        doc="official NetVLAD (VGG16) checkpoint; empty = "
+        "EfficientNet-Lite0 + NetVLAD fitted on the sequence",
+    )
     seed: int = _f(0)
     odometry_sigma_m: float = _f(0.02, low=1e-6, doc="sequential edge: translation sigma")
     odometry_sigma_deg: float = _f(1.0, low=1e-6)

@@ -124,3 +124,30 @@ def test_false_loop_candidate_is_rejected_and_forced_false_edge_is_downweighted(
     after = closer.graph.poses()
     shift = max(np.linalg.norm(after[k][:3, 3] - before[k][:3, 3]) for k in before)
     assert shift < 0.05
+
+
+def test_official_netvlad_checkpoint_loader(tmp_path):
+    """A checkpoint in the public PyTorch port's layout, written here with random weights
+    (the real one cannot be downloaded): every tensor lands where it belongs and the model
+    produces unit descriptors."""
+    from glc_slam.loop.netvlad_vgg16 import OfficialNetVLAD, OfficialRecognizer, vgg16_encoder
+
+    gen = torch.Generator().manual_seed(0)
+    encoder = vgg16_encoder()
+    state = {
+        f"encoder.{k}": torch.randn(v.shape, generator=gen) * 0.05
+        for k, v in encoder.state_dict().items()
+    }
+    state["pool.conv.weight"] = torch.randn(8, 512, 1, 1, generator=gen)
+    state["pool.centroids"] = torch.randn(8, 512, generator=gen)
+    path = tmp_path / "netvlad.pth.tar"
+    torch.save({"epoch": 1, "state_dict": state}, path)
+    model = OfficialNetVLAD.from_checkpoint(path)
+    assert torch.equal(model.encoder[28].weight, state["encoder.28.weight"])  # conv5_3
+    assert torch.equal(model.centroids, state["pool.centroids"])
+    recognizer = OfficialRecognizer(path, input_width=64)
+    d = recognizer.describe(np.random.default_rng(0).random((48, 64, 3)).astype(np.float32))
+    assert d.shape == (8 * 512,) and torch.isclose(d.norm(), torch.tensor(1.0))
+    torch.save({"state_dict": {"foo": torch.zeros(1)}}, tmp_path / "bad.pth")
+    with pytest.raises(ValueError, match="not a NetVLAD checkpoint"):
+        OfficialNetVLAD.from_checkpoint(tmp_path / "bad.pth")

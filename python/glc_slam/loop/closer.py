@@ -141,7 +141,11 @@ class LoopCloser:
     # --- descriptors ---
     def _describe_pending(self) -> None:
         cfg = self.config
-        if self.recognizer is None:
+        if self.recognizer is None and cfg.netvlad_checkpoint:
+            from glc_slam.loop.netvlad_vgg16 import OfficialRecognizer
+
+            self.recognizer = OfficialRecognizer(cfg.netvlad_checkpoint, self.device)
+        elif self.recognizer is None:
             self.recognizer = PlaceRecognizer(cfg.clusters, self.device)
         if not self.recognizer.vlad.initialised:
             if len(self.pending.keyframes) < cfg.fit_keyframes:

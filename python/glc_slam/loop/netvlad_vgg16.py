@@ -1,0 +1,104 @@
+"""The official NetVLAD model (VGG16 conv5_3 + NetVLAD, e.g. trained on Pitts30k), loaded from
+a checkpoint file given in the config (`loop.netvlad_checkpoint`); it cannot be downloaded
+on these machines. Layout of the checkpoints of the public PyTorch port: a dict whose
+`state_dict` holds `encoder.{i}.weight|bias` for the 13 convolutions of torchvision's
+`vgg16().features[:-2]` (i = 0, 2, 5, 7, 10, 12, 14, 17, 19, 21, 24, 26, 28) and
+`pool.conv.weight` (K, 512, 1, 1) [+ `pool.conv.bias`] and `pool.centroids` (K, 512).
+
+The VGG16 encoder is built here from plain torch layers (no torchvision), so that the same
+file loads with any torch."""
+
+from __future__ import annotations
+
+from pathlib import Path
+
+import numpy as np
+import torch
+import torch.nn.functional as F
+
+VGG16_CHANNELS = [64, 64, "M", 128, 128, "M", 256, 256, 256, "M", 512, 512, 512, "M", 512, 512, 512]
+
+
+def vgg16_encoder() -> torch.nn.Sequential:
+    """torchvision's vgg16().features[:-2]: ends with conv5_3, before its ReLU."""
+    layers, channels = [], 3
+    for item in VGG16_CHANNELS:
+        if item == "M":
+            layers.append(torch.nn.MaxPool2d(2, 2))
+        else:
+            layers += [torch.nn.Conv2d(channels, item, 3, padding=1), torch.nn.ReLU(inplace=True)]
+            channels = item
+    return torch.nn.Sequential(*layers[:-1])
+
+
+class OfficialNetVLAD(torch.nn.Module):
+    def __init__(self, clusters: int):
+        super().__init__()
+        self.encoder = vgg16_encoder()
+        self.assign = torch.nn.Conv2d(512, clusters, 1, bias=True)
+        self.centroids = torch.nn.Parameter(torch.zeros(clusters, 512))
+
+    @classmethod
+    def from_checkpoint(cls, path) -> OfficialNetVLAD:
+        path = Path(path)
+        if not path.is_file():
+            raise FileNotFoundError(f"NetVLAD checkpoint not found: {path}")
+        blob = torch.load(path, map_location="cpu", weights_only=False)
+        state = blob.get("state_dict", blob) if isinstance(blob, dict) else None
+        if not isinstance(state, dict) or "pool.centroids" not in state:
+            raise ValueError(
+                f"{path}: not a NetVLAD checkpoint (no pool.centroids in its state_dict)"
+            )
+        state = {k.removeprefix("module."): v for k, v in state.items()}
+        model = cls(state["pool.centroids"].shape[0])
+        encoder = {
+            k.removeprefix("encoder."): v for k, v in state.items() if k.startswith("encoder.")
+        }
+        model.encoder.load_state_dict(encoder, strict=True)
+        model.assign.weight.data = state["pool.conv.weight"].float()
+        bias = state.get("pool.conv.bias")
+        model.assign.bias.data = (
+            bias.float() if bias is not None else torch.zeros(len(model.centroids))
+        )
+        model.centroids.data = state["pool.centroids"].float()
+        return model.eval()
+
+    @torch.no_grad()
+    def forward(self, images: torch.Tensor) -> torch.Tensor:  # (B, 3, H, W) -> (B, K * 512)
+        x = F.normalize(self.encoder(images), dim=1)
+        a = torch.softmax(self.assign(x), dim=1).flatten(2)  # (B, K, N)
+        x = x.flatten(2)  # (B, D, N)
+        vlad = torch.einsum("bkn,bdn->bkd", a, x) - a.sum(2)[..., None] * self.centroids[None]
+        return F.normalize(F.normalize(vlad, dim=2).flatten(1), dim=1)
+
+
+class OfficialRecognizer:
+    """Same interface as PlaceRecognizer; no fitting (the centroids come trained)."""
+
+    def __init__(self, checkpoint, device="cpu", input_width: int = 640):
+        from glc_slam.loop.descriptors import IMAGENET_MEAN, IMAGENET_STD
+
+        self.device = torch.device(device)
+        self.model = OfficialNetVLAD.from_checkpoint(checkpoint).to(self.device)
+        self.mean, self.std = IMAGENET_MEAN.to(self.device), IMAGENET_STD.to(self.device)
+        self.input_width = input_width
+
+        class _Ready:
+            initialised = True
+
+        self.vlad = _Ready()
+
+    def fit(self, images, seed: int = 0) -> None:  # the checkpoint's centroids are trained
+        return None
+
+    @torch.no_grad()
+    def describe(self, rgb) -> torch.Tensor:
+        image = torch.as_tensor(
+            np.asarray(rgb) if not torch.is_tensor(rgb) else rgb, dtype=torch.float32
+        )
+        image = image.to(self.device).permute(2, 0, 1)[None]
+        h, w = image.shape[-2:]
+        size = (max(16, round(self.input_width * h / w / 16) * 16), self.input_width)
+        image = F.interpolate(image, size=size, mode="bilinear", align_corners=False)
+        image = (image - self.mean[:, None, None]) / self.std[:, None, None]
+        return self.model(image)[0]
