@@ -27,7 +27,7 @@ from glc_slam.keyframes import overlap_ratio
 from glc_slam.mapping import SubmapOptimiser, seed_gaussians
 from glc_slam.render import gaussian_stats, rasterize
 from glc_slam.se3 import relative_motion
-from glc_slam.tracking import Tracker
+from glc_slam.tracking import Tracker, orthonormalised
 
 
 @dataclass
@@ -118,7 +118,10 @@ class System:
         self.timestamps.append(frame.timestamp)
 
         if index == 0:
-            world_from_cam = frame.world_from_cam if frame.world_from_cam is not None else np.eye(4)
+            # The dataset's frame (ground truth is not always exactly orthonormal: 7-Scenes'
+            # KinectFusion poses are off by ~1e-4).
+            gt = frame.world_from_cam
+            world_from_cam = orthonormalised(gt) if gt is not None else np.eye(4)
             loss, fallback = float("nan"), False
         else:
             t = time.perf_counter()

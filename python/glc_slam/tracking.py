@@ -122,11 +122,11 @@ class Tracker:
             if still_final < 0.7 * final:
                 pose, final = still_pose, still_final
         return TrackingResult(
-            _orthonormalised(pose.cpu().double().numpy()), initial, final, iterations, fallback
+            orthonormalised(pose.cpu().double().numpy()), initial, final, iterations, fallback
         )
 
 
-def _orthonormalised(T: np.ndarray) -> np.ndarray:
+def orthonormalised(T: np.ndarray) -> np.ndarray:
     """The nearest rigid transform: float32 products drift off SO(3) by ~1e-6 per frame."""
     u, _, vt = np.linalg.svd(T[:3, :3])
     out = T.copy()

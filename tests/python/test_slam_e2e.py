@@ -50,7 +50,7 @@ def test_synthetic_sequence_tracks_within_bound():
 def test_seven_scenes_clip_tracks_within_bound():
     """The 50 real Kinect frames (redkitchen 150-199) at 160x120. The camera moves ~0.5 m;
     KinectFusion's ground truth itself carries millimetres of error and colour and depth are
-    not registered. Measured 3.7 cm (2 CPU threads); bound 5 cm."""
+    not registered. Measured 3.8 cm with loop closure on (3.7 cm off), 2 CPU threads; bound 5 cm."""
     if not SEVEN.exists():
         pytest.skip(f"{SEVEN} not present")
     config = SystemConfig.from_yaml(
