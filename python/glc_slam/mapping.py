@@ -102,8 +102,9 @@ def mapping_loss(out, rgb, depth, log_scales, config: MappingConfig) -> torch.Te
     valid = depth > 0
     uncertainty = depth_uncertainty(out, depth).detach().clamp_min(config.uncertainty_floor)
     weight = torch.where(valid, 1.0 / uncertainty, torch.zeros_like(uncertainty))
-    weight = weight / weight[valid].mean().clamp_min(1e-12) if bool(valid.any()) else weight
-    depth_loss = (weight * (out.depth - depth).abs()).sum() / valid.sum().clamp_min(1)
+    valid_count = valid.sum().clamp_min(1)
+    weight = weight / (weight.sum() / valid_count).clamp_min(1e-12)  # mean 1 over valid pixels
+    depth_loss = (weight * (out.depth - depth).abs()).sum() / valid_count
     l1 = (out.color - rgb).abs().mean()
     structure = ssim(out.color.permute(2, 0, 1)[None], rgb.permute(2, 0, 1)[None], data_range=1.0)
     color_loss = (1 - config.ssim_weight) * l1 + config.ssim_weight * (1 - structure)

@@ -110,7 +110,7 @@ class System:
         if not isinstance(frame, Frame):
             raise TypeError(f"process() takes a glc_slam.Frame, got {type(frame).__name__}")
         timings: dict[str, float] = {}
-        start = time.perf_counter()
+        start = self._clock()
         rgb = torch.from_numpy(np.ascontiguousarray(frame.rgb)).to(self.device)
         depth = torch.from_numpy(np.ascontiguousarray(frame.depth)).to(self.device)
         K = frame.intrinsics.K
@@ -124,7 +124,7 @@ class System:
             world_from_cam = orthonormalised(gt) if gt is not None else np.eye(4)
             loss, fallback = float("nan"), False
         else:
-            t = time.perf_counter()
+            t = self._clock()
             previous = self._world_from_cam(self.records[-1])
             before = self._world_from_cam(self.records[-2]) if index >= 2 else previous
             init = np.linalg.inv(previous @ np.linalg.inv(before) @ previous)  # Eq. 6
@@ -139,11 +139,11 @@ class System:
             )
             world_from_cam = np.linalg.inv(result.cam_from_world)
             loss, fallback = result.final_loss, result.fallback
-            timings["tracking"] = time.perf_counter() - t
+            timings["tracking"] = self._clock() - t
 
-        t = time.perf_counter()
+        t = self._clock()
         is_keyframe = index == 0 or self._needs_keyframe(world_from_cam, K, depth)
-        timings["keyframe_check"] = time.perf_counter() - t
+        timings["keyframe_check"] = self._clock() - t
         new_submap = False
         if is_keyframe:
             new_submap = index == 0 or self._exceeds_submap_motion(world_from_cam)
@@ -156,7 +156,7 @@ class System:
                 _PoseRecord(self.last_keyframe, np.linalg.inv(world_from_kf) @ world_from_cam)
             )
             self.frames_since_keyframe += 1
-        timings["total"] = time.perf_counter() - start
+        timings["total"] = self._clock() - start
         return FrameResult(
             index,
             world_from_cam,
@@ -177,6 +177,13 @@ class System:
         )
 
     # --- internals --------------------------------------------------------------------------
+    def _clock(self) -> float:
+        # CUDA work is asynchronous: a stage's time is only its own once the queue is drained.
+        # One synchronisation per stage boundary (a handful per frame), never inside a loop.
+        if self.device.type == "cuda":
+            torch.cuda.synchronize(self.device)
+        return time.perf_counter()
+
     def _world_from_cam(self, record: _PoseRecord) -> np.ndarray:
         return self.keyframes[record.reference_keyframe].world_from_cam @ record.kf_from_cam
 
@@ -230,7 +237,7 @@ class System:
         submap.keyframes.append(keyframe)
         self.last_keyframe = keyframe_id
 
-        t = time.perf_counter()
+        t = self._clock()
         out = None
         if submap.count:
             cam_from_world = torch.as_tensor(
@@ -250,16 +257,16 @@ class System:
         seed_gaussians(
             submap, rgb, depth, K, world_from_cam, out, seeding, budget, keyframe_id, self.generator
         )
-        timings["seeding"] = time.perf_counter() - t
-        t = time.perf_counter()
+        timings["seeding"] = self._clock() - t
+        t = self._clock()
         mapping = self.config.mapping
         iterations = mapping.first_iterations if first else mapping.iterations
         self.optimisers[submap.id].optimise(submap, iterations)
-        timings["mapping"] = time.perf_counter() - t
+        timings["mapping"] = self._clock() - t
         if self.loop_closer is not None:
-            t = time.perf_counter()
+            t = self._clock()
             self.loop_closer.add_keyframe(self, keyframe, new_submap)
-            timings["loop_closure"] = time.perf_counter() - t
+            timings["loop_closure"] = self._clock() - t
 
     @property
     def loops(self) -> list:

@@ -62,20 +62,24 @@ class Tracker:
         self.history: list[float] = []
 
     def _optimise(self, submap, rgb, depth, K, init: torch.Tensor, iterations: int):
+        """init (4, 4) float32 cam_from_world on the CPU. The six pose parameters, their
+        exponential map and Adam stay on the CPU whatever the compute device: on a GPU they
+        are ~100 tiny kernel launches per iteration, which cost more than the rasterizer
+        (measured on an H100 at 640x480, BENCHMARKS.md); only the 4x4 pose goes over."""
         cfg = self.config
         device = rgb.device
-        rho = torch.zeros(3, device=device, requires_grad=True)
-        phi = torch.zeros(3, device=device, requires_grad=True)
+        rho = torch.zeros(3, requires_grad=True)
+        phi = torch.zeros(3, requires_grad=True)
         optimiser = torch.optim.Adam(
             [{"params": [rho], "lr": cfg.translation_lr}, {"params": [phi], "lr": cfg.rotation_lr}]
         )
         gaussians = {k: v.detach() for k, v in submap.render_args().items()}
         height, width = depth.shape
         losses = torch.empty(iterations + 1, device=device)
-        twists = torch.empty(iterations + 1, 6, device=device)
+        twists = torch.empty(iterations + 1, 6)
         for step in range(iterations + 1):
             xi = torch.cat([rho, phi])
-            cam_from_world = se3_exp(xi) @ init
+            cam_from_world = (se3_exp(xi) @ init).to(device)
             out = rasterize(
                 **gaussians, cam_from_world=cam_from_world, K=K, width=width, height=height
             )
@@ -104,8 +108,7 @@ class Tracker:
         """has_velocity=False (the first tracked frame: no motion history yet) gives the run
         the fallback's iteration budget from the start."""
         cfg = self.config
-        device = rgb.device
-        init = torch.as_tensor(init_cam_from_world, dtype=torch.float32, device=device)
+        init = torch.as_tensor(init_cam_from_world, dtype=torch.float32)
         iterations = (
             cfg.iterations if has_velocity else int(cfg.iterations * cfg.failure_extra_iterations)
         )
@@ -116,7 +119,7 @@ class Tracker:
         if median is not None and initial > cfg.failure_ratio * max(median, 1e-9):
             fallback = True
             iterations = int(cfg.iterations * cfg.failure_extra_iterations)
-            previous = torch.as_tensor(previous_cam_from_world, dtype=torch.float32, device=device)
+            previous = torch.as_tensor(previous_cam_from_world, dtype=torch.float32)
             pose, _, final = self._optimise(submap, rgb, depth, K, init, iterations)
             still_pose, _, still_final = self._optimise(submap, rgb, depth, K, previous, iterations)
             if still_final < 0.7 * final:

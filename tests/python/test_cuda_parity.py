@@ -63,6 +63,26 @@ def _loss(out, weights):
     return sum((getattr(out, k).double() * w).sum() for k, w in weights.items())
 
 
+# Host expf and CUDA expf may differ in the last bit, so a Gaussian whose alpha sits exactly at
+# the 1/255 cut (or a pixel whose transmittance sits at the 1e-4 stop) can be blended by one
+# backend and skipped by the other. Such a flip moves that pixel by at most about 1/255; it may
+# happen on at most 1 pixel in 10 000 (seen: 1 of 76 800 in the 100k-Gaussian room). Every
+# other pixel must agree to 1e-5, and the gradients are compared with flipped pixels excluded
+# from the loss (their gradients differ by design, not by error).
+FLIP_FRACTION = 1e-4
+FLIP_BOUND = 2.0 / 255.0
+
+
+def _flipped_pixels(out_gpu, out_cpu) -> torch.Tensor:  # (H, W) bool
+    error = (out_gpu.color.detach().cpu() - out_cpu.color.detach()).abs().amax(-1)
+    error = torch.maximum(error, (out_gpu.alpha.detach().cpu() - out_cpu.alpha.detach()).abs())
+    assert error.max() <= FLIP_BOUND, f"max abs difference {error.max():.2e}"
+    flipped = error > 1e-5
+    allowed = max(1, int(FLIP_FRACTION * error.numel()))
+    assert int(flipped.sum()) <= allowed, f"{int(flipped.sum())} pixels differ by > 1e-5"
+    return flipped
+
+
 @pytest.mark.parametrize("case", sorted(CASES))
 def test_cuda_matches_cpu(case):
     scene = CASES[case]()
@@ -70,21 +90,22 @@ def test_cuda_matches_cpu(case):
     out_cpu = rasterize(**cpu, backend="cpu")
     out_gpu = rasterize(**gpu, backend="cuda")
     assert out_cpu.alpha.max() > 0.1
-    for name in ("color", "alpha"):
-        error = (getattr(out_gpu, name).cpu() - getattr(out_cpu, name)).abs().max()
-        assert error <= 1e-5, f"{name}: max abs difference {error:.2e}"
+    flipped = _flipped_pixels(out_gpu, out_cpu)
+    kept = ~flipped
     for name in ("depth", "depth_sq"):
-        ref = getattr(out_cpu, name)
-        error = (getattr(out_gpu, name).cpu() - ref).abs().max() / ref.abs().max().clamp_min(1)
+        ref = getattr(out_cpu, name).detach()[kept]
+        got = getattr(out_gpu, name).detach().cpu()[kept]
+        error = (got - ref).abs().max() / ref.abs().max().clamp_min(1)
         assert error <= 1e-5, f"{name}: max relative difference {error:.2e}"
 
     h, w = scene["height"], scene["width"]
     gen = torch.Generator().manual_seed(7)
+    keep = kept.double()
     weights = dict(
-        color=torch.randn(h, w, 3, generator=gen, dtype=torch.float64),
-        depth=torch.randn(h, w, generator=gen, dtype=torch.float64),
-        depth_sq=0.3 * torch.randn(h, w, generator=gen, dtype=torch.float64),
-        alpha=torch.randn(h, w, generator=gen, dtype=torch.float64),
+        color=torch.randn(h, w, 3, generator=gen, dtype=torch.float64) * keep[..., None],
+        depth=torch.randn(h, w, generator=gen, dtype=torch.float64) * keep,
+        depth_sq=0.3 * torch.randn(h, w, generator=gen, dtype=torch.float64) * keep,
+        alpha=torch.randn(h, w, generator=gen, dtype=torch.float64) * keep,
     )
     _loss(out_cpu, weights).backward()
     _loss(out_gpu, {k: v.cuda() for k, v in weights.items()}).backward()

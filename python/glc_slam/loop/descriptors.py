@@ -32,14 +32,14 @@ def kmeans(points: torch.Tensor, k: int, iterations: int = 30, seed: int = 0) ->
     centres = [points[torch.randint(m, (1,), generator=gen)].squeeze(0)]
     for _ in range(1, k):
         d2 = torch.cdist(points, torch.stack(centres)).min(1).values ** 2
-        centres.append(points[torch.multinomial(d2 / d2.sum(), 1, generator=gen)].squeeze(0))
+        pick = torch.multinomial((d2 / d2.sum()).cpu(), 1, generator=gen)  # CPU generator
+        centres.append(points[pick.to(points.device)].squeeze(0))
     centres = torch.stack(centres)
     for _ in range(iterations):
         assign = torch.cdist(points, centres).argmin(1)
-        for j in range(k):
-            members = points[assign == j]
-            if len(members):
-                centres[j] = members.mean(0)
+        sums = torch.zeros_like(centres).index_add_(0, assign, points)
+        counts = torch.bincount(assign, minlength=k).unsqueeze(1)
+        centres = torch.where(counts > 0, sums / counts.clamp_min(1), centres)  # empty: stays
     return centres
 
 

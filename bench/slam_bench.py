@@ -1,0 +1,54 @@
+"""SLAM per-frame cost: runs glc_slam.run on a config and prints per-stage milliseconds per
+frame, frames per second, peak memory and the ATE as one Markdown row. Not a test.
+
+Stage times are wall-clock with the CUDA queue drained at each stage boundary (System._clock),
+averaged over all frames (a stage that runs only on keyframes is amortised over every frame).
+
+    python bench/slam_bench.py configs/sevenscenes/redkitchen.yaml --device cuda \
+        data.width=640 data.height=480
+"""
+
+from __future__ import annotations
+
+import argparse
+import tempfile
+from pathlib import Path
+
+import torch
+
+from glc_slam.config import SystemConfig
+from glc_slam.run import run
+
+STAGES = ("tracking", "keyframe_check", "seeding", "mapping", "loop_closure", "total")
+
+
+def main() -> None:
+    parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    parser.add_argument("config", type=Path)
+    parser.add_argument("--device", default="auto", choices=("auto", "cpu", "cuda"))
+    parser.add_argument("--out", type=Path, default=None, help="keep the run folder here")
+    parser.add_argument("overrides", nargs="*", help="section.key=value")
+    args = parser.parse_intermixed_args()
+    config = SystemConfig.from_yaml(args.config, [*args.overrides, f"device={args.device}"])
+    out = args.out or Path(tempfile.mkdtemp(prefix="glc_slam_bench_"))
+    metrics = run(config, out, progress=None)
+    device = metrics["device"]
+    if device.startswith("cuda"):
+        device = torch.cuda.get_device_name()
+    per_frame = metrics["seconds_per_frame"]
+    ms = " | ".join(f"{1000 * per_frame.get(s, 0.0):.1f}" for s in STAGES)
+    memory = metrics.get("peak_gpu_memory_mib", metrics["peak_host_memory_mib"])
+    ate = metrics.get("ate_rmse_m", float("nan")) * 100
+    print(f"device: {device}; torch {torch.__version__}; run folder {out}")
+    header = ["config", "frames", *(f"{s} ms" for s in STAGES)]
+    header += ["fps", "peak MiB", "ATE cm", "keyframes", "Gaussians"]
+    print("| " + " | ".join(header) + " |")
+    print(
+        f"| {args.config} {config.data.width}x{config.data.height} | {metrics['frames']} | {ms} | "
+        f"{metrics['fps']:.2f} | {memory:.0f} | {ate:.2f} | "
+        f"{metrics['keyframes']} | {metrics['gaussians']} |"
+    )
+
+
+if __name__ == "__main__":
+    main()
