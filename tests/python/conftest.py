@@ -1,3 +1,4 @@
+import os
 import sys
 from pathlib import Path
 
@@ -6,7 +7,13 @@ import torch
 
 sys.path.insert(0, str(Path(__file__).parent))
 
-SHARED_DATA = Path(__file__).resolve().parents[2] / ".." / "shared" / "data"
+# The shared real-data clips sit beside the checkout; GLC_SLAM_TEST_DATA points elsewhere
+# (a GPU machine that receives only the checkout).
+SHARED_DATA = Path(
+    os.environ.get(
+        "GLC_SLAM_TEST_DATA", Path(__file__).resolve().parents[2] / ".." / "shared" / "data"
+    )
+)
 
 
 def pytest_collection_modifyitems(config, items):

@@ -1,0 +1,54 @@
+"""The SLAM pipeline on the CUDA backend: same sequences and bounds as the CPU end-to-end
+tests (test_slam_e2e.py), so a CUDA-only bug in tracking, mapping, seeding or loop closure
+shows as a failed bound. Runs on a GPU machine (`pytest -m cuda`); skipped elsewhere."""
+
+import pytest
+import torch
+
+from conftest import SHARED_DATA
+from glc_slam import datasets
+from glc_slam.config import SystemConfig
+from glc_slam.evaluation import ate_rmse
+from glc_slam.run import default_config_path
+from glc_slam.system import System
+
+pytestmark = pytest.mark.cuda
+
+SEVEN = SHARED_DATA / "7scenes_redkitchen_150-199"
+
+
+def _run(config, sequence):
+    system = System(config)
+    for frame in sequence:
+        system.process(frame)
+    return system
+
+
+def test_synthetic_sequence_on_cuda():
+    config = SystemConfig.from_yaml(
+        default_config_path(), ["data.max_frames=30", "loop.enabled=false", "device=cuda"]
+    )
+    sequence = datasets.Synthetic(width=96, height=72, num_frames=100, max_frames=30)
+    system = _run(config, sequence)
+    ate = ate_rmse(system.trajectory(), sequence.ground_truth())
+    print(f"synthetic on CUDA: ATE {ate * 100:.2f} cm")
+    assert ate < 0.06  # the CPU test's bound
+    assert len(system.submaps) >= 2
+    assert system.active_submap.tensors["means"].device.type == "cuda"
+    assert all(s.tensors["means"].device.type == "cpu" for s in system.submaps[:-1])
+    assert torch.cuda.max_memory_allocated() > 0
+
+
+def test_seven_scenes_clip_on_cuda_with_loop_closure():
+    if not SEVEN.exists():
+        pytest.skip(f"{SEVEN} not present (set GLC_SLAM_TEST_DATA)")
+    config = SystemConfig.from_yaml(
+        default_config_path().parent / "sevenscenes" / "redkitchen.yaml", ["device=cuda"]
+    )
+    sequence = datasets.open(SEVEN, resize=(160, 120))
+    system = _run(config, sequence)
+    ate = ate_rmse(system.trajectory(), sequence.ground_truth())
+    print(f"7-Scenes on CUDA: ATE {ate * 100:.2f} cm")
+    assert ate < 0.05  # the CPU test's bound
+    output = system.finish()
+    assert all(s.tensors["means"].device.type == "cpu" for s in output.submaps)
