@@ -44,18 +44,53 @@ def _run(args: argparse.Namespace) -> int:
     if args.config and "=" in args.config and not args.config.endswith((".yaml", ".yml")):
         overrides.insert(0, args.config)  # `glc-slam run key=value`: no config file given
         args.config = None
-    path = Path(args.config) if args.config else default_config_path()
+    if args.resume:
+        if args.config or overrides or args.data:
+            raise SystemExit("--resume RUN_DIR takes the run's own config.yaml; drop the others")
+        out = Path(args.resume)
+        path = out / "config.yaml"
+        if not path.is_file():
+            raise SystemExit(f"--resume: {out} is not a run folder (no config.yaml)")
+    else:
+        path = Path(args.config) if args.config else default_config_path()
     if args.data:
         overrides.append(f"data.path={args.data}")
     if args.device:
         overrides.append(f"device={args.device}")
+    if args.checkpoint_every is not None:
+        overrides.append(f"outputs.checkpoint_every={args.checkpoint_every}")
     config = SystemConfig.from_yaml(path, overrides)
-    out = Path(args.out or config.output)
-    metrics = run(config, out)
+    out = Path(args.resume or args.out or config.output)
+    viewer = None
+    if args.viz == "rerun":
+        from glc_slam.viz import RerunViewer
+
+        viewer = RerunViewer(out / "run.rrd", spawn=args.viz_spawn)
+    metrics = run(config, out, resume=bool(args.resume), viewer=viewer)
     summary = f"{metrics['frames']} frames at {metrics['fps']:.2f} fps"
-    if "ate_rmse_m" in metrics:
+    if metrics.get("ate_rmse_m") is not None:
         summary += f", ATE RMSE {metrics['ate_rmse_m'] * 100:.2f} cm"
-    print(f"{summary}; wrote {out}/ (trajectory.txt, metrics.json, map.ply, trajectory.png)")
+    if metrics["skipped_frames"]:
+        summary += f", {len(metrics['skipped_frames'])} frames skipped (see metrics.json)"
+    print(f"{summary}; wrote {out}/ (report.md, metrics.json, traj_est.txt, point_cloud.ply, ...)")
+    return 0
+
+
+def _eval(args: argparse.Namespace) -> int:
+    from glc_slam.run import evaluate_run
+
+    metrics = evaluate_run(args.run_dir, render=not args.no_render)
+    shown = {k: metrics.get(k) for k in ("frames", "ate_rmse_m", "psnr_db", "depth_l1_m")}
+    print(json.dumps({k: v for k, v in shown.items() if v is not None}, indent=2))
+    print(f"rewrote {args.run_dir}/metrics.json, plots/ and report.md")
+    return 0
+
+
+def _export(args: argparse.Namespace) -> int:
+    from glc_slam.run_folder import export_point_cloud
+
+    path, count = export_point_cloud(args.run_dir, args.out)
+    print(f"wrote {count} Gaussians to {path}")
     return 0
 
 
@@ -82,7 +117,21 @@ def main(argv: list[str] | None = None) -> int:
     run.add_argument("--data", help="dataset folder (sets data.path)")
     run.add_argument("--out", help="output folder (default: the config's output)")
     run.add_argument("--device", choices=("cpu", "cuda", "auto"))
+    run.add_argument("--checkpoint-every", type=int, help="frames between checkpoints")
+    run.add_argument(
+        "--resume", metavar="RUN_DIR", help="continue a killed run from its checkpoint"
+    )
+    run.add_argument("--viz", choices=("rerun",), help="stream to a rerun viewer / RUN_DIR/run.rrd")
+    run.add_argument("--viz-spawn", action="store_true", help="open the rerun viewer window")
     run.set_defaults(func=_run)
+    evaluate = sub.add_parser("eval", help="recompute the metrics, plots and report of a run")
+    evaluate.add_argument("run_dir")
+    evaluate.add_argument("--no-render", action="store_true", help="trajectory metrics only")
+    evaluate.set_defaults(func=_eval)
+    export = sub.add_parser("export", help="merge a run's submaps into one 3DGS PLY")
+    export.add_argument("run_dir")
+    export.add_argument("--out", help="PLY path (default RUN_DIR/point_cloud.ply)")
+    export.set_defaults(func=_export)
     synth = sub.add_parser("synth", help="write the synthetic loop sequence as a folder")
     synth.add_argument("--out", required=True, help="output folder")
     synth.add_argument("--seed", type=int, default=0)

@@ -122,6 +122,13 @@ class LoopConfig:
 
 
 @dataclass
+class OutputConfig:
+    renders: int = _f(8, low=0, doc="keyframes written side by side to renders/")
+    mesh_voxel_size: float = _f(0.03, low=0.0, doc="metres; TSDF mesh of the map, 0 = no mesh")
+    checkpoint_every: int = _f(0, low=0, doc="frames between checkpoints, 0 = none")
+
+
+@dataclass
 class SystemConfig:
     device: str = _f("auto", choices=("auto", "cpu", "cuda"))
     seed: int = _f(0)
@@ -133,6 +140,7 @@ class SystemConfig:
     mapping: MappingConfig = field(default_factory=MappingConfig)
     seeding: SeedingConfig = field(default_factory=SeedingConfig)
     loop: LoopConfig = field(default_factory=LoopConfig)
+    outputs: OutputConfig = field(default_factory=OutputConfig)
 
     # --- construction -------------------------------------------------------------------
     @classmethod

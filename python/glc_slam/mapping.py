@@ -178,6 +178,9 @@ class SubmapOptimiser:
                 loss = loss + mapping_loss(out, kf.rgb, kf.depth, params["log_scales"], cfg)
             optimiser.zero_grad(set_to_none=True)
             (loss / len(chosen)).backward()
+            for p in params.values():  # a non-finite gradient never reaches Adam's moments
+                if p.grad is not None:
+                    p.grad.nan_to_num_(nan=0.0, posinf=0.0, neginf=0.0)
             optimiser.step()
         for k, v in params.items():
             submap.tensors[k] = v.detach()

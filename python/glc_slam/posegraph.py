@@ -23,6 +23,24 @@ class PoseGraph:
     def __init__(self):
         self._graph = _core.PoseGraphCore()
 
+    # Pickling (checkpoints): the Ceres-side graph is rebuilt from its nodes and edges.
+    def __getstate__(self) -> dict:
+        g = self._graph
+        nodes = [(id, *(np.asarray(v) for v in g.pose(id))) for id in g.node_ids()]
+        edges = [
+            (i, j, *(np.asarray(v) for v in pose), info, r) for i, j, pose, info, r in g.edges()
+        ]
+        return {"nodes": nodes, "edges": edges, "fixed": list(g.fixed_nodes())}
+
+    def __setstate__(self, state: dict) -> None:
+        self._graph = _core.PoseGraphCore()
+        for id, quat_xyzw, translation in state["nodes"]:
+            self._graph.add_node(id, quat_xyzw, translation)
+        for i, j, quat_xyzw, translation, info, robust in state["edges"]:
+            self._graph.add_edge(i, j, quat_xyzw, translation, np.asarray(info), robust)
+        for id in state["fixed"]:
+            self._graph.set_fixed(id, True)
+
     def add_node(self, id: int, world_from_node) -> None:  # (4, 4)
         T = check_rigid(f"world_from_node of node {id}", world_from_node)
         self._graph.add_node(int(id), quat_xyzw_from_rotation(T[:3, :3]), T[:3, 3])

@@ -1,24 +1,32 @@
-"""`glc-slam run`: a whole sequence through System, with progress and the standard outputs.
+"""`glc-slam run` and `glc-slam eval`: a whole sequence through System, with progress,
+checkpoints, and the run folder described in glc_slam.run_folder.
 
-Writes into the output folder: config.yaml (resolved), trajectory.txt (TUM, estimate),
-trajectory_gt.txt (TUM, when ground truth exists), metrics.json (ATE, frames per second,
-per-stage timings, peak memory, keyframes, submaps), map.ply (all submaps as one 3DGS PLY)
-and trajectory.png.
+A frame that cannot be read (a corrupt or missing image) is skipped and logged with its
+index, as are the frames System.process refuses (duplicate or decreasing timestamps); the
+run goes on. Every `outputs.checkpoint_every` frames the whole System state is written to
+checkpoint.pt (atomically: a kill while writing leaves the previous checkpoint); `resume=True`
+continues from it.
 """
 
 from __future__ import annotations
 
 import dataclasses
 import json
+import logging
+import os
 import resource
 import sys
 import time
+from dataclasses import dataclass, field
 from pathlib import Path
 
 import numpy as np
 import torch
 
+from glc_slam import run_folder as rf
 from glc_slam.config import SystemConfig
+
+log = logging.getLogger("glc_slam")
 
 CONFIG_DIR = Path(__file__).parent / "configs"
 
@@ -57,67 +65,263 @@ def open_sequence(config: SystemConfig):
     return datasets.open(data.path, kind=None if data.kind == "auto" else data.kind, **options)
 
 
-def run(config: SystemConfig, out_dir: Path, progress=sys.stderr) -> dict:
-    from glc_slam.evaluation import ate_rmse, plot_trajectory
-    from glc_slam.io.ply import write_gaussians_ply
-    from glc_slam.io.tum import write_tum
+def _load_frame(sequence, position: int):
+    try:
+        return sequence[position], None
+    except (OSError, ValueError) as error:  # corrupt/missing file: DatasetError, PIL errors
+        return None, f"{type(error).__name__}: {error}"
+
+
+@dataclass
+class _Progress:
+    """What a run has done so far; saved with the System in checkpoint.pt."""
+
+    next_position: int = 0
+    kept: list = field(default_factory=list)  # dataset positions that became trajectory frames
+    skipped: list = field(default_factory=list)  # {"frame": position, "reason": text}
+    rows: list = field(default_factory=list)  # per-frame timing rows
+    elapsed: float = 0.0
+
+
+def save_checkpoint(out_dir: Path, system, progress: _Progress) -> Path:
+    path = Path(out_dir) / rf.CHECKPOINT
+    partial = path.with_suffix(".partial")
+    torch.save({"system": system, "progress": progress}, partial)
+    os.replace(partial, path)  # atomic: a kill mid-write keeps the previous checkpoint
+    return path
+
+
+def load_checkpoint(out_dir: Path):
+    path = Path(out_dir) / rf.CHECKPOINT
+    if not path.is_file():
+        raise FileNotFoundError(
+            f"{path}: no checkpoint to resume from (run with --checkpoint-every)"
+        )
+    # The checkpoint is a pickle of glc_slam objects written by this library: load only
+    # checkpoints you wrote.
+    state = torch.load(path, weights_only=False)
+    return state["system"], state["progress"]
+
+
+def run(
+    config: SystemConfig,
+    out_dir: Path,
+    progress=sys.stderr,
+    resume: bool = False,
+    viewer=None,
+    stop_after: int | None = None,
+) -> dict:
+    """Runs the sequence of `config` and writes the run folder `out_dir`; returns the metrics.
+    resume: continue from out_dir/checkpoint.pt (config must be the run's). viewer: an object
+    with log_frame(frame, result, system) (glc_slam.viz). stop_after: return after this many
+    frames without writing outputs (what a kill does; for tests)."""
+    from glc_slam.evaluation import ate_rmse
     from glc_slam.system import System
 
     out_dir = Path(out_dir)
     out_dir.mkdir(parents=True, exist_ok=True)
-    config.write(out_dir / "config.yaml")
     sequence = open_sequence(config)
-    system = System(config)
+    if resume:
+        system, done = load_checkpoint(out_dir)
+        log.info("resuming %s at frame %d of %d", out_dir, done.next_position, len(sequence))
+    else:
+        config.write(out_dir / rf.CONFIG)
+        system, done = System(config), _Progress()
     if system.device.type == "cuda":
         torch.cuda.reset_peak_memory_stats()
     gt = sequence.ground_truth()
-    stage_totals: dict[str, float] = {}
-    start = time.perf_counter()
-    running_ate = float("nan")
+    every = config.outputs.checkpoint_every
     total = len(sequence)
-    for i, frame in enumerate(sequence):
-        result = system.process(frame)
-        for stage, seconds in result.timings.items():
-            stage_totals[stage] = stage_totals.get(stage, 0.0) + seconds
-        elapsed = time.perf_counter() - start
-        if gt is not None and i >= 2 and (i % 10 == 0 or i == total - 1):
-            running_ate = ate_rmse(system.trajectory(), gt[: i + 1])
+    start = time.perf_counter() - done.elapsed
+    running_ate = float("nan")
+    for position in range(done.next_position, total):
+        frame, error = _load_frame(sequence, position)
+        result = system.process(frame) if frame is not None else None
+        if result is None or result.skipped:
+            reason = error if result is None else result.skipped
+            log.warning("frame %d skipped: %s", position, reason)
+            done.skipped.append({"frame": position, "reason": reason})
+        else:
+            done.kept.append(position)
+            done.rows.append(
+                {
+                    "frame": position,
+                    "keyframe": int(result.is_keyframe),
+                    "submap": result.submap_id,
+                    **result.timings,
+                }
+            )
+            if viewer is not None:
+                viewer.log_frame(frame, result, system)
+        done.next_position = position + 1
+        done.elapsed = time.perf_counter() - start
+        n = len(done.kept)
+        if gt is not None and n >= 3 and (n % 10 == 0 or position == total - 1):
+            running_ate = ate_rmse(system.trajectory(), gt[done.kept])
         if progress is not None:
-            bar = "#" * int(30 * (i + 1) / total)
+            bar = "#" * int(30 * (position + 1) / total)
             ate = f" ATE {running_ate * 100:.2f} cm" if np.isfinite(running_ate) else ""
-            progress.write(f"\r[{bar:<30}] {i + 1}/{total} {(i + 1) / elapsed:.2f} fps{ate}  ")
+            fps = (position + 1) / max(done.elapsed, 1e-9)
+            progress.write(f"\r[{bar:<30}] {position + 1}/{total} {fps:.2f} fps{ate}  ")
             progress.flush()
+        if every and done.next_position % every == 0:
+            save_checkpoint(out_dir, system, done)
+        if stop_after is not None and done.next_position >= stop_after:
+            return {}
     if progress is not None:
         progress.write("\n")
-    wall = time.perf_counter() - start
+    if not done.kept:
+        raise RuntimeError(f"{sequence}: no frame could be processed (see the skipped frames)")
     output = system.finish()
-
-    write_tum(out_dir / "trajectory.txt", output.timestamps, output.trajectory)
     metrics = {
-        "frames": total,
-        "wall_time_s": wall,
-        "fps": total / wall,
-        "seconds_per_frame": {k: v / total for k, v in stage_totals.items()},
+        "sequence": str(sequence),
+        "frames": len(done.kept),
+        "wall_time_s": done.elapsed,
+        "fps": len(done.kept) / max(done.elapsed, 1e-9),
+        "seconds_per_frame": _per_frame(done.rows),
         "keyframes": len(output.keyframe_frames),
         "submaps": len(output.submaps),
         "gaussians": int(sum(s.count for s in output.submaps)),
         "device": str(system.device),
         "peak_host_memory_mib": resource.getrusage(resource.RUSAGE_SELF).ru_maxrss / 1024,
+        "skipped_frames": done.skipped,
+        "loops": [dataclasses.asdict(loop) for loop in output.loops],
     }
-    metrics["loops"] = [dataclasses.asdict(loop) for loop in output.loops]
     if system.device.type == "cuda":
         metrics["peak_gpu_memory_mib"] = torch.cuda.max_memory_allocated() / 2**20
-    if gt is not None:
-        write_tum(out_dir / "trajectory_gt.txt", output.timestamps, gt)
-        metrics["ate_rmse_m"] = ate_rmse(output.trajectory, gt)
-        metrics["ate_rmse_unaligned_m"] = ate_rmse(output.trajectory, gt, align=False)
-        accepted = [(lp.query_frame, lp.match_frame) for lp in output.loops if lp.accepted]
-        plot_trajectory(
-            out_dir / "trajectory.png", output.trajectory, gt, title=str(sequence), loops=accepted
+    gt_kept = gt[done.kept] if gt is not None else None
+    rf.write_trajectories(
+        out_dir, output.timestamps, output.trajectory, gt_kept, output.keyframe_frames
+    )
+    rf.write_timings(out_dir, done.rows)
+    keyframe_frame_of = {kf_id: kf.frame_index for kf_id, kf in system.keyframes.items()}
+    rf.write_submaps(out_dir, output.submaps, keyframe_frame_of)
+    rf.write_keyframes_meta(
+        out_dir,
+        [
+            {
+                "keyframe_id": kf_id,
+                "frame": kf.frame_index,
+                "dataset_index": done.kept[kf.frame_index],
+                "submap": system.keyframe_submap[kf_id],
+            }
+            for kf_id, kf in system.keyframes.items()
+        ],
+    )
+    rf.export_point_cloud(out_dir)
+    views = [
+        rf.KeyframeView(
+            kf.frame_index,
+            system.keyframe_submap[kf_id],
+            kf.world_from_cam,
+            kf.rgb.cpu().numpy(),
+            kf.depth.cpu().numpy(),
+            kf.K,
         )
-    gaussians = {
-        k: torch.cat([s.tensors[k] for s in output.submaps]) for k in output.submaps[0].tensors
-    }
-    write_gaussians_ply(out_dir / "map.ply", **gaussians)
-    (out_dir / "metrics.json").write_text(json.dumps(metrics, indent=2))
+        for kf_id, kf in system.keyframes.items()
+    ]
+    gaussians = {s.id: s.render_args() for s in output.submaps}
+    metrics.update(
+        _evaluate(out_dir, config, output.trajectory, gt_kept, views, gaussians, sequence)
+    )
+    (out_dir / rf.METRICS).write_text(json.dumps(metrics, indent=2))
+    _plots_and_report(
+        out_dir, metrics, output.trajectory, gt_kept, output.keyframe_frames, done.rows
+    )
+    checkpoint = out_dir / rf.CHECKPOINT
+    if checkpoint.is_file():
+        checkpoint.unlink()  # the run is complete: its outputs supersede the checkpoint
+    if viewer is not None:
+        viewer.close()
+    return metrics
+
+
+def _per_frame(rows: list[dict]) -> dict:
+    stages = sorted({k for row in rows for k in row} - {"frame", "keyframe", "submap"})
+    return {k: sum(row.get(k, 0.0) for row in rows) / len(rows) for k in stages}
+
+
+def _evaluate(out_dir, config, trajectory, gt, views, gaussians, sequence) -> dict:
+    from glc_slam.evaluation import ate_rmse
+
+    metrics = {}
+    if gt is not None and len(trajectory) >= 3:
+        metrics["ate_rmse_m"] = ate_rmse(trajectory, gt)
+        metrics["ate_rmse_unaligned_m"] = ate_rmse(trajectory, gt, align=False)
+    elif gt is not None:
+        metrics["ate_rmse_m"] = None  # alignment needs three poses
+    gt_mesh = sequence.mesh() if hasattr(sequence, "mesh") else None
+    metrics.update(
+        rf.keyframe_outputs(
+            out_dir,
+            gaussians,
+            views,
+            config.outputs.renders,
+            config.outputs.mesh_voxel_size,
+            gt_mesh,
+        )
+    )
+    return metrics
+
+
+def _plots_and_report(out_dir, metrics, trajectory, gt, keyframe_frames, rows) -> None:
+    from glc_slam.evaluation import ate_statistics, plot_trajectory
+    from glc_slam.report import plot_error, plot_timing, write_report
+
+    plots = out_dir / rf.PLOTS
+    plots.mkdir(exist_ok=True)
+    if gt is not None and len(trajectory) >= 3:
+        accepted = [
+            (lp["query_frame"], lp["match_frame"]) for lp in metrics["loops"] if lp["accepted"]
+        ]
+        plot_trajectory(
+            plots / "trajectory.png", trajectory, gt, title=metrics["sequence"], loops=accepted
+        )
+        plot_error(plots / "error.png", ate_statistics(trajectory, gt)["errors"], keyframe_frames)
+    if rows:
+        plot_timing(plots / "timing.png", rows)
+    write_report(out_dir, metrics)
+
+
+def evaluate_run(run_dir, render: bool = True) -> dict:
+    """`glc-slam eval`: recomputes the trajectory metrics from traj_est.txt / traj_gt.txt and,
+    when the dataset named in config.yaml is readable, the keyframe rendering and mesh metrics
+    from submaps/; rewrites metrics.json (timings and memory, which cannot be recomputed,
+    are kept), the plots and the report."""
+    run_dir = rf.require_run_folder(run_dir)
+    config = SystemConfig.from_yaml(run_dir / rf.CONFIG)
+    metrics = (
+        json.loads((run_dir / rf.METRICS).read_text()) if (run_dir / rf.METRICS).is_file() else {}
+    )
+    _, trajectory, gt = rf.read_trajectories(run_dir)
+    meta = json.loads((run_dir / rf.KEYFRAMES_META).read_text())
+    keyframes = meta["keyframes"]
+    metrics["frames"] = len(trajectory)
+    if render:
+        sequence = open_sequence(config)
+        views = []
+        for kf in keyframes:
+            frame = sequence[kf["dataset_index"]]
+            views.append(
+                rf.KeyframeView(
+                    kf["frame"],
+                    kf["submap"],
+                    trajectory[kf["frame"]],
+                    frame.rgb,
+                    frame.depth,
+                    frame.intrinsics.K,
+                )
+            )
+        gaussians = {info["id"]: g for g, info in rf.read_submaps(run_dir)}
+        metrics.update(_evaluate(run_dir, config, trajectory, gt, views, gaussians, sequence))
+    elif gt is not None and len(trajectory) >= 3:
+        from glc_slam.evaluation import ate_rmse
+
+        metrics["ate_rmse_m"] = ate_rmse(trajectory, gt)
+        metrics["ate_rmse_unaligned_m"] = ate_rmse(trajectory, gt, align=False)
+    metrics.setdefault("loops", [])
+    metrics.setdefault("sequence", str(run_dir))
+    (run_dir / rf.METRICS).write_text(json.dumps(metrics, indent=2))
+    rows = rf.read_timings(run_dir) if (run_dir / rf.TIMINGS).is_file() else []
+    _plots_and_report(run_dir, metrics, trajectory, gt, [kf["frame"] for kf in keyframes], rows)
     return metrics

@@ -13,6 +13,7 @@ when loop closure moves it. The first frame's pose is its ground truth when the 
 
 from __future__ import annotations
 
+import logging
 import time
 from dataclasses import dataclass, field
 from pathlib import Path
@@ -29,6 +30,8 @@ from glc_slam.render import gaussian_stats, rasterize
 from glc_slam.se3 import relative_motion
 from glc_slam.tracking import Tracker, orthonormalised
 
+log = logging.getLogger("glc_slam")
+
 
 @dataclass
 class FrameResult:
@@ -41,6 +44,8 @@ class FrameResult:
     tracking_loss: float = float("nan")
     tracking_fallback: bool = False
     gaussians: int = 0
+    skipped: str = ""  # why the frame was refused (then it is not in the trajectory)
+    depth_fraction: float = 1.0  # share of pixels with a usable depth measurement
 
 
 @dataclass
@@ -56,6 +61,33 @@ class SlamOutput:
 class _PoseRecord:
     reference_keyframe: int  # keyframe id; the frame itself when it is a keyframe
     kf_from_cam: np.ndarray  # identity for keyframes
+
+
+# Below this share of pixels with depth a frame is not tracked or mapped (its pose is
+# extrapolated); 1 % of 640x480 is ~3000 pixels, far fewer than tracking needs.
+MIN_DEPTH_FRACTION = 0.01
+
+
+def _sanitised(frame: Frame) -> tuple[np.ndarray, np.ndarray, float]:
+    """Non-finite colour or depth and negative depth become "no measurement" (depth 0,
+    colour 0), so that nothing non-finite reaches an optimiser. -> rgb, depth, share of
+    pixels with depth."""
+    rgb = np.ascontiguousarray(frame.rgb, dtype=np.float32)
+    depth = np.ascontiguousarray(frame.depth, dtype=np.float32)
+    bad_rgb = ~np.isfinite(rgb).all(-1)
+    bad_depth = ~np.isfinite(depth) | (depth < 0)
+    if bad_rgb.any() or bad_depth.any():
+        log.warning(
+            "frame %d: %d non-finite colour and %d invalid (non-finite or negative) depth "
+            "pixels treated as unmeasured",
+            frame.index,
+            int(bad_rgb.sum()),
+            int(bad_depth.sum()),
+        )
+        rgb = np.where(bad_rgb[..., None], 0.0, rgb).astype(np.float32)
+        depth = np.where(bad_depth | bad_rgb, 0.0, depth).astype(np.float32)
+    usable = float((depth > 0).mean()) if depth.size else 0.0
+    return rgb, depth, usable
 
 
 def _resolve_device(name: str) -> torch.device:
@@ -111,10 +143,18 @@ class System:
             raise TypeError(f"process() takes a glc_slam.Frame, got {type(frame).__name__}")
         timings: dict[str, float] = {}
         start = self._clock()
-        rgb = torch.from_numpy(np.ascontiguousarray(frame.rgb)).to(self.device)
-        depth = torch.from_numpy(np.ascontiguousarray(frame.depth)).to(self.device)
-        K = frame.intrinsics.K
         index = len(self.records)
+        refusal = self._refusal(frame)
+        if refusal:
+            return self._skipped(index, refusal)
+        rgb_np, depth_np, usable = _sanitised(frame)
+        if index == 0 and usable < MIN_DEPTH_FRACTION:
+            return self._skipped(
+                index, f"frame {frame.index}: only {usable:.1%} of the first frame has depth"
+            )
+        rgb = torch.from_numpy(rgb_np).to(self.device)
+        depth = torch.from_numpy(depth_np).to(self.device)
+        K = frame.intrinsics.K
         self.timestamps.append(frame.timestamp)
 
         if index == 0:
@@ -128,6 +168,17 @@ class System:
             previous = self._world_from_cam(self.records[-1])
             before = self._world_from_cam(self.records[-2]) if index >= 2 else previous
             init = np.linalg.inv(previous @ np.linalg.inv(before) @ previous)  # Eq. 6
+        if index > 0 and usable < MIN_DEPTH_FRACTION:
+            # Nothing to track against: keep the constant-velocity pose, add nothing to the map.
+            log.warning(
+                "frame %d: only %.1f%% of the pixels have depth; pose extrapolated at constant "
+                "velocity, frame not mapped",
+                frame.index,
+                100 * usable,
+            )
+            world_from_cam = np.linalg.inv(init)
+            return self._record_non_keyframe(index, world_from_cam, timings, start, usable)
+        if index > 0:
             result = self.tracker.track(
                 self.active_submap,
                 rgb,
@@ -139,34 +190,39 @@ class System:
             )
             world_from_cam = np.linalg.inv(result.cam_from_world)
             loss, fallback = result.final_loss, result.fallback
+            if fallback:
+                log.warning(
+                    "frame %d: tracking loss %.3g is far above its running median; re-tracked "
+                    "with %d iterations from the constant-velocity and the previous pose",
+                    frame.index,
+                    result.initial_loss,
+                    result.iterations,
+                )
             timings["tracking"] = self._clock() - t
 
         t = self._clock()
         is_keyframe = index == 0 or self._needs_keyframe(world_from_cam, K, depth)
         timings["keyframe_check"] = self._clock() - t
-        new_submap = False
-        if is_keyframe:
-            new_submap = index == 0 or self._exceeds_submap_motion(world_from_cam)
-            self._insert_keyframe(index, world_from_cam, rgb, depth, K, new_submap, timings)
-            self.records.append(_PoseRecord(self.last_keyframe, np.eye(4)))
-            self.frames_since_keyframe = 0
-        else:
-            world_from_kf = self.keyframes[self.last_keyframe].world_from_cam
-            self.records.append(
-                _PoseRecord(self.last_keyframe, np.linalg.inv(world_from_kf) @ world_from_cam)
+        if not is_keyframe:
+            return self._record_non_keyframe(
+                index, world_from_cam, timings, start, usable, loss, fallback
             )
-            self.frames_since_keyframe += 1
+        new_submap = index == 0 or self._exceeds_submap_motion(world_from_cam)
+        self._insert_keyframe(index, world_from_cam, rgb, depth, K, new_submap, timings)
+        self.records.append(_PoseRecord(self.last_keyframe, np.eye(4)))
+        self.frames_since_keyframe = 0
         timings["total"] = self._clock() - start
         return FrameResult(
             index,
             world_from_cam,
-            is_keyframe,
+            True,
             self.active_submap.id,
             new_submap,
             timings,
             loss,
             fallback,
             self.active_submap.count,
+            depth_fraction=usable,
         )
 
     def finish(self) -> SlamOutput:
@@ -177,6 +233,50 @@ class System:
         )
 
     # --- internals --------------------------------------------------------------------------
+    def _refusal(self, frame: Frame) -> str:
+        if not np.isfinite(frame.timestamp):
+            return f"frame {frame.index}: timestamp {frame.timestamp} is not finite"
+        if self.timestamps and frame.timestamp <= self.timestamps[-1]:
+            kind = "duplicates" if frame.timestamp == self.timestamps[-1] else "is before"
+            return (
+                f"frame {frame.index}: timestamp {frame.timestamp} {kind} the previous "
+                f"frame's {self.timestamps[-1]}"
+            )
+        return ""
+
+    def _skipped(self, index: int, reason: str) -> FrameResult:
+        active = self.active_submap
+        return FrameResult(
+            index,
+            self._world_from_cam(self.records[-1]) if self.records else np.eye(4),
+            False,
+            active.id if active else -1,
+            False,
+            skipped=reason,
+        )
+
+    def _record_non_keyframe(
+        self, index, world_from_cam, timings, start, usable, loss=float("nan"), fallback=False
+    ) -> FrameResult:
+        world_from_kf = self.keyframes[self.last_keyframe].world_from_cam
+        self.records.append(
+            _PoseRecord(self.last_keyframe, np.linalg.inv(world_from_kf) @ world_from_cam)
+        )
+        self.frames_since_keyframe += 1
+        timings["total"] = self._clock() - start
+        return FrameResult(
+            index,
+            world_from_cam,
+            False,
+            self.active_submap.id,
+            False,
+            timings,
+            loss,
+            fallback,
+            self.active_submap.count,
+            depth_fraction=usable,
+        )
+
     def _clock(self) -> float:
         # CUDA work is asynchronous: a stage's time is only its own once the queue is drained.
         # One synchronisation per stage boundary (a handful per frame), never inside a loop.

@@ -90,8 +90,12 @@ class Tracker:
                 break
             optimiser.zero_grad(set_to_none=True)
             loss.backward()
+            if not (torch.isfinite(rho.grad).all() and torch.isfinite(phi.grad).all()):
+                losses[step + 1 :] = float("inf")  # (CPU tensors: no device sync) stop here
+                break
             optimiser.step()
-        best = int(torch.argmin(losses))  # one read-back, after the loop
+        # One read-back, after the loop; a non-finite loss never wins.
+        best = int(torch.argmin(torch.nan_to_num(losses, nan=float("inf"))))
         pose = (se3_exp(twists[best]) @ init).detach()
         return pose, float(losses[0]), float(losses[best])
 

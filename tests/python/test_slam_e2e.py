@@ -1,8 +1,5 @@
 """End-to-end SLAM on the CPU: the synthetic loop and the real 7-Scenes clip, with ATE bounds."""
 
-import json
-
-import numpy as np
 import pytest
 
 from conftest import SHARED_DATA
@@ -61,34 +58,6 @@ def test_seven_scenes_clip_tracks_within_bound():
     ate = ate_rmse(system.trajectory(), sequence.ground_truth())
     print(f"7-Scenes ATE {ate * 100:.2f} cm")
     assert ate < 0.05
-
-
-def test_cli_run_writes_outputs(tmp_path):
-    config = SystemConfig.from_yaml(
-        default_config_path(),
-        [
-            "data.max_frames=6",
-            "data.width=64",
-            "data.height=48",
-            "tracking.iterations=5",
-            "mapping.iterations=2",
-            "mapping.first_iterations=5",
-        ],
-    )
-    metrics = run(config, tmp_path, progress=None)
-    for name in (
-        "config.yaml",
-        "trajectory.txt",
-        "trajectory_gt.txt",
-        "metrics.json",
-        "map.ply",
-        "trajectory.png",
-    ):
-        assert (tmp_path / name).stat().st_size > 0, name
-    written = json.loads((tmp_path / "metrics.json").read_text())
-    assert written["frames"] == 6 and np.isfinite(written["ate_rmse_m"])
-    assert set(written["seconds_per_frame"]) >= {"tracking", "mapping", "total"}
-    assert metrics["gaussians"] > 0
 
 
 def test_loop_closure_on_the_synthetic_loop_closes_the_revisit_and_lowers_the_ate(tmp_path):

@@ -26,8 +26,14 @@ def mesh_metrics(
 
 
 def point_metrics(pred_points: np.ndarray, gt_points: np.ndarray, threshold: float = 0.01) -> dict:
-    to_gt = cKDTree(gt_points).query(pred_points)[0]  # accuracy side
-    to_pred = cKDTree(pred_points).query(gt_points)[0]  # completion side
+    # Sliding-midpoint trees (balanced_tree=False): with the default median split, querying
+    # points far from a compact set (a partial reconstruction against a whole room) took
+    # 45 s for 200k points instead of 0.5 s; the distances are exact either way.
+    def tree(points):
+        return cKDTree(points, balanced_tree=False, compact_nodes=False)
+
+    to_gt = tree(gt_points).query(pred_points)[0]  # accuracy side
+    to_pred = tree(pred_points).query(gt_points)[0]  # completion side
     precision = float((to_gt < threshold).mean())
     recall = float((to_pred < threshold).mean())
     f1 = 0.0 if precision + recall == 0 else 2 * precision * recall / (precision + recall)

@@ -1,0 +1,245 @@
+"""The run folder: what `glc-slam run` writes and `glc-slam eval` / `glc-slam export` read.
+
+config.yaml        the resolved configuration
+traj_est.txt       estimated trajectory, TUM (timestamp tx ty tz qx qy qz qw, world_from_cam)
+traj_gt.txt        ground truth on the same timestamps, TUM (when the dataset has it)
+keyframes.txt      keyframe poses, TUM; keyframes.json: their frame indices and submaps
+timings.csv        one row per frame: index, keyframe, submap, seconds per stage
+metrics.json       ATE, rendering and mesh metrics, fps, per-stage timings, memory, loops
+point_cloud.ply    every submap merged, standard 3DGS PLY
+submaps/           submap_NNN.ply (3DGS PLY) + submap_NNN.json (its keyframes)
+mesh.ply           TSDF fusion of the map's rendered depth at the keyframe poses
+renders/           keyframe_NNNNN.png: input | rendered colour | input depth | rendered depth
+plots/             trajectory.png, error.png, timing.png
+report.md          the metrics table and the plots
+checkpoint.pt      the System state after the last checkpointed frame (`--resume`)
+"""
+
+from __future__ import annotations
+
+import csv
+import json
+from dataclasses import dataclass
+from pathlib import Path
+
+import numpy as np
+import torch
+
+from glc_slam.io.ply import read_gaussians_ply, write_gaussians_ply
+from glc_slam.io.tum import read_tum, write_tum
+
+CONFIG = "config.yaml"
+TRAJ_EST = "traj_est.txt"
+TRAJ_GT = "traj_gt.txt"
+KEYFRAMES = "keyframes.txt"
+KEYFRAMES_META = "keyframes.json"
+TIMINGS = "timings.csv"
+METRICS = "metrics.json"
+POINT_CLOUD = "point_cloud.ply"
+SUBMAPS = "submaps"
+MESH = "mesh.ply"
+RENDERS = "renders"
+PLOTS = "plots"
+REPORT = "report.md"
+CHECKPOINT = "checkpoint.pt"
+
+
+@dataclass
+class KeyframeView:
+    """One keyframe as the outputs need it: its input and where the map was rendered."""
+
+    frame_index: int
+    submap_id: int
+    world_from_cam: np.ndarray  # (4, 4)
+    rgb: np.ndarray  # (H, W, 3) float32 [0, 1]
+    depth: np.ndarray  # (H, W) metres, 0 = invalid
+    K: np.ndarray  # (3, 3)
+
+
+def require_run_folder(run_dir) -> Path:
+    run_dir = Path(run_dir)
+    if not (run_dir / CONFIG).is_file():
+        raise FileNotFoundError(f"{run_dir} is not a glc_slam run folder (no {CONFIG})")
+    return run_dir
+
+
+# --- trajectories and timings ----------------------------------------------------------------
+def write_trajectories(run_dir: Path, timestamps, trajectory, gt, keyframe_frames) -> None:
+    write_tum(run_dir / TRAJ_EST, timestamps, trajectory)
+    if gt is not None:
+        write_tum(run_dir / TRAJ_GT, timestamps, gt)
+    frames = np.asarray(keyframe_frames, dtype=np.int64)
+    write_tum(run_dir / KEYFRAMES, np.asarray(timestamps)[frames], np.asarray(trajectory)[frames])
+
+
+def read_trajectories(run_dir) -> tuple[np.ndarray, np.ndarray, np.ndarray | None]:
+    """-> timestamps (N,), estimate (N, 4, 4), ground truth (N, 4, 4) or None."""
+    run_dir = Path(run_dir)
+    timestamps, est = read_tum(run_dir / TRAJ_EST)
+    gt = None
+    if (run_dir / TRAJ_GT).is_file():
+        gt_times, gt = read_tum(run_dir / TRAJ_GT)
+        if not np.allclose(gt_times, timestamps):
+            raise ValueError(f"{run_dir / TRAJ_GT}: timestamps differ from {TRAJ_EST}")
+    return timestamps, est, gt
+
+
+def write_timings(run_dir: Path, rows: list[dict]) -> None:
+    stages = sorted({k for row in rows for k in row} - {"frame", "keyframe", "submap"})
+    with open(run_dir / TIMINGS, "w", newline="") as f:
+        writer = csv.DictWriter(f, ["frame", "keyframe", "submap", *stages], restval=0.0)
+        writer.writeheader()
+        writer.writerows(rows)
+
+
+def read_timings(run_dir) -> list[dict]:
+    with open(Path(run_dir) / TIMINGS, newline="") as f:
+        rows = list(csv.DictReader(f))
+    return [{k: float(v) for k, v in row.items()} for row in rows]
+
+
+# --- the map ---------------------------------------------------------------------------------
+def write_submaps(run_dir: Path, submaps, keyframe_frame_of: dict[int, int]) -> None:
+    """submaps: glc_slam Submaps (any device); keyframe_frame_of: keyframe id -> frame index."""
+    folder = run_dir / SUBMAPS
+    folder.mkdir(exist_ok=True)
+    for submap in submaps:
+        stem = f"submap_{submap.id:03d}"
+        write_gaussians_ply(folder / f"{stem}.ply", **submap.render_args())
+        frames = [kf.frame_index for kf in submap.keyframes]
+        created_by = submap.keyframe_ids.cpu().numpy()
+        info = dict(
+            id=submap.id,
+            gaussians=submap.count,
+            keyframe_frames=frames,
+            global_keyframe_frame=keyframe_frame_of[submap.global_keyframe_id],
+            gaussians_per_keyframe={
+                str(keyframe_frame_of[int(k)]): int(n)
+                for k, n in zip(*np.unique(created_by, return_counts=True), strict=True)
+            },
+        )
+        (folder / f"{stem}.json").write_text(json.dumps(info, indent=2))
+
+
+def write_keyframes_meta(run_dir: Path, keyframes: list[dict]) -> None:
+    """keyframes: {"keyframe_id", "frame" (trajectory index), "dataset_index", "submap"}."""
+    (run_dir / KEYFRAMES_META).write_text(json.dumps({"keyframes": keyframes}, indent=2))
+
+
+def read_submaps(run_dir) -> list[tuple[dict, dict]]:
+    """-> [(gaussian tensors, info)] in submap order."""
+    folder = Path(run_dir) / SUBMAPS
+    if not folder.is_dir():
+        raise FileNotFoundError(f"{folder}: no submaps in this run folder")
+    out = []
+    for info_path in sorted(folder.glob("submap_*.json")):
+        info = json.loads(info_path.read_text())
+        gaussians = read_gaussians_ply(info_path.with_suffix(".ply"))
+        out.append(({k: torch.as_tensor(v) for k, v in gaussians.items()}, info))
+    if not out:
+        raise FileNotFoundError(f"{folder}: no submap_*.json files")
+    return out
+
+
+def export_point_cloud(run_dir, out_path=None) -> tuple[Path, int]:
+    """Merges submaps/ into one 3DGS PLY (default RUN_DIR/point_cloud.ply)."""
+    run_dir = require_run_folder(run_dir)
+    parts = [gaussians for gaussians, _ in read_submaps(run_dir)]
+    merged = {k: torch.cat([p[k] for p in parts]) for k in parts[0]}
+    path = Path(out_path) if out_path else run_dir / POINT_CLOUD
+    write_gaussians_ply(path, **merged)
+    return path, int(merged["means"].shape[0])
+
+
+# --- renders, metrics and mesh ---------------------------------------------------------------
+@torch.no_grad()
+def render_view(gaussians: dict, view: KeyframeView):
+    """-> rendered colour (H, W, 3), depth (H, W) (0 where alpha < 0.5), alpha (H, W)."""
+    from glc_slam.render import rasterize
+
+    height, width = view.depth.shape
+    cam_from_world = torch.as_tensor(np.linalg.inv(view.world_from_cam), dtype=torch.float32)
+    device = gaussians["means"].device
+    out = rasterize(
+        **gaussians,
+        cam_from_world=cam_from_world.to(device),
+        K=view.K,
+        width=width,
+        height=height,
+    )
+    alpha = out.alpha.cpu().numpy()
+    depth = (out.depth / out.alpha.clamp_min(1e-6)).cpu().numpy() * (alpha >= 0.5)
+    return out.color.clamp(0, 1).cpu().numpy(), depth.astype(np.float32), alpha
+
+
+def keyframe_outputs(
+    run_dir: Path,
+    submap_gaussians: dict[int, dict],
+    views: list[KeyframeView],
+    render_count: int,
+    mesh_voxel_size: float,
+    gt_mesh=None,
+) -> dict:
+    """Renders every keyframe from its submap: PSNR / SSIM / depth L1 against the input,
+    side-by-side images for `render_count` evenly spread keyframes, and the TSDF mesh of the
+    rendered depth (mesh_voxel_size 0 = no mesh). gt_mesh: (vertices, faces) or None."""
+    from glc_slam.evaluation import depth_l1, psnr, ssim
+
+    psnrs, ssims, l1s, fused = [], [], [], []
+    show = set(np.linspace(0, len(views) - 1, min(render_count, len(views))).round().astype(int))
+    (run_dir / RENDERS).mkdir(exist_ok=True)
+    for i, view in enumerate(views):
+        color, depth, _ = render_view(submap_gaussians[view.submap_id], view)
+        psnrs.append(psnr(color, view.rgb))
+        ssims.append(ssim(color, view.rgb))
+        if (view.depth > 0).any():
+            l1s.append(depth_l1(depth, view.depth))
+        fused.append((view, depth))
+        if i in show:
+            _write_side_by_side(
+                run_dir / RENDERS / f"keyframe_{view.frame_index:05d}.png", view, color, depth
+            )
+    metrics = {
+        "keyframes_rendered": len(views),
+        "psnr_db": float(np.mean(psnrs)) if psnrs else None,
+        "ssim": float(np.mean(ssims)) if ssims else None,
+        "depth_l1_m": float(np.mean(l1s)) if l1s else None,
+    }
+    if mesh_voxel_size > 0 and fused:
+        metrics.update(_write_mesh(run_dir, fused, mesh_voxel_size, gt_mesh))
+    return metrics
+
+
+def _write_mesh(run_dir: Path, fused, voxel_size: float, gt_mesh) -> dict:
+    from glc_slam.camera import Intrinsics
+    from glc_slam.evaluation import mesh_metrics, tsdf_mesh
+    from glc_slam.frame import Frame
+    from glc_slam.io.mesh import write_mesh_ply
+
+    frames = []
+    for view, depth in fused:
+        h, w = depth.shape
+        K = view.K
+        intrinsics = Intrinsics(K[0, 0], K[1, 1], K[0, 2], K[1, 2], w, h)
+        frames.append(Frame(view.frame_index, 0.0, view.rgb.astype(np.float32), depth, intrinsics))
+    try:
+        vertices, faces = tsdf_mesh(frames, [v.world_from_cam for v, _ in fused], voxel_size)
+    except ValueError as error:  # nothing rendered with alpha >= 0.5: no surface to extract
+        return {"mesh": f"not written: {error}"}
+    write_mesh_ply(run_dir / MESH, vertices, faces)
+    out = {"mesh_vertices": int(len(vertices)), "mesh_faces": int(len(faces))}
+    if gt_mesh is not None and len(faces):
+        scores = mesh_metrics(vertices, faces, *gt_mesh, threshold=max(0.01, voxel_size))
+        out.update({f"mesh_{k}": v for k, v in scores.items()})
+    return out
+
+
+def _write_side_by_side(path: Path, view: KeyframeView, color, depth) -> None:
+    from PIL import Image
+
+    top = np.concatenate([view.rgb, color], axis=1)
+    scale = max(float(view.depth.max()), 1e-6)
+    depths = np.concatenate([view.depth, depth], axis=1) / scale
+    bottom = np.repeat(np.clip(depths, 0, 1)[..., None], 3, axis=2)
+    image = np.concatenate([top, bottom], axis=0)
+    Image.fromarray((np.clip(image, 0, 1) * 255).astype(np.uint8)).save(path)

@@ -1,0 +1,128 @@
+"""The run folder of `glc-slam run` (layout in glc_slam.run_folder), `glc-slam eval`,
+`glc-slam export` and the rerun viewer, on a short synthetic run."""
+
+import json
+import shutil
+
+import numpy as np
+import pytest
+
+from glc_slam import cli
+from glc_slam import run_folder as rf
+from glc_slam.config import SystemConfig
+from glc_slam.io.ply import read_gaussians_ply
+from glc_slam.io.tum import read_tum
+from glc_slam.run import default_config_path, run
+
+SHORT = [
+    "data.max_frames=8",
+    "data.width=64",
+    "data.height=48",
+    "tracking.iterations=10",
+    "mapping.iterations=3",
+    "mapping.first_iterations=10",
+    "outputs.renders=3",
+    "outputs.mesh_voxel_size=0.05",
+]
+
+
+@pytest.fixture(scope="module")
+def run_dir(tmp_path_factory):
+    out = tmp_path_factory.mktemp("run")
+    config = SystemConfig.from_yaml(default_config_path(), SHORT)
+    metrics = run(config, out, progress=None)
+    return out, metrics
+
+
+def test_run_folder_has_every_output(run_dir):
+    out, metrics = run_dir
+    for name in (
+        rf.CONFIG,
+        rf.TRAJ_EST,
+        rf.TRAJ_GT,
+        rf.KEYFRAMES,
+        rf.KEYFRAMES_META,
+        rf.TIMINGS,
+        rf.METRICS,
+        rf.POINT_CLOUD,
+        rf.MESH,
+        rf.REPORT,
+        "plots/trajectory.png",
+        "plots/error.png",
+        "plots/timing.png",
+    ):
+        assert (out / name).stat().st_size > 0, name
+    assert not (out / rf.CHECKPOINT).exists()  # a finished run leaves no checkpoint
+
+    timestamps, est = read_tum(out / rf.TRAJ_EST)
+    assert est.shape == (8, 4, 4) and np.isfinite(est).all()
+    _, keyframe_poses = read_tum(out / rf.KEYFRAMES)
+    assert len(keyframe_poses) == metrics["keyframes"]
+    assert len(rf.read_timings(out)) == 8
+
+    merged = read_gaussians_ply(out / rf.POINT_CLOUD)
+    assert len(merged["means"]) == metrics["gaussians"] > 0
+    submaps = rf.read_submaps(out)
+    assert len(submaps) == metrics["submaps"]
+    assert sum(len(g["means"]) for g, _ in submaps) == metrics["gaussians"]
+    frames = sorted(f for _, info in submaps for f in info["keyframe_frames"])
+    meta = json.loads((out / rf.KEYFRAMES_META).read_text())["keyframes"]
+    assert frames == sorted(kf["frame"] for kf in meta)
+
+    renders = sorted((out / rf.RENDERS).glob("*.png"))
+    assert len(renders) == min(3, metrics["keyframes"])
+    report = (out / rf.REPORT).read_text()
+    assert f"{metrics['ate_rmse_m'] * 100:.4g}" in report
+    assert "plots/timing.png" in report and renders[0].name in report
+    for key in ("ate_rmse_m", "psnr_db", "depth_l1_m", "mesh_f1", "fps"):
+        assert np.isfinite(metrics[key]), key
+    assert metrics["psnr_db"] > 15  # the map renders the keyframes it was fitted to
+    assert metrics["depth_l1_m"] < 0.1
+
+
+def test_eval_recomputes_the_metrics(run_dir, tmp_path):
+    out, metrics = run_dir
+    copy = tmp_path / "copy"
+    shutil.copytree(out, copy)
+    stale = json.loads((copy / rf.METRICS).read_text())
+    for key in ("ate_rmse_m", "psnr_db", "depth_l1_m"):
+        stale[key] = -1.0
+    (copy / rf.METRICS).write_text(json.dumps(stale))
+    (copy / rf.REPORT).unlink()
+    assert cli.main(["eval", str(copy)]) == 0
+    fresh = json.loads((copy / rf.METRICS).read_text())
+    assert fresh["ate_rmse_m"] == pytest.approx(metrics["ate_rmse_m"], abs=1e-6)
+    # Re-rendered from the PLY files and the dataset's frames: the same numbers.
+    assert fresh["psnr_db"] == pytest.approx(metrics["psnr_db"], abs=1e-3)
+    assert fresh["depth_l1_m"] == pytest.approx(metrics["depth_l1_m"], abs=1e-5)
+    assert fresh["seconds_per_frame"] == metrics["seconds_per_frame"]  # kept, not recomputed
+    assert (copy / rf.REPORT).is_file()
+
+
+def test_eval_and_export_name_a_folder_that_is_not_a_run(tmp_path):
+    with pytest.raises(FileNotFoundError, match="not a glc_slam run folder"):
+        cli.main(["eval", str(tmp_path)])
+    with pytest.raises(FileNotFoundError, match="not a glc_slam run folder"):
+        cli.main(["export", str(tmp_path)])
+
+
+def test_export_merges_the_submaps(run_dir, tmp_path):
+    out, metrics = run_dir
+    target = tmp_path / "merged.ply"
+    assert cli.main(["export", str(out), "--out", str(target)]) == 0
+    merged = read_gaussians_ply(target)
+    assert len(merged["means"]) == metrics["gaussians"]
+    original = read_gaussians_ply(out / rf.POINT_CLOUD)
+    assert np.array_equal(merged["means"], original["means"])
+
+
+def test_rerun_viewer_writes_a_recording(tmp_path):
+    pytest.importorskip("rerun", reason="the viz extra (rerun-sdk) is not installed")
+    from glc_slam.viz import RerunViewer
+
+    rrd = tmp_path / "run.rrd"
+    config = SystemConfig.from_yaml(
+        default_config_path(), [*SHORT, "data.max_frames=3", "loop.enabled=false"]
+    )
+    run(config, tmp_path / "out", progress=None, viewer=RerunViewer(rrd))
+    assert rrd.stat().st_size > 10_000  # images, poses and the map of three frames
