@@ -167,7 +167,7 @@ class System:
             t = self._clock()
             previous = self._world_from_cam(self.records[-1])
             before = self._world_from_cam(self.records[-2]) if index >= 2 else previous
-            init = np.linalg.inv(previous @ np.linalg.inv(before) @ previous)  # Eq. 6
+            init = np.linalg.inv(previous @ self._velocity_step(before, previous, frame))
         if index > 0 and usable < MIN_DEPTH_FRACTION:
             # Nothing to track against: keep the constant-velocity pose, add nothing to the map.
             log.warning(
@@ -233,6 +233,28 @@ class System:
         )
 
     # --- internals --------------------------------------------------------------------------
+    def _velocity_step(self, before, previous, frame) -> np.ndarray:
+        """Eq. 6, constant velocity: the last motion (previous_from_next = before_from_previous)
+        again, scaled by the ratio of the time steps when frames were dropped or the clock is
+        uneven (rotation vector and translation scaled; exact for a constant twist of small
+        rotation)."""
+        from scipy.spatial.transform import Rotation
+
+        step = np.linalg.inv(before) @ previous
+        if len(self.timestamps) < 3:
+            return step
+        t_before, t_previous = self.timestamps[-3], self.timestamps[-2]
+        ratio = (frame.timestamp - t_previous) / max(t_previous - t_before, 1e-9)
+        if not np.isfinite(ratio) or abs(ratio - 1.0) < 1e-6:
+            return step
+        ratio = float(np.clip(ratio, 0.0, 5.0))
+        scaled = np.eye(4)
+        scaled[:3, :3] = Rotation.from_rotvec(
+            Rotation.from_matrix(step[:3, :3]).as_rotvec() * ratio
+        ).as_matrix()
+        scaled[:3, 3] = step[:3, 3] * ratio
+        return scaled
+
     def _refusal(self, frame: Frame) -> str:
         if not np.isfinite(frame.timestamp):
             return f"frame {frame.index}: timestamp {frame.timestamp} is not finite"

@@ -1,0 +1,86 @@
+"""Checkpoint and resume: a `glc-slam run` process killed (SIGKILL) after a checkpoint, then
+`glc-slam run --resume`, against the same run left alone."""
+
+import json
+import os
+import signal
+import subprocess
+import sys
+import time
+
+import numpy as np
+import pytest
+import torch
+
+from glc_slam import cli
+from glc_slam.config import SystemConfig
+from glc_slam.io.tum import read_tum
+from glc_slam.run import default_config_path, run
+
+OVERRIDES = [
+    "data.max_frames=12",
+    "data.width=64",
+    "data.height=48",
+    "tracking.iterations=10",
+    "mapping.iterations=3",
+    "mapping.first_iterations=10",
+    "outputs.checkpoint_every=3",
+    "outputs.mesh_voxel_size=0",
+    "device=cpu",
+]
+
+
+def _kill_after_first_checkpoint(out_dir) -> int:
+    """Starts the CLI run, SIGKILLs it once a checkpoint exists; -> frames checkpointed."""
+    checkpoint = out_dir / "checkpoint.pt"
+    env = dict(os.environ, OMP_NUM_THREADS=str(torch.get_num_threads()))
+    process = subprocess.Popen(
+        [sys.executable, "-m", "glc_slam.cli", "run", *OVERRIDES, "--out", str(out_dir)],
+        env=env,
+        stdout=subprocess.DEVNULL,
+        stderr=subprocess.DEVNULL,
+    )
+    deadline = time.monotonic() + 600
+    try:
+        while not checkpoint.exists():
+            if process.poll() is not None or time.monotonic() > deadline:
+                pytest.fail(f"the run ended (rc {process.returncode}) before any checkpoint")
+            time.sleep(0.05)
+    finally:
+        process.send_signal(signal.SIGKILL)
+        process.wait()
+    state = torch.load(checkpoint, weights_only=False)
+    return state["progress"].next_position
+
+
+def test_a_killed_run_resumes_to_the_result_of_an_uninterrupted_one(tmp_path):
+    """Tolerance: 1e-6 m and 1e-6 rad per pose, i.e. the same result. The checkpoint holds the
+    whole System (map, keyframes, optimiser labels, the tracker's loss history, the random
+    generator, the loop closer's database and pose graph), and on the CPU every kernel is
+    deterministic for a fixed thread count, so nothing but float printing may differ; any
+    state the checkpoint missed would show as millimetres or more."""
+    done = _kill_after_first_checkpoint(tmp_path / "killed")
+    assert 3 <= done < 12
+    assert not (tmp_path / "killed" / "metrics.json").exists()  # it really died mid-run
+    assert cli.main(["run", "--resume", str(tmp_path / "killed")]) == 0
+
+    config = SystemConfig.from_yaml(default_config_path(), OVERRIDES)
+    reference = run(config, tmp_path / "whole", progress=None)
+
+    _, resumed = read_tum(tmp_path / "killed" / "traj_est.txt")
+    _, whole = read_tum(tmp_path / "whole" / "traj_est.txt")
+    assert resumed.shape == whole.shape == (12, 4, 4)
+    translation = np.abs(resumed[:, :3, 3] - whole[:, :3, 3]).max()
+    rotation = np.abs(resumed[:, :3, :3] - whole[:, :3, :3]).max()
+    print(f"resumed after {done} frames: max difference {translation:.2e} m, {rotation:.2e}")
+    assert translation < 1e-6 and rotation < 1e-6
+    metrics = json.loads((tmp_path / "killed" / "metrics.json").read_text())
+    assert metrics["frames"] == 12 and metrics["gaussians"] == reference["gaussians"]
+    assert not (tmp_path / "killed" / "checkpoint.pt").exists()
+
+
+def test_resume_without_a_checkpoint_names_the_file(tmp_path):
+    config = SystemConfig.from_yaml(default_config_path(), OVERRIDES)
+    config.write(tmp_path / "config.yaml")
+    with pytest.raises(FileNotFoundError, match="checkpoint.pt: no checkpoint"):
+        run(config, tmp_path, progress=None, resume=True)

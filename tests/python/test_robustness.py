@@ -1,0 +1,177 @@
+"""Bad input, one test per case: a clear error naming the problem, or a logged skip with the
+frame index, and never a non-finite value in the map, the trajectory or an optimiser."""
+
+import dataclasses
+import json
+import logging
+
+import numpy as np
+import pytest
+import torch
+
+from glc_slam import datasets
+from glc_slam.config import SystemConfig
+from glc_slam.evaluation import ate_rmse
+from glc_slam.run import default_config_path, run
+from glc_slam.system import System
+
+FAST = [
+    "tracking.iterations=15",
+    "mapping.iterations=3",
+    "mapping.first_iterations=10",
+    "loop.enabled=false",
+    "device=cpu",
+]
+
+
+def _config(*extra):
+    return SystemConfig.from_yaml(default_config_path(), [*FAST, *extra])
+
+
+def _frames(count=8, width=64, height=48):
+    return list(datasets.Synthetic(width=width, height=height, num_frames=100, max_frames=count))
+
+
+def _replace(frame, **changes):
+    return dataclasses.replace(frame, **changes)
+
+
+def _assert_finite(system):
+    assert np.isfinite(system.trajectory()).all()
+    for submap in system.submaps:
+        for name, tensor in submap.tensors.items():
+            assert torch.isfinite(tensor).all(), f"submap {submap.id} {name}"
+
+
+def test_frames_with_nan_empty_or_zero_depth_are_logged_and_kept_out_of_the_map(caplog):
+    frames = _frames(8)
+    nan_patch = frames[6].depth.copy()
+    nan_patch[10:30, 10:40] = np.nan
+    rgb = frames[6].rgb.copy()
+    rgb[0:5] = np.nan
+    frames[3] = _replace(frames[3], depth=np.full_like(frames[3].depth, np.nan))
+    frames[4] = _replace(frames[4], depth=np.zeros_like(frames[4].depth))
+    frames[6] = _replace(frames[6], depth=nan_patch, rgb=rgb)
+    system = System(_config())
+    with caplog.at_level(logging.WARNING, logger="glc_slam"):
+        results = [system.process(f) for f in frames]
+    assert [r.depth_fraction < 0.01 for r in results] == [i in (3, 4) for i in range(8)]
+    assert not any(r.is_keyframe for r in results[3:5])  # nothing mapped from them
+    messages = caplog.text
+    assert "frame 3: only 0.0% of the pixels have depth" in messages
+    assert "frame 4: only 0.0% of the pixels have depth" in messages
+    assert "frame 6: 320 non-finite colour" in messages  # 5 rows of 64 pixels
+    assert len(system.trajectory()) == 8
+    _assert_finite(system)
+    gt = np.stack([f.world_from_cam for f in frames])
+    assert ate_rmse(system.trajectory(), gt) < 0.06  # the CPU e2e bound still holds
+
+
+def test_a_first_frame_without_depth_is_skipped_with_its_index():
+    frames = _frames(3)
+    frames[0] = _replace(frames[0], depth=np.zeros_like(frames[0].depth))
+    system = System(_config())
+    first = system.process(frames[0])
+    assert first.skipped == "frame 0: only 0.0% of the first frame has depth"
+    second = system.process(frames[1])
+    assert not second.skipped and second.is_keyframe  # the map starts here instead
+    assert len(system.trajectory()) == 1
+
+
+def test_a_corrupt_image_mid_sequence_is_skipped_and_the_run_finishes(tmp_path):
+    sequence = datasets.Synthetic(width=64, height=48, num_frames=100, max_frames=7)
+    folder = datasets.write_folder(tmp_path / "data", sequence, sequence.intrinsics)
+    broken = folder / "rgb" / "000003.png"
+    broken.write_bytes(b"\x89PNG\r\n\x1a\n this is not an image")
+    config = _config("data.kind=folder", f"data.path={folder}")
+    metrics = run(config, tmp_path / "out", progress=None)
+    assert metrics["frames"] == 6
+    [skip] = metrics["skipped_frames"]
+    assert skip["frame"] == 3 and "000003.png" in skip["reason"]
+    assert json.loads((tmp_path / "out" / "metrics.json").read_text())["skipped_frames"] == [skip]
+    assert np.isfinite(metrics["ate_rmse_m"]) and metrics["ate_rmse_m"] < 0.06
+
+
+def test_duplicate_and_decreasing_timestamps_are_refused_with_the_reason():
+    frames = _frames(5)
+    stamps = [0.0, 1.0, 1.0, 0.5, 2.0]
+    frames = [_replace(f, timestamp=t) for f, t in zip(frames, stamps, strict=True)]
+    system = System(_config())
+    results = [system.process(f) for f in frames]
+    assert results[2].skipped == "frame 2: timestamp 1.0 duplicates the previous frame's 1.0"
+    assert results[3].skipped == "frame 3: timestamp 0.5 is before the previous frame's 1.0"
+    assert [bool(r.skipped) for r in results] == [False, False, True, True, False]
+    assert list(system.timestamps) == [0.0, 1.0, 2.0]
+    assert len(system.trajectory()) == 3
+    _assert_finite(system)
+
+
+def test_a_sudden_jump_is_detected_and_nothing_diverges(caplog):
+    """Frame 6 is replaced by a view from 40 frames later (metres away): the tracking loss
+    jumps far above its running median, the fallback runs and is logged."""
+    frames = _frames(50)
+    sequence = [*frames[:6], _replace(frames[45], index=6, timestamp=frames[6].timestamp)]
+    sequence += [_replace(f, index=7 + i) for i, f in enumerate(frames[7:9])]
+    system = System(_config())
+    with caplog.at_level(logging.WARNING, logger="glc_slam"):
+        results = [system.process(f) for f in sequence]
+    assert results[6].tracking_fallback
+    assert "frame 6: tracking loss" in caplog.text
+    _assert_finite(system)
+
+
+@pytest.mark.parametrize(
+    ("override", "message"),
+    [
+        ("tracking.iterations=-5", "tracking.iterations"),
+        ("mapping.ssim_weight=7", "mapping.ssim_weight"),
+        ("seeding.radius=nan", "seeding.radius"),
+        ("device=tpu", "device"),
+        ("tracking.no_such_key=1", "tracking.no_such_key"),
+    ],
+)
+def test_an_absurd_config_value_names_the_key(override, message):
+    with pytest.raises((ValueError, TypeError, KeyError), match=message):
+        SystemConfig.from_yaml(default_config_path(), [override])
+
+
+@pytest.mark.parametrize("count", [1, 2])
+def test_a_sequence_shorter_than_the_first_submap_still_writes_its_outputs(tmp_path, count):
+    config = _config(f"data.max_frames={count}", "data.width=64", "data.height=48")
+    metrics = run(config, tmp_path, progress=None)
+    assert metrics["frames"] == count and metrics["submaps"] == 1
+    assert metrics["ate_rmse_m"] is None  # alignment needs three poses: not a made-up number
+    assert (tmp_path / "traj_est.txt").read_text().count("\n") == count
+    assert (tmp_path / "point_cloud.ply").stat().st_size > 0
+    assert (tmp_path / "report.md").is_file()
+
+
+def test_no_non_finite_value_reaches_an_optimiser(monkeypatch):
+    """Every Adam step (tracking and mapping) is checked: its parameters and gradients are
+    finite, although the input has NaN depth, NaN colour and inf depth."""
+    steps, bad = [0], []
+    original = torch.optim.Adam.step
+
+    def checked_step(self, *args, **kwargs):
+        for group in self.param_groups:
+            for p in group["params"]:
+                if p.grad is not None and not torch.isfinite(p.grad).all():
+                    bad.append("gradient")
+                if not torch.isfinite(p).all():
+                    bad.append("parameter")
+        steps[0] += 1
+        return original(self, *args, **kwargs)
+
+    monkeypatch.setattr(torch.optim.Adam, "step", checked_step)
+    frames = _frames(6)
+    for i in (1, 3, 5):
+        depth, rgb = frames[i].depth.copy(), frames[i].rgb.copy()
+        depth[::3, ::5] = np.nan
+        depth[1::7, ::4] = np.inf
+        rgb[::4, 1::3] = np.nan
+        frames[i] = _replace(frames[i], depth=depth, rgb=rgb)
+    system = System(_config())
+    for frame in frames:
+        system.process(frame)
+    assert steps[0] > 50 and not bad
+    _assert_finite(system)
