@@ -1,69 +1,49 @@
 """The ablation of the paper's Table 7: loop closure on/off x keyframe selection by
-uncertainty or at random, reporting ATE RMSE and depth L1 (the final map rendered at every
-keyframe's estimated pose against its input depth). Not a test.
+uncertainty or at random -> ATE RMSE, depth L1 (the final map rendered at every keyframe's
+estimated pose against its input depth) and, where the dataset has a ground-truth mesh (the
+synthetic scene), the F1 of the TSDF mesh of the rendered depth. Each row is one
+`glc_slam.run.run` (its run folder is kept under --out). Not a test.
 
-    .venv/bin/python bench/ablation.py [CONFIG] [key=value ...]
+    .venv/bin/python bench/ablation.py [CONFIG] [--out DIR] [key=value ...]
 """
 
 from __future__ import annotations
 
-import sys
-
-import numpy as np
-import torch
+import argparse
+import tempfile
+from pathlib import Path
 
 from glc_slam.config import SystemConfig
-from glc_slam.evaluation import ate_rmse, depth_l1
-from glc_slam.render import rasterize
-from glc_slam.run import default_config_path, open_sequence
-from glc_slam.system import System
-
-
-def keyframe_depth_l1(system: System) -> float:
-    errors = []
-    for keyframe_id, keyframe in system.keyframes.items():
-        submap = system.submaps[system.keyframe_submap[keyframe_id]]
-        view = torch.as_tensor(
-            np.linalg.inv(keyframe.world_from_cam), dtype=torch.float32, device=submap.device
-        )
-        with torch.no_grad():
-            out = rasterize(
-                **submap.render_args(),
-                cam_from_world=view,
-                K=keyframe.K,
-                width=keyframe.depth.shape[1],
-                height=keyframe.depth.shape[0],
-            )
-        rendered = (out.depth / out.alpha.clamp_min(1e-6)).cpu().numpy()
-        errors.append(depth_l1(rendered, keyframe.depth.cpu().numpy()))
-    return float(np.mean(errors))
+from glc_slam.run import default_config_path, run
 
 
 def main() -> None:
-    args = sys.argv[1:]
-    path = default_config_path()
-    if args and args[0].endswith((".yaml", ".yml")):
-        path, args = args[0], args[1:]
-    print(f"config {path} {' '.join(args)}")
-    print("| loop closure | keyframe selection | ATE RMSE cm | depth L1 cm | loops accepted |")
-    print("|---|---|---|---|---|")
+    parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    parser.add_argument("config", nargs="?", default=str(default_config_path()))
+    parser.add_argument("--out", type=Path, default=None)
+    parser.add_argument("overrides", nargs="*")
+    args, extra = parser.parse_known_args()
+    overrides = [*args.overrides, *extra]
+    out = args.out or Path(tempfile.mkdtemp(prefix="glc_slam_ablation_"))
+    print(f"config {args.config} {' '.join(overrides)}; run folders in {out}")
+    print("| LC | KF selection | ATE cm | depth L1 cm | F1 % (threshold) | loops accepted | fps |")
+    print("|---|---|---|---|---|---|---|")
     for loop in (False, True):
         for selection in ("random", "uncertainty"):
-            overrides = [
-                *args,
-                f"loop.enabled={str(loop).lower()}",
-                f"mapping.selection={selection}",
-            ]
-            config = SystemConfig.from_yaml(path, overrides)
-            sequence = open_sequence(config)
-            system = System(config)
-            for frame in sequence:
-                system.process(frame)
-            ate = ate_rmse(system.trajectory(), sequence.ground_truth())
-            accepted = sum(lp.accepted for lp in system.loops)
+            config = SystemConfig.from_yaml(
+                args.config,
+                [*overrides, f"loop.enabled={str(loop).lower()}", f"mapping.selection={selection}"],
+            )
+            m = run(config, out / f"lc_{loop}_{selection}", progress=None)
+            f1 = (
+                f"{m['mesh_f1'] * 100:.1f} ({m['mesh_threshold'] * 100:.0f} cm)"
+                if "mesh_f1" in m
+                else "–"
+            )
+            accepted = sum(lp["accepted"] for lp in m["loops"])
             print(
-                f"| {'yes' if loop else 'no'} | {selection} | {ate * 100:.2f} | "
-                f"{keyframe_depth_l1(system) * 100:.2f} | {accepted} |",
+                f"| {'yes' if loop else 'no'} | {selection} | {m['ate_rmse_m'] * 100:.2f} | "
+                f"{m['depth_l1_m'] * 100:.2f} | {f1} | {accepted} | {m['fps']:.2f} |",
                 flush=True,
             )
 
