@@ -87,10 +87,10 @@ def main() -> None:
             print(f"| {laps} lap(s) | {i + 1} | {keyframes} | {rss:.0f} | {gpu:.0f} | {peak:.0f} |")
         half = np.array(samples[n // 2 :], dtype=np.float64)
         per100 = 100.0 / max(half[-1, 0] - half[0, 0], 1)
+        keyframes, rss, gpu = ((half[-1, c] - half[0, c]) * per100 for c in (4, 1, 2))
         print(
             f"| {laps} lap(s): growth over the second half, per 100 frames | | "
-            f"{(half[-1, 4] - half[0, 4]) * per100:.1f} | {(half[-1, 1] - half[0, 1]) * per100:.1f} | "
-            f"{(half[-1, 2] - half[0, 2]) * per100:.1f} | |",
+            f"{keyframes:.1f} | {rss:.1f} | {gpu:.1f} | |",
             flush=True,
         )
 
