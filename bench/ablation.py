@@ -24,6 +24,9 @@ def main() -> None:
     parser.add_argument("overrides", nargs="*")
     args, extra = parser.parse_known_args()
     overrides = [*args.overrides, *extra]
+    if "=" in args.config and not args.config.endswith((".yaml", ".yml")):
+        overrides.insert(0, args.config)  # no config file given, only overrides
+        args.config = str(default_config_path())
     out = args.out or Path(tempfile.mkdtemp(prefix="glc_slam_ablation_"))
     print(f"config {args.config} {' '.join(overrides)}; run folders in {out}")
     print("| LC | KF selection | ATE cm | depth L1 cm | F1 % (threshold) | loops accepted | fps |")
