@@ -63,6 +63,7 @@ class KeyframeConfig:
 class SubmapConfig:
     translation_threshold: float = _f(0.5, low=0.0, doc="metres from the global keyframe")
     rotation_threshold: float = _f(50.0, low=0.0, high=180.0, doc="degrees")
+    offload: bool = _f(True, doc="frozen submaps and their keyframe images go to disk")
 
 
 @dataclass

@@ -3,42 +3,126 @@ keyframe that created each Gaussian, and the submap's keyframes."""
 
 from __future__ import annotations
 
-from dataclasses import dataclass, field
+import os
+from pathlib import Path
 
-import numpy as np
 import torch
 
 PARAMS = ("means", "quats_wxyz", "log_scales", "opacity_logits", "colors")
 WIDTHS = {"means": 3, "quats_wxyz": 4, "log_scales": 3, "opacity_logits": 1, "colors": 3}
 
 
-@dataclass
 class Keyframe:
-    id: int
-    frame_index: int
-    world_from_cam: np.ndarray  # (4, 4) estimated pose, updated by loop closure
-    rgb: torch.Tensor  # (H, W, 3) on the submap's device
-    depth: torch.Tensor  # (H, W)
-    K: np.ndarray  # (3, 3)
+    """A keyframe's pose, input and intrinsics. rgb / depth live on the submap's device; while
+    the submap is spilled to disk (Submap.spill) they are read back on first access."""
 
-
-@dataclass
-class Submap:
-    id: int
-    global_keyframe_id: int
-    device: torch.device
-    tensors: dict = field(default_factory=dict)  # name -> (N, width) float32
-    keyframe_ids: torch.Tensor | None = None  # (N,) int64: the keyframe that created each
-    keyframes: list = field(default_factory=list)  # Keyframe, in insertion order
-
-    def __post_init__(self):
-        if not self.tensors:
-            self.tensors = {k: torch.zeros(0, w, device=self.device) for k, w in WIDTHS.items()}
-            self.keyframe_ids = torch.zeros(0, dtype=torch.int64, device=self.device)
+    def __init__(self, id, frame_index, world_from_cam, rgb, depth, K, owner=None):
+        self.id, self.frame_index = id, frame_index
+        self.world_from_cam = world_from_cam  # (4, 4) estimated pose, updated by loop closure
+        self._rgb, self._depth = rgb, depth  # (H, W, 3), (H, W)
+        self.K = K  # (3, 3)
+        self.owner: Submap | None = owner
 
     @property
+    def rgb(self) -> torch.Tensor:  # (H, W, 3)
+        if self._rgb is None:
+            self.owner.load()
+        return self._rgb
+
+    @rgb.setter
+    def rgb(self, value: torch.Tensor) -> None:
+        self._rgb = value
+
+    @property
+    def depth(self) -> torch.Tensor:  # (H, W)
+        if self._depth is None:
+            self.owner.load()
+        return self._depth
+
+    @depth.setter
+    def depth(self, value: torch.Tensor) -> None:
+        self._depth = value
+
+
+class Submap:
+    """A submap's Gaussians (name -> (N, width) float32), the keyframe that created each, and
+    its keyframes. A frozen submap can be spilled to a file and is read back transparently on
+    the first access to its tensors or its keyframes' images (then spill() again to free the
+    memory): long runs keep host memory for the active submap only."""
+
+    def __init__(self, id: int, global_keyframe_id: int, device, tensors=None, keyframe_ids=None):
+        self.id, self.global_keyframe_id = id, global_keyframe_id
+        self.device = torch.device(device)
+        if tensors is None:
+            tensors = {k: torch.zeros(0, w, device=self.device) for k, w in WIDTHS.items()}
+            keyframe_ids = torch.zeros(0, dtype=torch.int64, device=self.device)
+        self._tensors, self._keyframe_ids = tensors, keyframe_ids
+        self.keyframes: list[Keyframe] = []  # in insertion order
+        self.spill_path: Path | None = None
+        self._spilled_count = 0
+
+    # --- storage ---------------------------------------------------------------------------
+    @property
+    def loaded(self) -> bool:
+        return self._tensors is not None
+
+    @property
+    def tensors(self) -> dict:
+        if self._tensors is None:
+            self.load()
+        return self._tensors
+
+    @tensors.setter
+    def tensors(self, value: dict) -> None:
+        self._tensors = value
+
+    @property
+    def keyframe_ids(self) -> torch.Tensor:  # (N,) int64: the keyframe that created each
+        if self._tensors is None:
+            self.load()
+        return self._keyframe_ids
+
+    @keyframe_ids.setter
+    def keyframe_ids(self, value: torch.Tensor) -> None:
+        self._keyframe_ids = value
+
+    def spill(self, path) -> None:
+        """Writes Gaussians and keyframe images to `path` (atomically) and frees them."""
+        path = Path(path)
+        path.parent.mkdir(parents=True, exist_ok=True)
+        images = {kf.id: (kf.rgb.cpu(), kf.depth.cpu()) for kf in self.keyframes}
+        state = {
+            "tensors": {k: v.detach().cpu() for k, v in self.tensors.items()},
+            "keyframe_ids": self.keyframe_ids.cpu(),
+            "images": images,
+        }
+        partial = path.with_suffix(".partial")
+        torch.save(state, partial)
+        os.replace(partial, path)
+        self._spilled_count = self.count
+        self.spill_path = path
+        self._tensors = self._keyframe_ids = None
+        for kf in self.keyframes:
+            kf.owner, kf._rgb, kf._depth = self, None, None
+
+    def load(self) -> None:
+        if self._tensors is not None:
+            return
+        if self.spill_path is None:
+            raise RuntimeError(f"submap {self.id} has no tensors and was never spilled")
+        state = torch.load(self.spill_path, weights_only=True)
+        self._tensors = {k: v.to(self.device) for k, v in state["tensors"].items()}
+        self._keyframe_ids = state["keyframe_ids"].to(self.device)
+        for kf in self.keyframes:
+            rgb, depth = state["images"][kf.id]
+            kf._rgb, kf._depth = rgb.to(self.device), depth.to(self.device)
+
+    # --- Gaussians -------------------------------------------------------------------------
+    @property
     def count(self) -> int:
-        return int(self.tensors["means"].shape[0])
+        if self._tensors is None:
+            return self._spilled_count
+        return int(self._tensors["means"].shape[0])
 
     def append(self, new: dict, keyframe_id: int) -> None:
         n = new["means"].shape[0]

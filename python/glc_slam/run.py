@@ -15,6 +15,7 @@ import json
 import logging
 import os
 import resource
+import shutil
 import sys
 import time
 from dataclasses import dataclass, field
@@ -27,6 +28,7 @@ from glc_slam import run_folder as rf
 from glc_slam.config import SystemConfig
 
 log = logging.getLogger("glc_slam")
+SPILL_DIR = "frozen_submaps"  # inside the run folder while it runs (resume needs it)
 
 CONFIG_DIR = Path(__file__).parent / "configs"
 
@@ -126,7 +128,7 @@ def run(
         log.info("resuming %s at frame %d of %d", out_dir, done.next_position, len(sequence))
     else:
         config.write(out_dir / rf.CONFIG)
-        system, done = System(config), _Progress()
+        system, done = System(config, spill_dir=out_dir / SPILL_DIR), _Progress()
     if system.device.type == "cuda":
         torch.cuda.reset_peak_memory_stats()
     gt = sequence.ground_truth()
@@ -231,6 +233,8 @@ def run(
     checkpoint = out_dir / rf.CHECKPOINT
     if checkpoint.is_file():
         checkpoint.unlink()  # the run is complete: its outputs supersede the checkpoint
+    if (out_dir / SPILL_DIR).is_dir():
+        shutil.rmtree(out_dir / SPILL_DIR)  # submaps/ holds the map now
     if viewer is not None:
         viewer.close()
     return metrics

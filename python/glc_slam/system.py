@@ -13,6 +13,7 @@ when loop closure moves it. The first frame's pose is its ground truth when the 
 
 from __future__ import annotations
 
+import ctypes
 import logging
 import time
 from dataclasses import dataclass, field
@@ -24,9 +25,9 @@ import torch
 from glc_slam.config import SystemConfig
 from glc_slam.frame import Frame
 from glc_slam.gaussians import Keyframe, Submap
-from glc_slam.keyframes import overlap_ratio
+from glc_slam.keyframes import observed_gaussians, overlap_ratio
 from glc_slam.mapping import SubmapOptimiser, seed_gaussians
-from glc_slam.render import gaussian_stats, rasterize
+from glc_slam.render import rasterize
 from glc_slam.se3 import relative_motion
 from glc_slam.tracking import Tracker, orthonormalised
 
@@ -90,6 +91,17 @@ def _sanitised(frame: Frame) -> tuple[np.ndarray, np.ndarray, float]:
     return rgb, depth, usable
 
 
+def _return_freed_memory() -> None:
+    """glibc keeps freed heap memory for reuse instead of returning it to the system; after a
+    submap is spilled that memory is not reused soon, and a long run's RSS grew by ~35 MiB
+    per 100 frames because of it (bench/memory_bench.py). malloc_trim gives it back."""
+    try:
+        libc = ctypes.CDLL("libc.so.6")
+    except OSError:  # not glibc: nothing to do
+        return
+    libc.malloc_trim(0)
+
+
 def _resolve_device(name: str) -> torch.device:
     if name == "auto":
         import glc_slam
@@ -101,7 +113,9 @@ def _resolve_device(name: str) -> torch.device:
 
 
 class System:
-    def __init__(self, config: SystemConfig | dict | str | Path | None = None):
+    def __init__(self, config: SystemConfig | dict | str | Path | None = None, spill_dir=None):
+        """spill_dir: where frozen submaps go when config.submaps.offload is on (default: a
+        temporary folder)."""
         if config is None:
             config = SystemConfig()
         elif isinstance(config, dict):
@@ -110,6 +124,11 @@ class System:
             config = SystemConfig.from_yaml(config)
         self.config = config
         self.device = _resolve_device(config.device)
+        self.spill_dir = None
+        if config.submaps.offload:
+            import tempfile
+
+            self.spill_dir = Path(spill_dir or tempfile.mkdtemp(prefix="glc_slam_submaps_"))
         self.generator = torch.Generator().manual_seed(config.seed)
         self.tracker = Tracker(config.tracking)
         self.submaps: list[Submap] = []
@@ -139,6 +158,23 @@ class System:
         return np.stack([self._world_from_cam(r) for r in self.records])
 
     def process(self, frame: Frame) -> FrameResult:
+        result = self._process(frame)
+        self._spill_frozen()
+        return result
+
+    def _spill_frozen(self) -> None:
+        """Frozen submaps read back this frame (loop closure, registration) leave memory again."""
+        if self.spill_dir is None:
+            return
+        spilled = False
+        for submap in self.submaps[:-1]:
+            if submap.loaded:
+                submap.spill(self.spill_dir / f"submap_{submap.id:03d}.pt")
+                spilled = True
+        if spilled:
+            _return_freed_memory()
+
+    def _process(self, frame: Frame) -> FrameResult:
         if not isinstance(frame, Frame):
             raise TypeError(f"process() takes a glc_slam.Frame, got {type(frame).__name__}")
         timings: dict[str, float] = {}
@@ -310,22 +346,8 @@ class System:
         return self.keyframes[record.reference_keyframe].world_from_cam @ record.kf_from_cam
 
     def _observed(self, world_from_cam, K, shape) -> torch.Tensor:
-        submap = self.active_submap
-        args = submap.render_args()
-        cam_from_world = torch.as_tensor(
-            np.linalg.inv(world_from_cam), dtype=torch.float32, device=self.device
-        )
-        stats = gaussian_stats(
-            args["means"],
-            args["quats_wxyz"],
-            args["log_scales"],
-            args["opacity_logits"],
-            cam_from_world,
-            K,
-            shape[1],
-            shape[0],
-        )
-        return stats.total_weight >= self.config.keyframes.observed_weight
+        weight = self.config.keyframes.observed_weight
+        return observed_gaussians(self.active_submap, world_from_cam, K, shape, weight)
 
     def _needs_keyframe(self, world_from_cam, K, depth) -> bool:
         if self.frames_since_keyframe + 1 >= self.config.keyframes.max_interval:

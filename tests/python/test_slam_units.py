@@ -5,7 +5,7 @@ import pytest
 import torch
 
 from glc_slam.config import SystemConfig
-from glc_slam.gaussians import Submap
+from glc_slam.gaussians import WIDTHS, Submap
 from glc_slam.keyframes import overlap_ratio
 from glc_slam.mapping import seed_gaussians
 from glc_slam.se3 import se3_exp
@@ -126,3 +126,27 @@ def test_config_validation_names_the_key(tmp_path):
     assert config.mapping.iterations == 4 and config.device == "cpu"
     written = config.write(tmp_path / "resolved.yaml")
     assert SystemConfig.from_yaml(written).to_dict() == config.to_dict()
+
+
+def test_a_spilled_submap_reads_back_exactly_on_first_access(tmp_path):
+    from glc_slam.gaussians import Keyframe
+
+    submap = Submap(3, 0, torch.device("cpu"))
+    gen = torch.Generator().manual_seed(0)
+    new = {k: torch.randn(50, w, generator=gen) for k, w in WIDTHS.items()}
+    submap.append(new, keyframe_id=7)
+    rgb, depth = torch.rand(4, 5, 3, generator=gen), torch.rand(4, 5, generator=gen)
+    keyframe = Keyframe(7, 12, np.eye(4), rgb.clone(), depth.clone(), np.eye(3))
+    submap.keyframes.append(keyframe)
+    before = {k: v.clone() for k, v in submap.tensors.items()}
+
+    submap.spill(tmp_path / "submap_003.pt")
+    assert not submap.loaded and submap.count == 50  # the count needs no read
+    assert keyframe._rgb is None and keyframe._depth is None  # memory freed
+    assert torch.equal(keyframe.depth, depth)  # first access reads the file back
+    assert submap.loaded and torch.equal(keyframe.rgb, rgb)
+    for k, v in before.items():
+        assert torch.equal(submap.tensors[k], v), k
+    assert torch.equal(submap.keyframe_ids, torch.full((50,), 7))
+    submap.spill(tmp_path / "submap_003.pt")  # and again, after use
+    assert torch.equal(submap.render_args()["means"], before["means"])

@@ -33,11 +33,10 @@ from dataclasses import dataclass, field
 import numpy as np
 import torch
 
-from glc_slam.keyframes import overlap_ratio
+from glc_slam.keyframes import observed_gaussians, overlap_ratio
 from glc_slam.loop.adjustment import adjust_submap
 from glc_slam.loop.descriptors import KeyframeDatabase, PlaceRecognizer
 from glc_slam.posegraph import PoseGraph
-from glc_slam.render import gaussian_stats
 from glc_slam.tracking import Tracker
 
 
@@ -59,22 +58,6 @@ class Loop:
 @dataclass
 class _Pending:
     keyframes: list = field(default_factory=list)
-
-
-def _observed(submap, world_from_cam, K, shape, weight) -> torch.Tensor:
-    args = submap.render_args()
-    view = torch.as_tensor(np.linalg.inv(world_from_cam), dtype=torch.float32, device=submap.device)
-    stats = gaussian_stats(
-        args["means"],
-        args["quats_wxyz"],
-        args["log_scales"],
-        args["opacity_logits"],
-        view,
-        K,
-        shape[1],
-        shape[0],
-    )
-    return stats.total_weight >= weight
 
 
 def pnp_estimate(query, match, min_inliers: int):
@@ -152,7 +135,7 @@ class LoopCloser:
                 return
             self.recognizer.fit([kf.rgb for kf, _ in self.pending.keyframes], seed=cfg.seed)
         for kf, is_global in self.pending.keyframes:
-            d = self.recognizer.describe(kf.rgb)
+            d = self.recognizer.describe(kf.rgb).detach().cpu()  # one host copy, shared below
             self.descriptors[kf.id] = d
             self.all_db.add(kf.id, d)
             if is_global:
@@ -242,10 +225,10 @@ class LoopCloser:
         )
         world_from_query = np.linalg.inv(result.cam_from_world)
         loop.residual = result.final_loss
-        seen_query = _observed(
+        seen_query = observed_gaussians(
             submap, world_from_query, query.K, query.depth.shape, self.observed_weight
         )
-        seen_match = _observed(
+        seen_match = observed_gaussians(
             submap, match.world_from_cam, match.K, match.depth.shape, self.observed_weight
         )
         loop.overlap = overlap_ratio(seen_query, seen_match)
