@@ -124,10 +124,11 @@ class System:
             config = SystemConfig.from_yaml(config)
         self.config = config
         self.device = _resolve_device(config.device)
-        self.spill_dir = None
+        self.spill_dir, self._owns_spill_dir = None, False
         if config.submaps.offload:
             import tempfile
 
+            self._owns_spill_dir = spill_dir is None
             self.spill_dir = Path(spill_dir or tempfile.mkdtemp(prefix="glc_slam_submaps_"))
         self.generator = torch.Generator().manual_seed(config.seed)
         self.tracker = Tracker(config.tracking)
@@ -262,7 +263,11 @@ class System:
         )
 
     def finish(self) -> SlamOutput:
-        submaps = [s.to("cpu") for s in self.submaps]
+        submaps = [s.to("cpu") for s in self.submaps]  # spilled ones are read back
+        if self._owns_spill_dir:
+            import shutil
+
+            shutil.rmtree(self.spill_dir, ignore_errors=True)
         keyframe_frames = [kf.frame_index for kf in self.keyframes.values()]
         return SlamOutput(
             self.trajectory(), np.asarray(self.timestamps), keyframe_frames, submaps, self.loops
