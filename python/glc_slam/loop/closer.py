@@ -135,7 +135,10 @@ class LoopCloser:
                 return
             self.recognizer.fit([kf.rgb for kf, _ in self.pending.keyframes], seed=cfg.seed)
         for kf, is_global in self.pending.keyframes:
-            d = self.recognizer.describe(kf.rgb).detach().cpu()  # one host copy, shared below
+            # One host copy, shared by the databases, in float16: 40 KB instead of 80 per
+            # keyframe (the only per-keyframe memory a long run keeps); similarities are
+            # computed in float32 (error ~1e-5 on unit vectors of this size).
+            d = self.recognizer.describe(kf.rgb).detach().cpu().half()
             self.descriptors[kf.id] = d
             self.all_db.add(kf.id, d)
             if is_global:
@@ -172,7 +175,10 @@ class LoopCloser:
             finished = [
                 k for k, s in submap_of.items() if s == active - 1 and k in self.descriptors
             ]
-            threshold = min((float(query @ self.descriptors[k]) for k in finished), default=1.0)
+            threshold = min(
+                (float(query.float() @ self.descriptors[k].float()) for k in finished),
+                default=1.0,
+            )
             newest = active - self.config.exclude_recent_submaps
             recent = [k for k in self.all_db.ids if submap_of[k] >= newest]
             best = self.all_db.best(query, exclude=recent)

@@ -135,7 +135,7 @@ class KeyframeDatabase:
     def similarities(self, descriptor: torch.Tensor) -> dict[int, float]:
         if not self.ids:
             return {}
-        scores = torch.stack(self.descriptors) @ descriptor.detach().cpu()
+        scores = torch.stack(self.descriptors).float() @ descriptor.detach().cpu().float()
         return dict(zip(self.ids, scores.tolist(), strict=True))
 
     def best(self, descriptor: torch.Tensor, exclude=()) -> tuple[int, float] | None:
