@@ -248,18 +248,8 @@ class System:
         self._insert_keyframe(index, world_from_cam, rgb, depth, K, new_submap, timings)
         self.records.append(_PoseRecord(self.last_keyframe, np.eye(4)))
         self.frames_since_keyframe = 0
-        timings["total"] = self._clock() - start
-        return FrameResult(
-            index,
-            world_from_cam,
-            True,
-            self.active_submap.id,
-            new_submap,
-            timings,
-            loss,
-            fallback,
-            self.active_submap.count,
-            depth_fraction=usable,
+        return self._result(
+            index, world_from_cam, True, new_submap, timings, start, usable, loss, fallback
         )
 
     def finish(self) -> SlamOutput:
@@ -326,17 +316,25 @@ class System:
             _PoseRecord(self.last_keyframe, np.linalg.inv(world_from_kf) @ world_from_cam)
         )
         self.frames_since_keyframe += 1
+        return self._result(
+            index, world_from_cam, False, False, timings, start, usable, loss, fallback
+        )
+
+    def _result(
+        self, index, world_from_cam, is_keyframe, new_submap, timings, start, usable, loss, fallback
+    ) -> FrameResult:
         timings["total"] = self._clock() - start
+        active = self.active_submap
         return FrameResult(
             index,
             world_from_cam,
-            False,
-            self.active_submap.id,
-            False,
+            is_keyframe,
+            active.id,
+            new_submap,
             timings,
             loss,
             fallback,
-            self.active_submap.count,
+            active.count,
             depth_fraction=usable,
         )
 

@@ -112,6 +112,7 @@ def test_cuda_matches_cpu(case):
     for name in TENSOR_ARGS:
         want, got = cpu[name].grad.double(), gpu[name].grad.cpu().double()
         error = (got - want).norm() / want.norm().clamp_min(1e-12)
+        print(f"{case} {name}: relative gradient error {error:.2e}")  # `pytest -s` shows it
         assert error <= 1e-4, f"{name}: relative gradient error {error:.2e}"
 
 

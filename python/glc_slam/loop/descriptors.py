@@ -23,6 +23,18 @@ IMAGENET_MEAN = torch.tensor([0.485, 0.456, 0.406])
 IMAGENET_STD = torch.tensor([0.229, 0.224, 0.225])
 
 
+def imagenet_input(rgb, device, width: int, multiple: int) -> torch.Tensor:
+    """(H, W, 3) image in [0, 1] (array or tensor) -> (1, 3, h, width) ImageNet-normalised on
+    `device`, h the aspect-preserving height rounded to a multiple of `multiple`."""
+    image = torch.as_tensor(np.asarray(rgb) if not torch.is_tensor(rgb) else rgb)
+    image = image.to(device=device, dtype=torch.float32).permute(2, 0, 1)[None]
+    h, w = image.shape[-2:]
+    size = (max(multiple, round(width * h / w / multiple) * multiple), width)
+    image = F.interpolate(image, size=size, mode="bilinear", align_corners=False)
+    mean, std = IMAGENET_MEAN.to(device), IMAGENET_STD.to(device)
+    return (image - mean[:, None, None]) / std[:, None, None]
+
+
 def kmeans(points: torch.Tensor, k: int, iterations: int = 30, seed: int = 0) -> torch.Tensor:
     """(M, D) -> (k, D) centres; k-means++ seeding, Lloyd iterations, deterministic."""
     gen = torch.Generator().manual_seed(seed)
@@ -87,16 +99,7 @@ class PlaceRecognizer:
 
     @torch.no_grad()
     def features(self, rgb: np.ndarray | torch.Tensor) -> torch.Tensor:  # (H, W, 3) -> (1, D, h, w)
-        image = torch.as_tensor(
-            np.asarray(rgb) if not torch.is_tensor(rgb) else rgb, dtype=torch.float32
-        )
-        image = image.to(self.device).permute(2, 0, 1)[None]
-        h, w = image.shape[-2:]
-        size = (max(32, round(self.input_width * h / w / 32) * 32), self.input_width)
-        image = F.interpolate(image, size=size, mode="bilinear", align_corners=False)
-        image = (image - IMAGENET_MEAN.to(self.device)[:, None, None]) / IMAGENET_STD.to(
-            self.device
-        )[:, None, None]
+        image = imagenet_input(rgb, self.device, self.input_width, multiple=32)
         return self.backbone.extract_features(image)
 
     @torch.no_grad()

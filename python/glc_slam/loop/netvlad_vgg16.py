@@ -12,7 +12,6 @@ from __future__ import annotations
 
 from pathlib import Path
 
-import numpy as np
 import torch
 import torch.nn.functional as F
 
@@ -76,11 +75,8 @@ class OfficialRecognizer:
     """Same interface as PlaceRecognizer; no fitting (the centroids come trained)."""
 
     def __init__(self, checkpoint, device="cpu", input_width: int = 640):
-        from glc_slam.loop.descriptors import IMAGENET_MEAN, IMAGENET_STD
-
         self.device = torch.device(device)
         self.model = OfficialNetVLAD.from_checkpoint(checkpoint).to(self.device)
-        self.mean, self.std = IMAGENET_MEAN.to(self.device), IMAGENET_STD.to(self.device)
         self.input_width = input_width
 
         class _Ready:
@@ -93,12 +89,7 @@ class OfficialRecognizer:
 
     @torch.no_grad()
     def describe(self, rgb) -> torch.Tensor:
-        image = torch.as_tensor(
-            np.asarray(rgb) if not torch.is_tensor(rgb) else rgb, dtype=torch.float32
-        )
-        image = image.to(self.device).permute(2, 0, 1)[None]
-        h, w = image.shape[-2:]
-        size = (max(16, round(self.input_width * h / w / 16) * 16), self.input_width)
-        image = F.interpolate(image, size=size, mode="bilinear", align_corners=False)
-        image = (image - self.mean[:, None, None]) / self.std[:, None, None]
+        from glc_slam.loop.descriptors import imagenet_input
+
+        image = imagenet_input(rgb, self.device, self.input_width, multiple=16)
         return self.model(image)[0]
