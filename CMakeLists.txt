@@ -58,6 +58,7 @@ add_library(glc_core STATIC
   csrc/raster/cpu/forward_cpu.cc
   csrc/raster/cpu/backward_cpu.cc
   csrc/raster/cpu/stats_cpu.cc
+  csrc/loss/cpu/tracking_loss_cpu.cc
   csrc/posegraph/pose_graph.cc
 )
 target_include_directories(glc_core PUBLIC ${CMAKE_CURRENT_SOURCE_DIR}/csrc)
@@ -75,6 +76,7 @@ if(GLC_HAS_CUDA)
     csrc/raster/cuda/forward.cu
     csrc/raster/cuda/backward.cu
     csrc/raster/cuda/stats.cu
+    csrc/loss/cuda/tracking_loss.cu
   )
   # Exact IEEE multiply-add ordering (no FMA contraction) keeps the CUDA results within float
   # rounding of the CPU reference, which the parity tests check.
@@ -98,9 +100,10 @@ if(SKBUILD)
     csrc/bindings/bind_build_info.cc
     csrc/bindings/bind_raster.cc
     csrc/bindings/bind_posegraph.cc
+    csrc/bindings/bind_loss.cc
   )
   if(GLC_HAS_CUDA)
-    target_sources(_core PRIVATE csrc/bindings/bind_raster_cuda.cc)
+    target_sources(_core PRIVATE csrc/bindings/bind_raster_cuda.cc csrc/bindings/bind_loss_cuda.cc)
   endif()
   target_link_libraries(_core PRIVATE glc_core)
   install(TARGETS _core LIBRARY DESTINATION glc_slam)

@@ -8,7 +8,9 @@ PYBIND11_MODULE(_core, m) {
   glc::bindings::BindBuildInfo(m);
   glc::bindings::BindRaster(m);
   glc::bindings::BindPoseGraph(m);
+  glc::bindings::BindLoss(m);
 #if GLC_WITH_CUDA
   glc::bindings::BindRasterCuda(m);
+  glc::bindings::BindLossCuda(m);
 #endif
 }

@@ -8,8 +8,9 @@ steps for rotation and translation) on
     L = sum M_inlier M_alpha (lambda_c |C_hat - C|_1 + (1 - lambda_c) |D_hat - D|_1) / (H W)
 
 against the active submap, where D_hat = depth / alpha, M_alpha = [alpha > alpha_threshold]
-and M_inlier = [|D_hat - D| < inlier_factor x median]. The lowest-loss pose of the run is
-returned. Losses stay on the device during the loop; the best is picked after it.
+and M_inlier = [|D_hat - D| < inlier_factor x median]: glc_slam.losses.tracking_loss, one
+fused core call (csrc/loss/). The lowest-loss pose of the run is returned. Losses stay on the
+device during the loop; the best is picked after it.
 
 Failure fallback: when the loss at the initial pose exceeds failure_ratio x the running
 median of past initial losses, the constant-velocity guess is deemed wrong; tracking then
@@ -27,6 +28,7 @@ import numpy as np
 import torch
 
 from glc_slam.config import TrackingConfig
+from glc_slam.losses import tracking_loss
 from glc_slam.render import rasterize
 from glc_slam.se3 import se3_exp
 
@@ -38,22 +40,6 @@ class TrackingResult:
     final_loss: float
     iterations: int
     fallback: bool
-
-
-def tracking_loss(out, rgb, depth, config: TrackingConfig) -> torch.Tensor:
-    """rgb (H, W, 3), depth (H, W) observed; out: RenderOutput."""
-    alpha = out.alpha
-    depth_hat = out.depth / alpha.detach().clamp_min(1e-6)
-    valid = depth > 0
-    mask = (alpha.detach() > config.alpha_threshold) & valid
-    depth_error = (depth_hat - depth).abs()
-    masked = torch.where(mask, depth_error.detach(), torch.full_like(depth_error, float("nan")))
-    median = torch.nanmedian(masked)
-    inlier = depth_error.detach() < config.inlier_factor * torch.nan_to_num(median, nan=0.0)
-    weight = (mask & inlier).float()
-    color_error = (out.color - rgb).abs().mean(-1)
-    per_pixel = config.color_weight * color_error + (1 - config.color_weight) * depth_error
-    return (weight * per_pixel).sum() / depth.numel()
 
 
 class Tracker:
@@ -83,7 +69,7 @@ class Tracker:
             out = rasterize(
                 **gaussians, cam_from_world=cam_from_world, K=K, width=width, height=height
             )
-            loss = tracking_loss(out, rgb, depth, cfg)
+            loss, _ = tracking_loss(out, rgb, depth, cfg)
             losses[step] = loss.detach()
             twists[step] = xi.detach()
             if step == iterations:

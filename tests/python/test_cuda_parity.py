@@ -4,7 +4,7 @@ Runs on a GPU machine (`pytest -m cuda`); skipped elsewhere."""
 import pytest
 import torch
 
-from glc_slam.render import gaussian_stats, rasterize
+from glc_slam.render import RenderOutput, gaussian_stats, rasterize
 from glc_slam.scenes import room_camera, room_scene
 
 from scenes_for_tests import random_scene
@@ -170,3 +170,47 @@ def test_memory_goes_through_torch_allocator():
     # sort buffers: the tile lists alone are several MB, so torch must have seen them.
     assert peak > 640 * 480 * 8 * 4 + 200000 * 44
     out.color.sum().backward()
+
+
+def _loss_on(device, out, rgb, depth, config):
+    from glc_slam.losses import tracking_loss
+
+    moved = RenderOutput(
+        color=out.color.detach().to(device).requires_grad_(),
+        depth=out.depth.detach().to(device).requires_grad_(),
+        depth_sq=out.depth_sq.to(device),
+        alpha=out.alpha.to(device),
+    )
+    loss, median = tracking_loss(moved, rgb.to(device), depth.to(device), config)
+    grads = torch.autograd.grad(loss, [moved.color, moved.depth])
+    return loss.cpu(), median.cpu(), [g.cpu() for g in grads]
+
+
+@pytest.mark.parametrize("seed", range(3))
+@pytest.mark.parametrize("shape", [(47, 61), (480, 640), (1200, 1600)])
+def test_fused_tracking_loss_cuda_matches_cpu(seed, shape):
+    from glc_slam.config import TrackingConfig
+
+    from test_losses import synthetic_render
+
+    out, rgb, depth = synthetic_render(*shape, seed)
+    config = TrackingConfig(inlier_factor=3.0 + seed)
+    cpu = _loss_on("cpu", out, rgb, depth, config)
+    gpu = _loss_on("cuda", out, rgb, depth, config)
+    again = _loss_on("cuda", out, rgb, depth, config)
+    assert gpu[1].item() == cpu[1].item()  # the radix select finds the same order statistic
+    torch.testing.assert_close(gpu[0], cpu[0], rtol=1e-6, atol=0)
+    assert gpu[0].item() == again[0].item()  # block sums added in a fixed order
+    for got, want in zip(gpu[2], cpu[2], strict=True):
+        torch.testing.assert_close(got, want, rtol=1e-6, atol=1e-12)
+
+
+def test_fused_tracking_loss_cuda_empty_mask():
+    from glc_slam.config import TrackingConfig
+
+    from test_losses import synthetic_render
+
+    out, rgb, depth = synthetic_render(30, 40, seed=1)
+    loss, median, grads = _loss_on("cuda", out, rgb, torch.zeros_like(depth), TrackingConfig())
+    assert loss.item() == 0.0 and median.item() == 0.0
+    assert all((g == 0).all() for g in grads)

@@ -1,0 +1,136 @@
+"""Fused losses from the core (csrc/loss/): one call instead of dozens of torch operations.
+
+`tracking_loss` is the paper's Eq. 7 with the inlier mask of the median depth error; the
+formula and its gradient are stated in csrc/loss/tracking_loss_impl.h, and
+tests/python/reference_losses.py holds the same loss in plain torch, which the tests compare
+against. On a GPU the whole loss (median included) runs as 8 kernels with no host read-back,
+where the torch formulation launched ~60 per tracking iteration.
+"""
+
+from __future__ import annotations
+
+import torch
+
+from glc_slam._ext import _core
+from glc_slam.config import TrackingConfig
+
+
+def _ptr(tensor: torch.Tensor) -> int:
+    return tensor.data_ptr()
+
+
+def _stream(device: torch.device) -> int:
+    return torch.cuda.current_stream(device).cuda_stream
+
+
+class _TrackingLoss(torch.autograd.Function):
+    @staticmethod
+    def forward(
+        ctx,
+        rendered_color,  # (H, W, 3)
+        rendered_depth,  # (H, W) sum w Z
+        rendered_alpha,  # (H, W)
+        observed_color,  # (H, W, 3)
+        observed_depth,  # (H, W)
+        params,  # (color_weight, alpha_threshold, inlier_factor)
+    ):
+        inputs = (rendered_color, rendered_depth, rendered_alpha, observed_color, observed_depth)
+        pixels = rendered_depth.numel()
+        device = rendered_depth.device
+        if device.type == "cuda":
+            loss = torch.empty((), dtype=torch.float32, device=device)
+            median = torch.empty((), dtype=torch.float32, device=device)
+            workspace = torch.empty(
+                _core.tracking_loss_workspace_bytes(pixels), dtype=torch.uint8, device=device
+            )
+            _core.tracking_loss_cuda(
+                [_ptr(t) for t in inputs],
+                pixels,
+                params,
+                _ptr(loss),
+                _ptr(median),
+                _ptr(workspace),
+                _stream(device),
+            )
+        else:
+            value, median_value, _ = _core.tracking_loss_cpu(
+                [_ptr(t) for t in inputs], pixels, params, torch.get_num_threads()
+            )
+            loss = torch.tensor(value, dtype=torch.float32)
+            median = torch.tensor(median_value, dtype=torch.float32)
+        ctx.params = params
+        ctx.save_for_backward(*inputs, median)
+        ctx.mark_non_differentiable(median)
+        return loss, median
+
+    @staticmethod
+    @torch.autograd.function.once_differentiable
+    def backward(ctx, grad_loss, _grad_median):
+        *inputs, median = ctx.saved_tensors
+        rendered_color, rendered_depth = inputs[0], inputs[1]
+        pixels = rendered_depth.numel()
+        grad_color = torch.empty_like(rendered_color)
+        grad_depth = torch.empty_like(rendered_depth)
+        grads = [_ptr(grad_color), _ptr(grad_depth)]
+        if rendered_depth.device.type == "cuda":
+            grad_loss = grad_loss.float().contiguous()
+            _core.tracking_loss_backward_cuda(
+                [_ptr(t) for t in inputs],
+                pixels,
+                ctx.params,
+                _ptr(median),
+                _ptr(grad_loss),
+                grads,
+                _stream(rendered_depth.device),
+            )
+        else:
+            _core.tracking_loss_backward_cpu(
+                [_ptr(t) for t in inputs],
+                pixels,
+                ctx.params,
+                float(median),
+                float(grad_loss),
+                grads,
+                torch.get_num_threads(),
+            )
+        return grad_color, grad_depth, None, None, None, None
+
+
+def _checked_image(name: str, tensor: torch.Tensor, shape: tuple, device: torch.device):
+    if not isinstance(tensor, torch.Tensor):
+        raise TypeError(f"tracking_loss: {name} must be a torch.Tensor, got {type(tensor)}")
+    if tuple(tensor.shape) != shape:
+        raise ValueError(
+            f"tracking_loss: {name} must have shape {shape}, got {tuple(tensor.shape)}"
+        )
+    if tensor.device != device:
+        raise ValueError(f"tracking_loss: {name} is on {tensor.device}, the render on {device}")
+    return tensor.float().contiguous()
+
+
+def tracking_loss(
+    out,  # RenderOutput of the frame's render
+    rgb: torch.Tensor,  # (H, W, 3) observed colour in [0, 1]
+    depth: torch.Tensor,  # (H, W) observed depth, metres, 0 = invalid
+    config: TrackingConfig,
+) -> tuple[torch.Tensor, torch.Tensor]:
+    """Returns (loss, median): the masked L1 colour + depth loss of Eq. 7 (differentiable
+    w.r.t. the rendered colour and depth; alpha enters only through the masks) and the median
+    depth error over the alpha/valid-depth mask that set its inlier bound (0-d tensors on
+    the render's device)."""
+    height, width = out.alpha.shape
+    device = out.alpha.device
+    plane, colour = (height, width), (height, width, 3)
+    tensors = [
+        _checked_image("rendered color", out.color, colour, device),
+        _checked_image("rendered depth", out.depth, plane, device),
+        _checked_image("rendered alpha", out.alpha.detach(), plane, device),
+        _checked_image("rgb", rgb, colour, device).detach(),
+        _checked_image("depth", depth, plane, device).detach(),
+    ]
+    params = (
+        float(config.color_weight),
+        float(config.alpha_threshold),
+        float(config.inlier_factor),
+    )
+    return _TrackingLoss.apply(*tensors, params)
