@@ -1,0 +1,80 @@
+"""Tracking-loss benchmark: the fused core loss (glc_slam.losses.tracking_loss) side by side
+with the same loss as plain torch operations (tests/python/reference_losses.py), in the same
+process on identical inputs. Not a test.
+
+Each measurement is the wall time of --repeats back-to-back forward + backward calls with no
+synchronisation between them (as in the tracking loop), divided by --repeats, after --warmup
+calls; on a GPU the queue is drained before and after. This includes Python, autograd and
+launch overhead, which is what the fused loss removes.
+
+    python bench/loss_bench.py [--device cuda] [--repeats 200]
+"""
+
+from __future__ import annotations
+
+import argparse
+import sys
+import time
+from pathlib import Path
+
+import torch
+
+from glc_slam.config import TrackingConfig
+from glc_slam.losses import tracking_loss
+
+sys.path.insert(0, str(Path(__file__).resolve().parents[1] / "tests" / "python"))
+from reference_losses import tracking_loss_reference  # noqa: E402
+from test_losses import synthetic_render  # noqa: E402
+
+SHAPES = [(90, 120), (480, 640), (680, 1200)]
+
+
+def _sync(device: str) -> None:
+    if device == "cuda":
+        torch.cuda.synchronize()
+
+
+def _per_call_ms(loss_fn, out, rgb, depth, config, device, repeats, warmup) -> float:
+    def step():
+        loss, _ = loss_fn(out, rgb, depth, config)
+        loss.backward()
+
+    for _ in range(warmup):
+        step()
+    _sync(device)
+    start = time.perf_counter()
+    for _ in range(repeats):
+        step()
+    _sync(device)
+    return (time.perf_counter() - start) / repeats * 1e3
+
+
+def main() -> None:
+    parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    parser.add_argument("--device", default="cuda" if torch.cuda.is_available() else "cpu")
+    parser.add_argument("--repeats", type=int, default=200)
+    parser.add_argument("--warmup", type=int, default=20)
+    args = parser.parse_args()
+    name = torch.cuda.get_device_name() if args.device == "cuda" else "CPU"
+    print(f"device {name}; torch {torch.__version__}; {args.repeats} calls each")
+    print("| image | torch ms/call | fused ms/call | fused / torch |")
+    print("|---|---|---|---|")
+    config = TrackingConfig()
+    for height, width in SHAPES:
+        out, rgb, depth = synthetic_render(height, width, seed=0)
+        out.color = out.color.detach().to(args.device).requires_grad_()
+        out.depth = out.depth.detach().to(args.device).requires_grad_()
+        out.alpha = out.alpha.to(args.device)
+        rgb, depth = rgb.to(args.device), depth.to(args.device)
+        times = [
+            _per_call_ms(fn, out, rgb, depth, config, args.device, args.repeats, args.warmup)
+            for fn in (tracking_loss_reference, tracking_loss)
+        ]
+        print(
+            f"| {width}x{height} | {times[0]:.3f} | {times[1]:.3f} | {times[1] / times[0]:.2f} |",
+            flush=True,
+        )
+
+
+if __name__ == "__main__":
+    main()
