@@ -10,6 +10,7 @@ from scipy.spatial import cKDTree
 from glc_slam.config import MappingConfig, SeedingConfig
 from glc_slam.geometry import quat_wxyz_from_rotations
 from glc_slam.render import depth_uncertainty, rasterize
+from glc_slam.ssim import ssim
 from glc_slam.uncertainty import KeyframeSelector, window_statistics
 
 
@@ -96,9 +97,8 @@ def mapping_loss(out, rgb, depth, log_scales, config: MappingConfig) -> torch.Te
     """Eq. 13: lambda_color L_color + lambda_depth L_depth + lambda_reg L_reg with
     L_depth = mean over valid pixels of |D - D_hat| / max(U, floor), the weights normalised
     to mean 1 (so that the loss scale does not depend on how well the map already fits);
-    L_color = (1 - lambda) L1 + lambda (1 - SSIM); L_reg = mean |s - mean_axes(s)|."""
-    from torchmetrics.functional.image import structural_similarity_index_measure as ssim
-
+    L_color = (1 - lambda) L1 + lambda (1 - SSIM) (glc_slam.ssim: torchmetrics' definition,
+    separable and with a cached window); L_reg = mean |s - mean_axes(s)|."""
     valid = depth > 0
     uncertainty = depth_uncertainty(out, depth).detach().clamp_min(config.uncertainty_floor)
     weight = torch.where(valid, 1.0 / uncertainty, torch.zeros_like(uncertainty))
@@ -106,7 +106,7 @@ def mapping_loss(out, rgb, depth, log_scales, config: MappingConfig) -> torch.Te
     weight = weight / (weight.sum() / valid_count).clamp_min(1e-12)  # mean 1 over valid pixels
     depth_loss = (weight * (out.depth - depth).abs()).sum() / valid_count
     l1 = (out.color - rgb).abs().mean()
-    structure = ssim(out.color.permute(2, 0, 1)[None], rgb.permute(2, 0, 1)[None], data_range=1.0)
+    structure = ssim(out.color, rgb)
     color_loss = (1 - config.ssim_weight) * l1 + config.ssim_weight * (1 - structure)
     scales = log_scales.exp()
     reg = (scales - scales.mean(1, keepdim=True)).abs().mean() if len(scales) else 0.0
