@@ -31,7 +31,8 @@ struct Images {
   T* alpha = nullptr;     // (H, W)   sum w
 };
 
-// dL/d(rendered images), same shapes as Images.
+// dL/d(rendered images), same shapes as Images; a null pointer means that image's gradient is
+// zero (the loss does not use it), so callers need not allocate and clear it.
 template <typename T>
 struct ImageGrads {
   const T* color = nullptr;

@@ -112,18 +112,10 @@ class _RasterizeCpu(torch.autograd.Function):
 
     @staticmethod
     @torch.autograd.function.once_differentiable
-    def backward(ctx, g_color, g_depth, g_depth_sq, g_alpha):
+    def backward(ctx, *grads_in):  # dL/d(color, depth, depth_sq, alpha), None = unused
         means, quats_wxyz, log_scales, opacity_logits, colors, background = ctx.saved_tensors
-        plane = ctx.image_shape
-        upstream = [
-            torch.zeros(shape, dtype=torch.float32) if g is None else g.float().contiguous()
-            for g, shape in (
-                (g_color, (*plane, 3)),
-                (g_depth, plane),
-                (g_depth_sq, plane),
-                (g_alpha, plane),
-            )
-        ]
+        # An image the loss did not use has no gradient: the core reads a null pointer as 0.
+        upstream = [None if g is None else g.float().contiguous() for g in grads_in]
         wanted = ctx.needs_input_grad
         inputs = (means, quats_wxyz, log_scales, opacity_logits, colors)
         grads = [torch.zeros_like(t) if wanted[k] else None for k, t in enumerate(inputs)]

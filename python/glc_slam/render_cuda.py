@@ -75,21 +75,11 @@ class RasterizeCuda(torch.autograd.Function):
 
     @staticmethod
     @torch.autograd.function.once_differentiable
-    def backward(ctx, g_color, g_depth, g_depth_sq, g_alpha):
+    def backward(ctx, *grads_in):  # dL/d(color, depth, depth_sq, alpha), None = unused
         *gaussians, cam_from_world, background = ctx.saved_tensors
         device = gaussians[0].device
-        plane = ctx.image_shape
-        upstream = [
-            torch.zeros(shape, dtype=torch.float32, device=device)
-            if g is None
-            else g.float().contiguous()
-            for g, shape in (
-                (g_color, (*plane, 3)),
-                (g_depth, plane),
-                (g_depth_sq, plane),
-                (g_alpha, plane),
-            )
-        ]
+        # An image the loss did not use has no gradient: the core reads a null pointer as 0.
+        upstream = [None if g is None else g.float().contiguous() for g in grads_in]
         wanted = ctx.needs_input_grad
         grads = [torch.empty_like(t) if wanted[k] else None for k, t in enumerate(gaussians)]
         grad_pose = torch.empty(4, 4, dtype=torch.float32, device=device) if wanted[5] else None

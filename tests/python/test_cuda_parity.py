@@ -214,3 +214,19 @@ def test_fused_tracking_loss_cuda_empty_mask():
     loss, median, grads = _loss_on("cuda", out, rgb, torch.zeros_like(depth), TrackingConfig())
     assert loss.item() == 0.0 and median.item() == 0.0
     assert all((g == 0).all() for g in grads)
+
+
+def test_cuda_unused_images_read_as_zero():
+    """Images without an upstream gradient reach the CUDA backward pass as null pointers."""
+    scene = _to(_room(20000, 160, 120, 5.0), "cuda", False)
+    grads = []
+    for explicit_zeros in (False, True):
+        means = scene["means"].clone().requires_grad_(True)
+        out = rasterize(**{**scene, "means": means})
+        loss = (out.color * out.color).sum()
+        if explicit_zeros:
+            loss = loss + 0.0 * (out.depth.sum() + out.depth_sq.sum() + out.alpha.sum())
+        (grad,) = torch.autograd.grad(loss, [means])
+        grads.append(grad)
+    assert grads[0].abs().max() > 0
+    torch.testing.assert_close(grads[0], grads[1], rtol=1e-5, atol=1e-7)

@@ -108,3 +108,23 @@ def test_noncontiguous_inputs_are_accepted():
     strided["cam_from_world"] = scene["cam_from_world"].T.contiguous().T
     assert not strided["means"].is_contiguous()
     assert torch.equal(rasterize(**strided).color, expected)
+
+
+def test_unused_images_get_no_gradient_buffer_and_the_same_gradients():
+    """The backward pass reads an image without upstream gradient (None from autograd) as
+    zero; the result must equal passing explicit zeros."""
+    from glc_slam.scenes import room_camera, room_scene
+
+    cam_from_world, K = room_camera(64, 48, yaw_degrees=5.0)
+    scene = room_scene(2000, seed=3, clear_of=cam_from_world)
+    grads = []
+    for explicit_zeros in (False, True):
+        tensors = {k: v.clone().requires_grad_() for k, v in scene.items()}
+        out = rasterize(**tensors, cam_from_world=cam_from_world, K=K, width=64, height=48)
+        loss = (out.color * out.color).sum()
+        if explicit_zeros:
+            loss = loss + 0.0 * (out.depth.sum() + out.depth_sq.sum() + out.alpha.sum())
+        grads.append(torch.autograd.grad(loss, list(tensors.values())))
+    assert grads[0][0].abs().max() > 0
+    for got, want in zip(grads[0], grads[1], strict=True):
+        torch.testing.assert_close(got, want, rtol=0, atol=0)

@@ -43,10 +43,12 @@ void BackwardCpu(const ForwardState<T>& state, const GaussianParams<T>& gaussian
     for (int py = box.y0; py < box.y1; ++py) {
       for (int px = box.x0; px < box.x1; ++px) {
         const int64_t pixel = static_cast<int64_t>(py) * camera.width + px;
-        const T g_rgb[3] = {grad_images.color[3 * pixel], grad_images.color[3 * pixel + 1],
-                            grad_images.color[3 * pixel + 2]};
-        const T g_depth = grad_images.depth[pixel], g_depth_sq = grad_images.depth_sq[pixel],
-                g_alpha = grad_images.alpha[pixel];
+        T g_rgb[3] = {T(0), T(0), T(0)};
+        if (grad_images.color)
+          for (int ch = 0; ch < 3; ++ch) g_rgb[ch] = grad_images.color[3 * pixel + ch];
+        const T g_depth = grad_images.depth ? grad_images.depth[pixel] : T(0);
+        const T g_depth_sq = grad_images.depth_sq ? grad_images.depth_sq[pixel] : T(0);
+        const T g_alpha = grad_images.alpha ? grad_images.alpha[pixel] : T(0);
         const T t_final = state.final_transmittance[pixel];
         T later = t_final *
                   (g_rgb[0] * background[0] + g_rgb[1] * background[1] + g_rgb[2] * background[2]);

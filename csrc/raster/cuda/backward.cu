@@ -40,10 +40,11 @@ __global__ void __launch_bounds__(kBlockPixels)
   float transmittance = 1.f, later = 0.f;
   int my_end = 0;
   if (inside) {
-    for (int ch = 0; ch < 3; ++ch) g_rgb[ch] = upstream.color[3 * pixel + ch];
-    g_depth = upstream.depth[pixel];
-    g_depth_sq = upstream.depth_sq[pixel];
-    g_alpha = upstream.alpha[pixel];
+    if (upstream.color)
+      for (int ch = 0; ch < 3; ++ch) g_rgb[ch] = upstream.color[3 * pixel + ch];
+    if (upstream.depth) g_depth = upstream.depth[pixel];
+    if (upstream.depth_sq) g_depth_sq = upstream.depth_sq[pixel];
+    if (upstream.alpha) g_alpha = upstream.alpha[pixel];
     transmittance = final_transmittance[pixel];
     later = transmittance *
             (g_rgb[0] * background[0] + g_rgb[1] * background[1] + g_rgb[2] * background[2]);
