@@ -155,7 +155,8 @@ class SubmapOptimiser:
                 {"params": [params["opacity_logits"]], "lr": cfg.lr_opacity},
                 {"params": [params["log_scales"]], "lr": cfg.lr_scales},
                 {"params": [params["quats_wxyz"]], "lr": cfg.lr_quats},
-            ]
+            ],
+            fused=submap.device.type == "cuda",  # one kernel for all five tensors on a GPU
         )
         poses = [
             torch.as_tensor(
