@@ -1,6 +1,9 @@
-"""Tracking-loss benchmark: the fused core loss (glc_slam.losses.tracking_loss) side by side
-with the same loss as plain torch operations (tests/python/reference_losses.py), in the same
-process on identical inputs. Not a test.
+"""Loss benchmark, each side by side with what it replaced, in the same process on identical
+inputs. Not a test.
+
+- Tracking: the fused core loss (glc_slam.losses.tracking_loss) against the same loss as
+  plain torch operations (tests/python/reference_losses.py).
+- Mapping's SSIM: glc_slam.ssim against torchmetrics' structural_similarity_index_measure.
 
 Each measurement is the wall time of --repeats back-to-back forward + backward calls with no
 synchronisation between them (as in the tracking loop), divided by --repeats, after --warmup
@@ -18,9 +21,11 @@ import time
 from pathlib import Path
 
 import torch
+from torchmetrics.functional.image import structural_similarity_index_measure
 
 from glc_slam.config import TrackingConfig
 from glc_slam.losses import tracking_loss
+from glc_slam.ssim import ssim
 
 sys.path.insert(0, str(Path(__file__).resolve().parents[1] / "tests" / "python"))
 from reference_losses import tracking_loss_reference  # noqa: E402
@@ -38,6 +43,26 @@ def _per_call_ms(loss_fn, out, rgb, depth, config, device, repeats, warmup) -> f
     def step():
         loss, _ = loss_fn(out, rgb, depth, config)
         loss.backward()
+
+    for _ in range(warmup):
+        step()
+    _sync(device)
+    start = time.perf_counter()
+    for _ in range(repeats):
+        step()
+    _sync(device)
+    return (time.perf_counter() - start) / repeats * 1e3
+
+
+def _ssim_torchmetrics(x, y):
+    return structural_similarity_index_measure(
+        x.permute(2, 0, 1)[None], y.permute(2, 0, 1)[None], data_range=1.0
+    )
+
+
+def _ssim_ms(fn, x, y, device, repeats, warmup) -> float:
+    def step():
+        fn(x, y).backward()
 
     for _ in range(warmup):
         step()
@@ -69,6 +94,22 @@ def main() -> None:
         times = [
             _per_call_ms(fn, out, rgb, depth, config, args.device, args.repeats, args.warmup)
             for fn in (tracking_loss_reference, tracking_loss)
+        ]
+        print(
+            f"| {width}x{height} | {times[0]:.3f} | {times[1]:.3f} | {times[1] / times[0]:.2f} |",
+            flush=True,
+        )
+    print("\n| image | torchmetrics SSIM ms/call | glc_slam.ssim ms/call | ours / torchmetrics |")
+    print("|---|---|---|---|")
+    for height, width in SHAPES:
+        gen = torch.Generator().manual_seed(0)
+        y = torch.rand(height, width, 3, generator=gen).to(args.device)
+        x = (y + 0.1 * torch.rand(height, width, 3, generator=gen).to(args.device)).clamp(0, 1)
+        x.requires_grad_()
+        repeats = max(3, args.repeats // 10) if args.device == "cpu" else args.repeats
+        times = [
+            _ssim_ms(fn, x, y, args.device, repeats, min(args.warmup, 3))
+            for fn in (_ssim_torchmetrics, ssim)
         ]
         print(
             f"| {width}x{height} | {times[0]:.3f} | {times[1]:.3f} | {times[1] / times[0]:.2f} |",
