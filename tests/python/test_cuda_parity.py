@@ -229,4 +229,7 @@ def test_cuda_unused_images_read_as_zero():
         (grad,) = torch.autograd.grad(loss, [means])
         grads.append(grad)
     assert grads[0].abs().max() > 0
-    torch.testing.assert_close(grads[0], grads[1], rtol=1e-5, atol=1e-7)
+    # Float atomics in the backward pass add in varying order (seen: 2 of 60 000 entries off
+    # by 3e-5 relative between two runs); a missing or garbage gradient would be O(1).
+    error = (grads[0] - grads[1]).norm() / grads[1].norm()
+    assert error <= 1e-5, f"relative difference {error:.2e}"
