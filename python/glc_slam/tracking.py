@@ -29,8 +29,8 @@ import torch
 
 from glc_slam.config import TrackingConfig
 from glc_slam.losses import tracking_loss
+from glc_slam.pose_optim import Adam, se3_exp, twist_gradient
 from glc_slam.render import rasterize
-from glc_slam.se3 import se3_exp
 
 
 @dataclass
@@ -47,43 +47,41 @@ class Tracker:
         self.config = config
         self.history: list[float] = []
 
-    def _optimise(self, submap, rgb, depth, K, init: torch.Tensor, iterations: int):
-        """init (4, 4) float32 cam_from_world on the CPU. The six pose parameters, their
-        exponential map and Adam stay on the CPU whatever the compute device: on a GPU they
-        are ~100 tiny kernel launches per iteration, which cost more than the rasterizer
-        (measured on an H100 at 640x480, BENCHMARKS.md); only the 4x4 pose goes over."""
+    def _optimise(self, submap, rgb, depth, K, init: np.ndarray, iterations: int):
+        """init (4, 4) float64 cam_from_world. The twist, its exponential map, the gradient
+        w.r.t. the twist and Adam are float64 NumPy on the host (glc_slam.pose_optim, closed
+        forms checked against autograd): on a GPU they were ~50 small torch operations per
+        iteration, more host time than the rasterizer's GPU time (BENCHMARKS.md). Only the
+        4x4 pose crosses to the device and its 4x4 gradient back."""
         cfg = self.config
         device = rgb.device
-        rho = torch.zeros(3, requires_grad=True)
-        phi = torch.zeros(3, requires_grad=True)
-        optimiser = torch.optim.Adam(
-            [{"params": [rho], "lr": cfg.translation_lr}, {"params": [phi], "lr": cfg.rotation_lr}]
-        )
+        adam = Adam([cfg.translation_lr] * 3 + [cfg.rotation_lr] * 3)
         gaussians = {k: v.detach() for k, v in submap.render_args().items()}
         height, width = depth.shape
         losses = torch.empty(iterations + 1, device=device)
-        twists = torch.empty(iterations + 1, 6)
+        twists = np.zeros((iterations + 1, 6))
+        xi = np.zeros(6)
         for step in range(iterations + 1):
-            xi = torch.cat([rho, phi])
-            cam_from_world = (se3_exp(xi) @ init).to(device)
+            twists[step] = xi
+            pose = se3_exp(xi) @ init
+            cam_from_world = torch.tensor(pose, dtype=torch.float32).to(device)
+            cam_from_world.requires_grad_(step < iterations)
             out = rasterize(
                 **gaussians, cam_from_world=cam_from_world, K=K, width=width, height=height
             )
             loss, _ = tracking_loss(out, rgb, depth, cfg)
             losses[step] = loss.detach()
-            twists[step] = xi.detach()
             if step == iterations:
                 break
-            optimiser.zero_grad(set_to_none=True)
-            loss.backward()
-            if not (torch.isfinite(rho.grad).all() and torch.isfinite(phi.grad).all()):
-                losses[step + 1 :] = float("inf")  # (CPU tensors: no device sync) stop here
+            (grad_pose,) = torch.autograd.grad(loss, [cam_from_world])
+            grad = twist_gradient(xi, pose, grad_pose.double().cpu().numpy())
+            if not np.isfinite(grad).all():
+                losses[step + 1 :] = float("inf")  # stop here; a later pose never wins
                 break
-            optimiser.step()
-        # One read-back, after the loop; a non-finite loss never wins.
+            xi = adam.step(xi, grad)
+        # One read-back of the losses, after the loop; a non-finite loss never wins.
         best = int(torch.argmin(torch.nan_to_num(losses, nan=float("inf"))))
-        pose = (se3_exp(twists[best]) @ init).detach()
-        return pose, float(losses[0]), float(losses[best])
+        return se3_exp(twists[best]) @ init, float(losses[0]), float(losses[best])
 
     def track(
         self,
@@ -98,7 +96,7 @@ class Tracker:
         """has_velocity=False (the first tracked frame: no motion history yet) gives the run
         the fallback's iteration budget from the start."""
         cfg = self.config
-        init = torch.as_tensor(init_cam_from_world, dtype=torch.float32)
+        init = np.asarray(init_cam_from_world, dtype=np.float64)
         iterations = (
             cfg.iterations if has_velocity else int(cfg.iterations * cfg.failure_extra_iterations)
         )
@@ -109,14 +107,12 @@ class Tracker:
         if median is not None and initial > cfg.failure_ratio * max(median, 1e-9):
             fallback = True
             iterations = int(cfg.iterations * cfg.failure_extra_iterations)
-            previous = torch.as_tensor(previous_cam_from_world, dtype=torch.float32)
+            previous = np.asarray(previous_cam_from_world, dtype=np.float64)
             pose, _, final = self._optimise(submap, rgb, depth, K, init, iterations)
             still_pose, _, still_final = self._optimise(submap, rgb, depth, K, previous, iterations)
             if still_final < 0.7 * final:
                 pose, final = still_pose, still_final
-        return TrackingResult(
-            orthonormalised(pose.cpu().double().numpy()), initial, final, iterations, fallback
-        )
+        return TrackingResult(orthonormalised(pose), initial, final, iterations, fallback)
 
 
 def orthonormalised(T: np.ndarray) -> np.ndarray:

@@ -9,7 +9,7 @@ import numpy as np
 import pytest
 import torch
 
-from glc_slam import datasets
+from glc_slam import datasets, pose_optim
 from glc_slam.config import SystemConfig
 from glc_slam.evaluation import ate_rmse
 from glc_slam.run import default_config_path, run
@@ -162,7 +162,16 @@ def test_no_non_finite_value_reaches_an_optimiser(monkeypatch):
         steps[0] += 1
         return original(self, *args, **kwargs)
 
+    pose_steps, original_pose_step = [0], pose_optim.Adam.step
+
+    def checked_pose_step(self, params, grad):  # tracking's Adam on the twist
+        if not (np.isfinite(params).all() and np.isfinite(grad).all()):
+            bad.append("twist")
+        pose_steps[0] += 1
+        return original_pose_step(self, params, grad)
+
     monkeypatch.setattr(torch.optim.Adam, "step", checked_step)
+    monkeypatch.setattr(pose_optim.Adam, "step", checked_pose_step)
     frames = _frames(6)
     for i in (1, 3, 5):
         depth, rgb = frames[i].depth.copy(), frames[i].rgb.copy()
@@ -173,5 +182,5 @@ def test_no_non_finite_value_reaches_an_optimiser(monkeypatch):
     system = System(_config())
     for frame in frames:
         system.process(frame)
-    assert steps[0] > 50 and not bad
+    assert steps[0] > 20 and pose_steps[0] > 50 and not bad
     _assert_finite(system)

@@ -1,0 +1,66 @@
+"""Host cost of one tracking pose step, side by side in the same process: the previous torch
+formulation (twist tensors, autograd through glc_slam.se3.se3_exp, torch.optim.Adam) against
+glc_slam.pose_optim (closed-form twist gradient and Adam in NumPy). The rasterizer is left
+out: dL/dpose is a fixed random 4x4, as it would come back from the render. Not a test.
+
+    python bench/pose_step_bench.py [--repeats 2000]
+"""
+
+from __future__ import annotations
+
+import argparse
+import time
+
+import numpy as np
+import torch
+
+from glc_slam import pose_optim
+from glc_slam.se3 import se3_exp
+
+
+def torch_steps(init, grad_pose, repeats: int) -> float:
+    rho = torch.zeros(3, requires_grad=True)
+    phi = torch.zeros(3, requires_grad=True)
+    adam = torch.optim.Adam([{"params": [rho], "lr": 5e-3}, {"params": [phi], "lr": 2e-3}])
+    init, grad_pose = torch.tensor(init, dtype=torch.float32), torch.tensor(grad_pose)
+    start = time.perf_counter()
+    for _ in range(repeats):
+        pose = se3_exp(torch.cat([rho, phi])) @ init
+        adam.zero_grad(set_to_none=True)
+        pose.backward(grad_pose.float())
+        adam.step()
+    return (time.perf_counter() - start) / repeats * 1e6
+
+
+def numpy_steps(init, grad_pose, repeats: int) -> float:
+    adam = pose_optim.Adam([5e-3] * 3 + [2e-3] * 3)
+    xi = np.zeros(6)
+    start = time.perf_counter()
+    for _ in range(repeats):
+        pose = pose_optim.se3_exp(xi) @ init
+        xi = adam.step(xi, pose_optim.twist_gradient(xi, pose, grad_pose))
+    return (time.perf_counter() - start) / repeats * 1e6
+
+
+def main() -> None:
+    parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    parser.add_argument("--repeats", type=int, default=2000)
+    args = parser.parse_args()
+    rng = np.random.default_rng(0)
+    init = pose_optim.se3_exp(rng.normal(size=6))
+    grad_pose = rng.normal(size=(4, 4)) * 1e-3
+    torch.set_num_threads(1)
+    old, new = (
+        torch_steps(init, grad_pose, args.repeats),
+        numpy_steps(init, grad_pose, args.repeats),
+    )
+    print(f"torch {torch.__version__}, numpy {np.__version__}; {args.repeats} steps each")
+    print("| pose step | µs per iteration |")
+    print("|---|---|")
+    print(f"| torch autograd + torch.optim.Adam | {old:.1f} |")
+    print(f"| glc_slam.pose_optim (NumPy) | {new:.1f} |")
+    print(f"| ratio | {new / old:.2f} |")
+
+
+if __name__ == "__main__":
+    main()
