@@ -39,9 +39,8 @@ void BindLoss(py::module_& m) {
       "tracking_loss_cpu",
       [](std::array<uintptr_t, 5> inputs, int64_t pixels, std::array<float, 3> params,
          int num_threads) {
-        const loss::TrackingLossValue v =
-            loss::TrackingLossCpu(TrackingInputs(inputs, pixels), TrackingParams(params),
-                                  num_threads);
+        const loss::TrackingLossValue v = loss::TrackingLossCpu(
+            TrackingInputs(inputs, pixels), TrackingParams(params), num_threads);
         return std::make_tuple(v.loss, v.median, v.masked);
       },
       "inputs: (rendered colour, depth, alpha, observed colour, depth) pointers; params: "
@@ -50,8 +49,8 @@ void BindLoss(py::module_& m) {
 
   m.def(
       "tracking_loss_backward_cpu",
-      [](std::array<uintptr_t, 5> inputs, int64_t pixels, std::array<float, 3> params,
-         float median, float grad_loss, std::array<uintptr_t, 2> grads, int num_threads) {
+      [](std::array<uintptr_t, 5> inputs, int64_t pixels, std::array<float, 3> params, float median,
+         float grad_loss, std::array<uintptr_t, 2> grads, int num_threads) {
         loss::TrackingLossGrads g;
         g.rendered_color = reinterpret_cast<float*>(grads[0]);
         g.rendered_depth = reinterpret_cast<float*>(grads[1]);

@@ -21,25 +21,22 @@ void BindLossCuda(py::module_& m) {
       "tracking_loss_cuda",
       [](std::array<uintptr_t, 5> inputs, int64_t pixels, std::array<float, 3> params,
          uintptr_t loss, uintptr_t median, uintptr_t workspace, uintptr_t stream) {
-        loss::cuda::TrackingLossCuda(TrackingInputs(inputs, pixels), TrackingParams(params),
-                                     reinterpret_cast<float*>(loss),
-                                     reinterpret_cast<float*>(median),
-                                     reinterpret_cast<void*>(workspace), stream);
+        loss::cuda::TrackingLossCuda(
+            TrackingInputs(inputs, pixels), TrackingParams(params), reinterpret_cast<float*>(loss),
+            reinterpret_cast<float*>(median), reinterpret_cast<void*>(workspace), stream);
       },
       py::call_guard<py::gil_scoped_release>());
 
   m.def(
       "tracking_loss_backward_cuda",
       [](std::array<uintptr_t, 5> inputs, int64_t pixels, std::array<float, 3> params,
-         uintptr_t median, uintptr_t grad_loss, std::array<uintptr_t, 2> grads,
-         uintptr_t stream) {
+         uintptr_t median, uintptr_t grad_loss, std::array<uintptr_t, 2> grads, uintptr_t stream) {
         loss::TrackingLossGrads g;
         g.rendered_color = reinterpret_cast<float*>(grads[0]);
         g.rendered_depth = reinterpret_cast<float*>(grads[1]);
-        loss::cuda::TrackingLossBackwardCuda(
-            TrackingInputs(inputs, pixels), TrackingParams(params),
-            reinterpret_cast<const float*>(median), reinterpret_cast<const float*>(grad_loss), g,
-            stream);
+        loss::cuda::TrackingLossBackwardCuda(TrackingInputs(inputs, pixels), TrackingParams(params),
+                                             reinterpret_cast<const float*>(median),
+                                             reinterpret_cast<const float*>(grad_loss), g, stream);
       },
       py::call_guard<py::gil_scoped_release>());
 }

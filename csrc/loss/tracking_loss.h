@@ -51,8 +51,8 @@ size_t TrackingLossWorkspaceBytes(int64_t pixels);
 // Everything stays on the device: loss (1,) and median (1,) are device outputs; the median
 // is the exact lower median, found by a three-pass radix select over the errors' bit
 // patterns (no sort, no host read-back).
-void TrackingLossCuda(const TrackingLossInputs& in, const TrackingLossParams& params,
-                      float* loss, float* median, void* workspace, uintptr_t stream);
+void TrackingLossCuda(const TrackingLossInputs& in, const TrackingLossParams& params, float* loss,
+                      float* median, void* workspace, uintptr_t stream);
 
 // median (1,) and grad_loss (1,) are device pointers.
 void TrackingLossBackwardCuda(const TrackingLossInputs& in, const TrackingLossParams& params,

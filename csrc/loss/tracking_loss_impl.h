@@ -74,8 +74,8 @@ GLC_HOST_DEVICE PixelTerms Terms(const float* depth_sum, const float* alpha,
 }
 
 // w (lambda e_c + (1 - lambda) e_d) for a pixel with w = 1.
-GLC_HOST_DEVICE float PixelLoss(const float* rendered_color, const float* observed_color,
-                                int64_t p, float depth_error, const TrackingLossParams& params) {
+GLC_HOST_DEVICE float PixelLoss(const float* rendered_color, const float* observed_color, int64_t p,
+                                float depth_error, const TrackingLossParams& params) {
   float color_error = 0.0f;
   for (int k = 0; k < 3; ++k)
     color_error += Abs(rendered_color[3 * p + k] - observed_color[3 * p + k]);
@@ -98,8 +98,8 @@ GLC_HOST_DEVICE void PixelGrads(const float* rendered_color, const float* observ
     grad_color[3 * p + k] =
         color_scale * Sign(rendered_color[3 * p + k] - observed_color[3 * p + k]);
   const float a = alpha[p];
-  grad_depth_sum[p] =
-      (1.0f - params.color_weight) * scale * Sign(t.depth_residual) / (a < kAlphaFloor ? kAlphaFloor : a);
+  grad_depth_sum[p] = (1.0f - params.color_weight) * scale * Sign(t.depth_residual) /
+                      (a < kAlphaFloor ? kAlphaFloor : a);
 }
 
 }  // namespace glc::loss

@@ -22,8 +22,7 @@ float LowerMedianOfMasked(const TrackingLossInputs& in, const TrackingLossParams
   std::vector<float> errors;
   errors.reserve(static_cast<size_t>(in.pixels));
   for (int64_t p = 0; p < in.pixels; ++p) {
-    const PixelTerms t =
-        Terms(in.rendered_depth, in.rendered_alpha, in.observed_depth, p, params);
+    const PixelTerms t = Terms(in.rendered_depth, in.rendered_alpha, in.observed_depth, p, params);
     if (t.in_mask) errors.push_back(t.depth_error);
   }
   *masked = static_cast<int64_t>(errors.size());

@@ -30,14 +30,16 @@ constexpr int kMaxBins = 2048;  // 2^11
 
 // Key bits [PassShift, PassShift + PassBits) are resolved in pass 0, 1, 2 (high to low).
 __host__ __device__ constexpr int PassBits(int pass) { return pass == 2 ? 10 : 11; }
-__host__ __device__ constexpr int PassShift(int pass) { return pass == 0 ? 21 : (pass == 1 ? 10 : 0); }
+__host__ __device__ constexpr int PassShift(int pass) {
+  return pass == 0 ? 21 : (pass == 1 ? 10 : 0);
+}
 
 // Workspace layout: Header, then per-block loss sums, then the keys.
 struct Header {
-  uint32_t masked;                     // |M|
-  uint32_t prefix;                     // key bits found so far (in place)
-  uint32_t rank;                       // k among the keys matching the prefix
-  uint32_t finished_blocks;            // ticket of the loss kernel
+  uint32_t masked;           // |M|
+  uint32_t prefix;           // key bits found so far (in place)
+  uint32_t rank;             // k among the keys matching the prefix
+  uint32_t finished_blocks;  // ticket of the loss kernel
   uint32_t histogram[kPasses][kMaxBins];
 };
 
@@ -58,8 +60,8 @@ __device__ __forceinline__ uint32_t Key(const TrackingLossInputs& in, int64_t p,
 // Pass 0 computes the keys; later passes read them. Only keys whose bits above this pass
 // equal the prefix are counted.
 template <int kPass>
-__global__ void HistogramKernel(TrackingLossInputs in, TrackingLossParams params,
-                                Header* header, uint32_t* keys) {
+__global__ void HistogramKernel(TrackingLossInputs in, TrackingLossParams params, Header* header,
+                                uint32_t* keys) {
   __shared__ uint32_t bins[kMaxBins];
   for (int b = threadIdx.x; b < kMaxBins; b += blockDim.x) bins[b] = 0;
   __syncthreads();
@@ -152,8 +154,8 @@ __global__ void BackwardKernel(TrackingLossInputs in, TrackingLossParams params,
   const float scale = *grad_loss / static_cast<float>(in.pixels);
   const PixelTerms t = Terms(in.rendered_depth, in.rendered_alpha, in.observed_depth, p, params);
   PixelGrads(in.rendered_color, in.observed_color, in.rendered_alpha, p, t,
-             t.in_mask && t.depth_error < bound, scale, grads.rendered_color,
-             grads.rendered_depth, params);
+             t.in_mask && t.depth_error < bound, scale, grads.rendered_color, grads.rendered_depth,
+             params);
 }
 
 }  // namespace
@@ -190,7 +192,7 @@ void TrackingLossBackwardCuda(const TrackingLossInputs& in, const TrackingLossPa
   GLC_CHECK_ARG(in.pixels > 0, "tracking loss: the images have no pixels");
   auto stream = reinterpret_cast<cudaStream_t>(stream_handle);
   BackwardKernel<<<Blocks(in.pixels, kThreads), kThreads, 0, stream>>>(in, params, median,
-                                                                        grad_loss, grads);
+                                                                       grad_loss, grads);
   CheckCuda(cudaGetLastError(), "tracking loss backward kernel");
 }
 
