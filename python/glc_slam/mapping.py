@@ -166,7 +166,10 @@ class SubmapOptimiser:
         ]
         for _ in range(iterations):
             chosen = self.choose(keyframes, nu, visibility)
-            loss = 0.0
+            optimiser.zero_grad(set_to_none=True)
+            # The loss is a mean over keyframes: each keyframe's term is back-propagated as
+            # soon as it is rendered (gradients accumulate), so that only one render's
+            # autograd graph is alive at a time instead of k of them.
             for index in chosen:
                 kf = keyframes[index]
                 out = rasterize(
@@ -176,9 +179,8 @@ class SubmapOptimiser:
                     width=kf.depth.shape[1],
                     height=kf.depth.shape[0],
                 )
-                loss = loss + mapping_loss(out, kf.rgb, kf.depth, params["log_scales"], cfg)
-            optimiser.zero_grad(set_to_none=True)
-            (loss / len(chosen)).backward()
+                loss = mapping_loss(out, kf.rgb, kf.depth, params["log_scales"], cfg)
+                (loss / len(chosen)).backward()
             for p in params.values():  # a non-finite gradient never reaches Adam's moments
                 if p.grad is not None:
                     p.grad.nan_to_num_(nan=0.0, posinf=0.0, neginf=0.0)
