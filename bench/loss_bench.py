@@ -29,7 +29,7 @@ from glc_slam.ssim import ssim
 
 sys.path.insert(0, str(Path(__file__).resolve().parents[1] / "tests" / "python"))
 from reference_losses import tracking_loss_reference  # noqa: E402
-from test_losses import synthetic_render  # noqa: E402
+from scenes_for_tests import synthetic_render  # noqa: E402
 
 SHAPES = [(90, 120), (480, 640), (680, 1200)]
 
@@ -39,11 +39,8 @@ def _sync(device: str) -> None:
         torch.cuda.synchronize()
 
 
-def _per_call_ms(loss_fn, out, rgb, depth, config, device, repeats, warmup) -> float:
-    def step():
-        loss, _ = loss_fn(out, rgb, depth, config)
-        loss.backward()
-
+def _per_call_ms(step, device: str, repeats: int, warmup: int) -> float:
+    """Wall time of `repeats` back-to-back calls of step() after `warmup` calls."""
     for _ in range(warmup):
         step()
     _sync(device)
@@ -52,26 +49,22 @@ def _per_call_ms(loss_fn, out, rgb, depth, config, device, repeats, warmup) -> f
         step()
     _sync(device)
     return (time.perf_counter() - start) / repeats * 1e3
+
+
+def _backward_step(fn, *args):
+    """step() = fn(*args) and backward of its (first) output."""
+
+    def step():
+        value = fn(*args)
+        (value[0] if isinstance(value, tuple) else value).backward()
+
+    return step
 
 
 def _ssim_torchmetrics(x, y):
     return structural_similarity_index_measure(
         x.permute(2, 0, 1)[None], y.permute(2, 0, 1)[None], data_range=1.0
     )
-
-
-def _ssim_ms(fn, x, y, device, repeats, warmup) -> float:
-    def step():
-        fn(x, y).backward()
-
-    for _ in range(warmup):
-        step()
-    _sync(device)
-    start = time.perf_counter()
-    for _ in range(repeats):
-        step()
-    _sync(device)
-    return (time.perf_counter() - start) / repeats * 1e3
 
 
 def main() -> None:
@@ -92,7 +85,9 @@ def main() -> None:
         out.alpha = out.alpha.to(args.device)
         rgb, depth = rgb.to(args.device), depth.to(args.device)
         times = [
-            _per_call_ms(fn, out, rgb, depth, config, args.device, args.repeats, args.warmup)
+            _per_call_ms(
+                _backward_step(fn, out, rgb, depth, config), args.device, args.repeats, args.warmup
+            )
             for fn in (tracking_loss_reference, tracking_loss)
         ]
         print(
@@ -108,7 +103,7 @@ def main() -> None:
         x.requires_grad_()
         repeats = max(3, args.repeats // 10) if args.device == "cpu" else args.repeats
         times = [
-            _ssim_ms(fn, x, y, args.device, repeats, min(args.warmup, 3))
+            _per_call_ms(_backward_step(fn, x, y), args.device, repeats, min(args.warmup, 3))
             for fn in (_ssim_torchmetrics, ssim)
         ]
         print(

@@ -12,15 +12,8 @@ from __future__ import annotations
 import torch
 
 from glc_slam._ext import _core
+from glc_slam._tensor_ptr import current_stream, ptr
 from glc_slam.config import TrackingConfig
-
-
-def _ptr(tensor: torch.Tensor) -> int:
-    return tensor.data_ptr()
-
-
-def _stream(device: torch.device) -> int:
-    return torch.cuda.current_stream(device).cuda_stream
 
 
 class _TrackingLoss(torch.autograd.Function):
@@ -44,17 +37,17 @@ class _TrackingLoss(torch.autograd.Function):
                 _core.tracking_loss_workspace_bytes(pixels), dtype=torch.uint8, device=device
             )
             _core.tracking_loss_cuda(
-                [_ptr(t) for t in inputs],
+                [ptr(t) for t in inputs],
                 pixels,
                 params,
-                _ptr(loss),
-                _ptr(median),
-                _ptr(workspace),
-                _stream(device),
+                ptr(loss),
+                ptr(median),
+                ptr(workspace),
+                current_stream(device),
             )
         else:
             value, median_value, _ = _core.tracking_loss_cpu(
-                [_ptr(t) for t in inputs], pixels, params, torch.get_num_threads()
+                [ptr(t) for t in inputs], pixels, params, torch.get_num_threads()
             )
             loss = torch.tensor(value, dtype=torch.float32)
             median = torch.tensor(median_value, dtype=torch.float32)
@@ -71,21 +64,21 @@ class _TrackingLoss(torch.autograd.Function):
         pixels = rendered_depth.numel()
         grad_color = torch.empty_like(rendered_color)
         grad_depth = torch.empty_like(rendered_depth)
-        grads = [_ptr(grad_color), _ptr(grad_depth)]
+        grads = [ptr(grad_color), ptr(grad_depth)]
         if rendered_depth.device.type == "cuda":
             grad_loss = grad_loss.float().contiguous()
             _core.tracking_loss_backward_cuda(
-                [_ptr(t) for t in inputs],
+                [ptr(t) for t in inputs],
                 pixels,
                 ctx.params,
-                _ptr(median),
-                _ptr(grad_loss),
+                ptr(median),
+                ptr(grad_loss),
                 grads,
-                _stream(rendered_depth.device),
+                current_stream(rendered_depth.device),
             )
         else:
             _core.tracking_loss_backward_cpu(
-                [_ptr(t) for t in inputs],
+                [ptr(t) for t in inputs],
                 pixels,
                 ctx.params,
                 float(median),

@@ -12,6 +12,7 @@ from dataclasses import dataclass
 import torch
 
 from glc_slam._ext import _core
+from glc_slam._tensor_ptr import ptr
 from glc_slam.render_checks import (
     check_background,
     check_camera,
@@ -63,10 +64,6 @@ def _resolve_backend(backend: str, device: torch.device) -> str:
     return backend
 
 
-def _ptr(tensor: torch.Tensor | None) -> int:
-    return 0 if tensor is None else tensor.data_ptr()
-
-
 class _RasterizeCpu(torch.autograd.Function):
     @staticmethod
     def forward(
@@ -88,21 +85,21 @@ class _RasterizeCpu(torch.autograd.Function):
         depth_sq = torch.empty(height, width, **options)
         alpha = torch.empty(height, width, **options)
         state = _core.raster_forward_cpu(
-            _ptr(means),
-            _ptr(quats_wxyz),
-            _ptr(log_scales),
-            _ptr(opacity_logits),
-            _ptr(colors),
+            ptr(means),
+            ptr(quats_wxyz),
+            ptr(log_scales),
+            ptr(opacity_logits),
+            ptr(colors),
             means.shape[0],
-            _ptr(cam_from_world),
+            ptr(cam_from_world),
             intrinsics,
             width,
             height,
             background.tolist(),
-            _ptr(color),
-            _ptr(depth),
-            _ptr(depth_sq),
-            _ptr(alpha),
+            ptr(color),
+            ptr(depth),
+            ptr(depth_sq),
+            ptr(alpha),
             torch.get_num_threads(),
         )
         ctx.state = state
@@ -123,13 +120,13 @@ class _RasterizeCpu(torch.autograd.Function):
         grad_background = torch.zeros(3, dtype=torch.float32) if wanted[6] else None
         _core.raster_backward_cpu(
             ctx.state,
-            *(_ptr(t) for t in inputs),
+            *(ptr(t) for t in inputs),
             means.shape[0],
             background.tolist(),
-            *(_ptr(g) for g in upstream),
-            *(_ptr(g) for g in grads),
-            _ptr(grad_pose),
-            _ptr(grad_background),
+            *(ptr(g) for g in upstream),
+            *(ptr(g) for g in grads),
+            ptr(grad_pose),
+            ptr(grad_background),
             torch.get_num_threads(),
         )
         return (*grads, grad_pose, grad_background, None, None, None)
@@ -223,17 +220,17 @@ def gaussian_stats(
     # `gaussians` and `cam_from_world` stay referenced until the core returns: it reads raw
     # pointers.
     _core.raster_stats_cpu(
-        *(_ptr(t) for t in gaussians),
+        *(ptr(t) for t in gaussians),
         count,
-        _ptr(cam_from_world),
+        ptr(cam_from_world),
         intrinsics,
         width,
         height,
-        _ptr(observed_depth),
-        _ptr(total_weight),
-        _ptr(dominated),
-        _ptr(depth_error_sum),
-        _ptr(dominated_valid),
+        ptr(observed_depth),
+        ptr(total_weight),
+        ptr(dominated),
+        ptr(depth_error_sum),
+        ptr(dominated_valid),
         torch.get_num_threads(),
     )
     return GaussianStats(total_weight, dominated, depth_error_sum, dominated_valid)

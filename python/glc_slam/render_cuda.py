@@ -10,6 +10,7 @@ from __future__ import annotations
 import torch
 
 from glc_slam._ext import _core
+from glc_slam._tensor_ptr import current_stream, ptr
 
 
 class _DeviceBuffers:
@@ -24,14 +25,6 @@ class _DeviceBuffers:
         buffer = torch.empty(max(int(nbytes), 1), dtype=torch.uint8, device=self.device)
         self.tensors.append(buffer)
         return buffer.data_ptr()
-
-
-def _ptr(tensor: torch.Tensor | None) -> int:
-    return 0 if tensor is None else tensor.data_ptr()
-
-
-def _stream(device: torch.device) -> int:
-    return torch.cuda.current_stream(device).cuda_stream
 
 
 class RasterizeCuda(torch.autograd.Function):
@@ -58,16 +51,16 @@ class RasterizeCuda(torch.autograd.Function):
         buffers = _DeviceBuffers(device)
         gaussians = (means, quats_wxyz, log_scales, opacity_logits, colors)
         state = _core.raster_forward_cuda(
-            [_ptr(t) for t in gaussians],
+            [ptr(t) for t in gaussians],
             means.shape[0],
-            _ptr(cam_from_world),
+            ptr(cam_from_world),
             intrinsics,
             width,
             height,
-            _ptr(background),
-            [_ptr(color), _ptr(depth), _ptr(depth_sq), _ptr(alpha)],
+            ptr(background),
+            [ptr(color), ptr(depth), ptr(depth_sq), ptr(alpha)],
             buffers,
-            _stream(device),
+            current_stream(device),
         )
         ctx.state, ctx.buffers, ctx.image_shape = state, buffers, (height, width)
         ctx.save_for_backward(*gaussians, cam_from_world, background)
@@ -86,12 +79,12 @@ class RasterizeCuda(torch.autograd.Function):
         grad_background = torch.empty(3, dtype=torch.float32, device=device) if wanted[6] else None
         _core.raster_backward_cuda(
             ctx.state,
-            [_ptr(t) for t in gaussians],
-            _ptr(background),
-            [_ptr(g) for g in upstream],
-            [*(_ptr(g) for g in grads), _ptr(grad_pose), _ptr(grad_background)],
+            [ptr(t) for t in gaussians],
+            ptr(background),
+            [ptr(g) for g in upstream],
+            [*(ptr(g) for g in grads), ptr(grad_pose), ptr(grad_background)],
             _DeviceBuffers(device),
-            _stream(device),
+            current_stream(device),
         )
         return (*grads, grad_pose, grad_background, None, None, None)
 
@@ -105,15 +98,15 @@ def gaussian_stats(gaussians, cam_from_world, intrinsics, width, height, observe
     dominated = torch.empty(count, dtype=torch.int32, device=device)
     dominated_valid = torch.empty(count, dtype=torch.int32, device=device)
     _core.raster_stats_cuda(
-        [*(_ptr(t) for t in gaussians), 0],
+        [*(ptr(t) for t in gaussians), 0],
         count,
-        _ptr(cam_from_world),
+        ptr(cam_from_world),
         intrinsics,
         width,
         height,
-        _ptr(observed_depth),
-        [_ptr(total_weight), _ptr(dominated), _ptr(depth_error_sum), _ptr(dominated_valid)],
+        ptr(observed_depth),
+        [ptr(total_weight), ptr(dominated), ptr(depth_error_sum), ptr(dominated_valid)],
         _DeviceBuffers(device),
-        _stream(device),
+        current_stream(device),
     )
     return total_weight, dominated, depth_error_sum, dominated_valid

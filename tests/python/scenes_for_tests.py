@@ -6,6 +6,8 @@ import math
 
 import torch
 
+from glc_slam.render import RenderOutput
+
 
 def random_rotation(gen: torch.Generator) -> torch.Tensor:  # (3, 3)
     q = torch.randn(4, generator=gen, dtype=torch.float64)
@@ -57,3 +59,26 @@ def random_scene(count: int, seed: int, width: int, height: int, behind: float =
         height=height,
         background=torch.rand(3, generator=gen),
     )
+
+
+def synthetic_render(height, width, seed, invalid=0.1, outliers=0.02, low_alpha=0.2):
+    """A render and an observation with every case of the masks: alpha below the threshold,
+    invalid observed depth, gross depth outliers, and ties between depth errors."""
+    gen = torch.Generator().manual_seed(seed)
+    alpha = torch.rand(height, width, generator=gen) * 0.1 + 0.9
+    alpha[torch.rand(height, width, generator=gen) < low_alpha] *= 0.5
+    observed_depth = 1.0 + 3.0 * torch.rand(height, width, generator=gen)
+    observed_depth[torch.rand(height, width, generator=gen) < invalid] = 0.0
+    depth_hat = observed_depth + 0.02 * torch.randn(height, width, generator=gen)
+    far = torch.rand(height, width, generator=gen) < outliers
+    depth_hat[far] += 5.0
+    depth_hat[:, : width // 8] = observed_depth[:, : width // 8] + 0.01  # ties
+    color = torch.rand(height, width, 3, generator=gen)
+    observed_color = (color + 0.1 * torch.randn(height, width, 3, generator=gen)).clamp(0, 1)
+    out = RenderOutput(
+        color=color.requires_grad_(),
+        depth=(depth_hat * alpha).requires_grad_(),
+        depth_sq=torch.zeros(height, width),
+        alpha=alpha,
+    )
+    return out, observed_color, observed_depth

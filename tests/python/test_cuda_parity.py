@@ -7,7 +7,7 @@ import torch
 from glc_slam.render import RenderOutput, gaussian_stats, rasterize
 from glc_slam.scenes import room_camera, room_scene
 
-from scenes_for_tests import random_scene
+from scenes_for_tests import random_scene, synthetic_render
 
 pytestmark = pytest.mark.cuda
 
@@ -191,8 +191,6 @@ def _loss_on(device, out, rgb, depth, config):
 def test_fused_tracking_loss_cuda_matches_cpu(seed, shape):
     from glc_slam.config import TrackingConfig
 
-    from test_losses import synthetic_render
-
     out, rgb, depth = synthetic_render(*shape, seed)
     config = TrackingConfig(inlier_factor=3.0 + seed)
     cpu = _loss_on("cpu", out, rgb, depth, config)
@@ -207,8 +205,6 @@ def test_fused_tracking_loss_cuda_matches_cpu(seed, shape):
 
 def test_fused_tracking_loss_cuda_empty_mask():
     from glc_slam.config import TrackingConfig
-
-    from test_losses import synthetic_render
 
     out, rgb, depth = synthetic_render(30, 40, seed=1)
     loss, median, grads = _loss_on("cuda", out, rgb, torch.zeros_like(depth), TrackingConfig())
