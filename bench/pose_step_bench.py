@@ -1,7 +1,8 @@
 """Host cost of one tracking pose step, side by side in the same process: the previous torch
-formulation (twist tensors, autograd through glc_slam.se3.se3_exp, torch.optim.Adam) against
-glc_slam.pose_optim (closed-form twist gradient and Adam in NumPy). The rasterizer is left
-out: dL/dpose is a fixed random 4x4, as it would come back from the render. Not a test.
+formulation (twist tensors, autograd through the torch exponential map of
+tests/python/reference_se3.py, torch.optim.Adam) against glc_slam.pose_optim (closed-form
+twist gradient and Adam in NumPy). The rasterizer is left out: dL/dpose is a fixed random
+4x4, as it would come back from the render. Not a test.
 
     python bench/pose_step_bench.py [--repeats 2000]
 """
@@ -9,13 +10,17 @@ out: dL/dpose is a fixed random 4x4, as it would come back from the render. Not 
 from __future__ import annotations
 
 import argparse
+import sys
 import time
+from pathlib import Path
 
 import numpy as np
 import torch
 
 from glc_slam import pose_optim
-from glc_slam.se3 import se3_exp
+
+sys.path.insert(0, str(Path(__file__).resolve().parents[1] / "tests" / "python"))
+from reference_se3 import se3_exp  # noqa: E402
 
 
 def torch_steps(init, grad_pose, repeats: int) -> float:

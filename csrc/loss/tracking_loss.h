@@ -1,6 +1,7 @@
 // Public API of the fused tracking loss (the model: tracking_loss_impl.h). One call replaces
-// the ~60 elementwise, reduction and median operations of the torch formulation; on the GPU
-// that is ~60 kernel launches per tracking iteration less, and no host read-back.
+// the ~25 elementwise, reduction and median operations of the torch formulation and their
+// backward (tests/python/reference_losses.py); on the GPU that is 8 forward + 1 backward
+// launches instead, and no host read-back.
 #pragma once
 
 #include <cstddef>

@@ -17,10 +17,11 @@ exp and Q as in Barfoot, "State Estimation for Robotics" (2017), eq. 7.86. Taylo
 replace the closed forms below |phi| = 1e-2, where their cancellations lose digits.
 
 tests/python/test_pose_optim.py checks the gradient against autograd through the torch
-exponential map (glc_slam.se3.se3_exp), and Adam against torch.optim.Adam step for step.
-On a GPU this replaces ~50 small torch operations per tracking iteration (autograd through
-the exponential map and torch.optim.Adam on two 3-vectors: 1 ms of host time per iteration
-on an H100 machine, BENCHMARKS.md) with a few microseconds of NumPy.
+exponential map (tests/python/reference_se3.py), and Adam against torch.optim.Adam step for
+step.
+This replaces autograd through the torch exponential map and torch.optim.Adam on two
+3-vectors (Adam's step alone took 0.48 ms per tracking iteration in the H100 profile of
+BENCHMARKS.md): 828 -> 73 us per iteration on the dev CPU (bench/pose_step_bench.py).
 """
 
 from __future__ import annotations

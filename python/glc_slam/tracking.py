@@ -74,7 +74,7 @@ class Tracker:
             if step == iterations:
                 break
             (grad_pose,) = torch.autograd.grad(loss, [cam_from_world])
-            grad = twist_gradient(xi, pose, grad_pose.double().cpu().numpy())
+            grad = twist_gradient(xi, pose, grad_pose.cpu().numpy().astype(np.float64))
             if not np.isfinite(grad).all():
                 losses[step + 1 :] = float("inf")  # stop here; a later pose never wins
                 break

@@ -1,12 +1,13 @@
 """The closed-form twist gradient and the NumPy Adam of glc_slam.pose_optim against autograd
-through glc_slam.se3.se3_exp and torch.optim.Adam."""
+through the torch exponential map (reference_se3.py) and torch.optim.Adam."""
 
 import numpy as np
 import pytest
 import torch
 
 from glc_slam import pose_optim
-from glc_slam.se3 import se3_exp as se3_exp_torch
+
+from reference_se3 import se3_exp as se3_exp_torch
 
 
 def _random_pose(rng):

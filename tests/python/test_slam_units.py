@@ -8,8 +8,9 @@ from glc_slam.config import SystemConfig
 from glc_slam.gaussians import WIDTHS, Submap
 from glc_slam.keyframes import overlap_ratio
 from glc_slam.mapping import seed_gaussians
-from glc_slam.se3 import se3_exp
 from glc_slam.uncertainty import KeyframeSelector, informative_scores
+
+from reference_se3 import se3_exp
 
 
 def test_overlap_ratio_is_intersection_over_union():

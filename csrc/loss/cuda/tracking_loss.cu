@@ -107,12 +107,11 @@ __global__ void SelectKernel(Header* header, float* median) {
       const uint32_t prefix = (kPass == 0 ? 0u : header->prefix) | (bin << PassShift(kPass));
       header->prefix = prefix;
       header->rank = rank - before;
+      // |M| = 0: every key is masked, rank 0 falls in the top bin, and the median is 0.
       if (kPass == kPasses - 1) *median = header->masked == 0 ? 0.0f : __uint_as_float(prefix);
     }
     before += counts[j];
   }
-  // |M| = 0 leaves every key masked (rank 0 falls in the top bin): the median is then 0.
-  if (kPass == kPasses - 1 && threadIdx.x == 0 && header->masked == 0) *median = 0.0f;
 }
 
 __global__ void LossKernel(TrackingLossInputs in, TrackingLossParams params, Header* header,
