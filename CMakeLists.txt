@@ -59,6 +59,8 @@ add_library(glc_core STATIC
   csrc/raster/cpu/backward_cpu.cc
   csrc/raster/cpu/stats_cpu.cc
   csrc/loss/cpu/tracking_loss_cpu.cc
+  csrc/align/align.cc
+  csrc/align/cpu/align_cpu.cc
   csrc/posegraph/pose_graph.cc
 )
 target_include_directories(glc_core PUBLIC ${CMAKE_CURRENT_SOURCE_DIR}/csrc)
@@ -77,6 +79,7 @@ if(GLC_HAS_CUDA)
     csrc/raster/cuda/backward.cu
     csrc/raster/cuda/stats.cu
     csrc/loss/cuda/tracking_loss.cu
+    csrc/align/cuda/align.cu
   )
   # Exact IEEE multiply-add ordering (no FMA contraction) keeps the CUDA results within float
   # rounding of the CPU reference, which the parity tests check.
@@ -101,9 +104,11 @@ if(SKBUILD)
     csrc/bindings/bind_raster.cc
     csrc/bindings/bind_posegraph.cc
     csrc/bindings/bind_loss.cc
+    csrc/bindings/bind_align.cc
   )
   if(GLC_HAS_CUDA)
-    target_sources(_core PRIVATE csrc/bindings/bind_raster_cuda.cc csrc/bindings/bind_loss_cuda.cc)
+    target_sources(_core PRIVATE csrc/bindings/bind_raster_cuda.cc csrc/bindings/bind_loss_cuda.cc
+                                csrc/bindings/bind_align_cuda.cc)
   endif()
   target_link_libraries(_core PRIVATE glc_core)
   install(TARGETS _core LIBRARY DESTINATION glc_slam)
@@ -126,4 +131,5 @@ if(GLC_BUILD_TESTS)
   glc_add_test(raster_binning_test tests/cpp/raster_binning_test.cc)
   glc_add_test(pose_graph_test tests/cpp/pose_graph_test.cc)
   glc_add_test(tracking_loss_cpu_test tests/cpp/tracking_loss_cpu_test.cc)
+  glc_add_test(align_test tests/cpp/align_test.cc)
 endif()

@@ -9,8 +9,10 @@ PYBIND11_MODULE(_core, m) {
   glc::bindings::BindRaster(m);
   glc::bindings::BindPoseGraph(m);
   glc::bindings::BindLoss(m);
+  glc::bindings::BindAlign(m);
 #if GLC_WITH_CUDA
   glc::bindings::BindRasterCuda(m);
   glc::bindings::BindLossCuda(m);
+  glc::bindings::BindAlignCuda(m);
 #endif
 }
