@@ -42,6 +42,38 @@ class DataConfig:
 
 @dataclass
 class TrackingConfig:
+    method: str = _f(
+        "gauss_newton",
+        choices=("gauss_newton", "render"),
+        doc="gauss_newton: dense RGB-D alignment to the rendered map (glc_slam.align); "
+        "render: the paper's Adam on the render loss of Eq. 7",
+    )
+    # --- gauss_newton ---
+    align_levels: int = _f(3, low=1, high=6, doc="pyramid levels")
+    align_iterations: int = _f(10, low=1, high=200, doc="Gauss-Newton steps per level, at most")
+    photometric_weight: float = _f(1.0, low=0.0, doc="weight of the intensity term")
+    intensity_sigma: float = _f(0.02, low=1e-6, high=1.0, doc="intensity noise, [0, 1] units")
+    depth_sigma_base: float = _f(0.0012, low=1e-6, doc="depth noise at 0.4 m, metres")
+    depth_sigma_quadratic: float = _f(0.0019, low=0.0, doc="depth noise growth, m per m^2")
+    robust_threshold: float = _f(3.0, low=0.1, doc="Huber threshold in noise sigmas")
+    max_distance: float = _f(0.1, low=1e-3, doc="metres; further from the map: outlier")
+    map_min_alpha: float = _f(
+        0.9, low=0.0, high=1.0, doc="rendered alpha below: the map has no data there"
+    )
+    use_previous_frame: bool = _f(
+        True, doc="pixels the map does not cover are matched against the previous frame"
+    )
+    rerender: bool = _f(True, doc="render again at the result and align once more")
+    refine_iterations: int = _f(
+        0, low=0, high=10000, doc="render-loss (Eq. 7) Adam iterations after Gauss-Newton"
+    )
+    min_inlier_ratio: float = _f(
+        0.2, low=0.0, high=1.0, doc="share of live depth pixels that must match the model"
+    )
+    max_condition: float = _f(
+        1e6, low=1.0, doc="largest / smallest eigenvalue of the 6x6 information, at most"
+    )
+    # --- render (and render-loss refinement) ---
     iterations: int = _f(40, low=1, high=10000)
     rotation_lr: float = _f(2e-3, low=0.0, high=1.0, doc="Adam step on the twist's rotation")
     translation_lr: float = _f(5e-3, low=0.0, high=1.0, doc="Adam step, metres")

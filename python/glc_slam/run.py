@@ -82,6 +82,8 @@ class _Progress:
     kept: list = field(default_factory=list)  # dataset positions that became trajectory frames
     skipped: list = field(default_factory=list)  # {"frame": position, "reason": text}
     rows: list = field(default_factory=list)  # per-frame timing rows
+    # frames whose tracking needed a retry or failed: {"frame", "status", "reason", ...}
+    tracking: list = field(default_factory=list)
     elapsed: float = 0.0
 
 
@@ -153,6 +155,8 @@ def run(
                     **result.timings,
                 }
             )
+            if result.tracking:
+                done.tracking.append({"frame": position, **result.tracking})
             if viewer is not None:
                 viewer.log_frame(frame, result, system)
         done.next_position = position + 1
@@ -187,6 +191,9 @@ def run(
         "device": str(system.device),
         "peak_host_memory_mib": resource.getrusage(resource.RUSAGE_SELF).ru_maxrss / 1024,
         "skipped_frames": done.skipped,
+        "tracking_method": config.tracking.method,
+        "tracking_issues": getattr(done, "tracking", []),
+        "frames_lost": sum(1 for t in getattr(done, "tracking", []) if t["status"] == "lost"),
         "loops": [dataclasses.asdict(loop) for loop in output.loops],
     }
     if system.device.type == "cuda":

@@ -47,6 +47,8 @@ class FrameResult:
     gaussians: int = 0
     skipped: str = ""  # why the frame was refused (then it is not in the trajectory)
     depth_fraction: float = 1.0  # share of pixels with a usable depth measurement
+    # tracking's quality when the frame was not simply tracked (TrackingResult.quality())
+    tracking: dict = field(default_factory=dict)
 
 
 @dataclass
@@ -132,6 +134,7 @@ class System:
             self.spill_dir = Path(spill_dir or tempfile.mkdtemp(prefix="glc_slam_submaps_"))
         self.generator = torch.Generator().manual_seed(config.seed)
         self.tracker = Tracker(config.tracking)
+        self._previous_frame = None  # (rgb, depth) of the last tracked frame, on the device
         self.submaps: list[Submap] = []
         self.keyframes: dict[int, Keyframe] = {}  # id -> Keyframe (every submap's)
         self.keyframe_submap: dict[int, int] = {}
@@ -194,6 +197,7 @@ class System:
         K = frame.intrinsics.K
         self.timestamps.append(frame.timestamp)
 
+        tracking_quality = {}
         if index == 0:
             # The dataset's frame (ground truth is not always exactly orthonormal: 7-Scenes'
             # KinectFusion poses are off by ~1e-4).
@@ -224,32 +228,45 @@ class System:
                 init,
                 np.linalg.inv(previous),
                 has_velocity=index >= 2,
+                previous_frame=getattr(self, "_previous_frame", None),
             )
             world_from_cam = np.linalg.inv(result.cam_from_world)
             loss, fallback = result.final_loss, result.fallback
-            if fallback:
+            if result.status != "tracked":
+                tracking_quality = result.quality()
                 log.warning(
-                    "frame %d: tracking loss %.3g is far above its running median; re-tracked "
-                    "with %d iterations from the constant-velocity and the previous pose",
+                    "frame %d: tracking %s (%s); pose from the %s attempt, %d iterations",
                     frame.index,
-                    result.initial_loss,
+                    result.status,
+                    result.reason,
+                    result.attempt,
                     result.iterations,
                 )
             timings["tracking"] = self._clock() - t
+        self._previous_frame = (rgb, depth)
 
         t = self._clock()
         is_keyframe = index == 0 or self._needs_keyframe(world_from_cam, K, depth)
         timings["keyframe_check"] = self._clock() - t
         if not is_keyframe:
             return self._record_non_keyframe(
-                index, world_from_cam, timings, start, usable, loss, fallback
+                index, world_from_cam, timings, start, usable, loss, fallback, tracking_quality
             )
         new_submap = index == 0 or self._exceeds_submap_motion(world_from_cam)
         self._insert_keyframe(index, world_from_cam, rgb, depth, K, new_submap, timings)
         self.records.append(_PoseRecord(self.last_keyframe, np.eye(4)))
         self.frames_since_keyframe = 0
         return self._result(
-            index, world_from_cam, True, new_submap, timings, start, usable, loss, fallback
+            index,
+            world_from_cam,
+            True,
+            new_submap,
+            timings,
+            start,
+            usable,
+            loss,
+            fallback,
+            tracking_quality,
         )
 
     def finish(self) -> SlamOutput:
@@ -309,7 +326,15 @@ class System:
         )
 
     def _record_non_keyframe(
-        self, index, world_from_cam, timings, start, usable, loss=float("nan"), fallback=False
+        self,
+        index,
+        world_from_cam,
+        timings,
+        start,
+        usable,
+        loss=float("nan"),
+        fallback=False,
+        tracking_quality=None,
     ) -> FrameResult:
         world_from_kf = self.keyframes[self.last_keyframe].world_from_cam
         self.records.append(
@@ -317,11 +342,30 @@ class System:
         )
         self.frames_since_keyframe += 1
         return self._result(
-            index, world_from_cam, False, False, timings, start, usable, loss, fallback
+            index,
+            world_from_cam,
+            False,
+            False,
+            timings,
+            start,
+            usable,
+            loss,
+            fallback,
+            tracking_quality,
         )
 
     def _result(
-        self, index, world_from_cam, is_keyframe, new_submap, timings, start, usable, loss, fallback
+        self,
+        index,
+        world_from_cam,
+        is_keyframe,
+        new_submap,
+        timings,
+        start,
+        usable,
+        loss,
+        fallback,
+        tracking_quality=None,
     ) -> FrameResult:
         timings["total"] = self._clock() - start
         active = self.active_submap
@@ -336,6 +380,7 @@ class System:
             fallback,
             active.count,
             depth_fraction=usable,
+            tracking=tracking_quality or {},
         )
 
     def _clock(self) -> float:

@@ -1,32 +1,46 @@
-"""Frame-to-model tracking (the paper's section IV-A, Eq. 6 and 7).
+"""Frame-to-model tracking: dense Gauss-Newton RGB-D alignment against the rendered map
+(the default, `tracking.method: gauss_newton`), or the paper's render-loss tracker
+(section IV-A, Eq. 6 and 7; `tracking.method: render`).
 
-The pose is initialised by constant velocity, cam_from_world_i = (cam_from_world_{i-1}
-world_from_cam_{i-2}) cam_from_world_{i-1} (Eq. 6 on SE(3)), then refined by optimising a
-twist xi applied on the left, cam_from_world = exp(xi) cam_from_world_init, with Adam (separate
-steps for rotation and translation) on
+Both start from the constant-velocity prediction, cam_from_world_i = (cam_from_world_{i-1}
+world_from_cam_{i-2}) cam_from_world_{i-1} (Eq. 6 on SE(3)).
+
+gauss_newton: the active submap is rendered once at the prediction (colour, depth, alpha) and
+the live frame is aligned to that view coarse to fine (glc_slam.align: point-to-plane ICP +
+photometric term, Huber IRLS, pyramid). Pixels where the map has no data (rendered alpha
+below map_min_alpha) are matched against the previous frame instead. With `rerender` the map
+is rendered again at the result and the finer levels are aligned once more (the map seen from
+the right place covers the view better); `refine_iterations` > 0 adds the paper's render-loss
+Adam steps from there. The frame is judged by the alignment's quality: the share of live depth
+pixels that matched the model (min_inlier_ratio), the conditioning of the 6x6 information
+(max_condition) and whether the finest level could be solved at all. A frame that fails is
+tracked again (1) from the previous pose (zero velocity), (2) frame to frame against the
+previous frame alone; the best attempt that passes is kept, and the outcome, with the reason,
+is in the result (status "tracked", "recovered" or "lost"). A lost frame keeps the best pose
+found, and says so.
+
+render: a twist xi applied on the left, cam_from_world = exp(xi) cam_from_world_init, is
+optimised with Adam (separate steps for rotation and translation) on
 
     L = sum M_inlier M_alpha (lambda_c |C_hat - C|_1 + (1 - lambda_c) |D_hat - D|_1) / (H W)
 
 against the active submap, where D_hat = depth / alpha, M_alpha = [alpha > alpha_threshold]
 and M_inlier = [|D_hat - D| < inlier_factor x median]: glc_slam.losses.tracking_loss, one
-fused core call (csrc/loss/). The lowest-loss pose of the run is returned. Losses stay on the
-device during the loop; the best is picked after it.
-
-Failure fallback: when the loss at the initial pose exceeds failure_ratio x the running
-median of past initial losses, the constant-velocity guess is deemed wrong; tracking then
-also starts from the previous pose (zero velocity), both runs get failure_extra_iterations x
-the iterations, and the zero-velocity result replaces the other only when its final loss is
-below 0.7 x the other's (the loss is a masked sum, so a pose that sees less of the map can
-score a little lower without being better). This is reported in the result.
+fused core call (csrc/loss/). The lowest-loss pose of the run is returned. Its failure
+fallback: when the loss at the initial pose exceeds failure_ratio x the running median of
+past initial losses, tracking also starts from the previous pose (zero velocity), both runs
+get failure_extra_iterations x the iterations, and the zero-velocity result replaces the other
+only when its final loss is below 0.7 x the other's.
 """
 
 from __future__ import annotations
 
-from dataclasses import dataclass
+from dataclasses import dataclass, field
 
 import numpy as np
 import torch
 
+from glc_slam.align import Alignment, AlignSettings, View, align
 from glc_slam.config import TrackingConfig
 from glc_slam.losses import tracking_loss
 from glc_slam.pose_optim import Adam, se3_exp, twist_gradient
@@ -36,10 +50,59 @@ from glc_slam.render import rasterize
 @dataclass
 class TrackingResult:
     cam_from_world: np.ndarray  # (4, 4) float64
-    initial_loss: float
+    initial_loss: float  # render: Eq. 7 at the start; gauss_newton: robust cost per residual
     final_loss: float
     iterations: int
-    fallback: bool
+    fallback: bool  # a retry was needed
+    status: str = "tracked"  # "tracked", "recovered" (by a retry) or "lost"
+    reason: str = ""  # why the first attempt failed ("" when it did not)
+    attempt: str = "map"  # which attempt gave the pose: map, previous_pose, frame_to_frame
+    inlier_ratio: float = float("nan")
+    condition: float = float("nan")
+    information: np.ndarray | None = None  # (6, 6) Gauss-Newton Hessian, (v, w) order
+    details: dict = field(default_factory=dict)
+
+    def quality(self) -> dict:
+        """What run.py writes into metrics.json for frames that were not simply tracked."""
+        return {
+            "status": self.status,
+            "reason": self.reason,
+            "attempt": self.attempt,
+            "inlier_ratio": round(float(self.inlier_ratio), 4),
+            "condition": float(self.condition),
+        }
+
+
+def align_settings(cfg: TrackingConfig, levels: int | None = None) -> AlignSettings:
+    """The aligner's plain settings from the tracking config; `levels` < align_levels runs
+    only the finest levels (the others get no iterations)."""
+    n = cfg.align_levels
+    active = n if levels is None else min(levels, n)
+    iterations = tuple(cfg.align_iterations if level < active else 0 for level in range(n))
+    return AlignSettings(
+        iterations=iterations,
+        photometric_weight=cfg.photometric_weight,
+        intensity_sigma=cfg.intensity_sigma,
+        depth_sigma_base=cfg.depth_sigma_base,
+        depth_sigma_quadratic=cfg.depth_sigma_quadratic,
+        huber_geometric=cfg.robust_threshold,
+        huber_photometric=cfg.robust_threshold,
+        max_distance=cfg.max_distance,
+        min_alpha=cfg.map_min_alpha,
+    )
+
+
+def alignment_failure(a: Alignment, cfg: TrackingConfig) -> str:
+    """Why an alignment does not count as tracked ("" when it does)."""
+    if a.failure:
+        return a.failure
+    if not np.isfinite(a.cam_from_world).all():
+        return "non-finite pose"
+    if a.inlier_ratio < cfg.min_inlier_ratio:
+        return f"inlier ratio {a.inlier_ratio:.2f} < {cfg.min_inlier_ratio:.2f}"
+    if not a.condition <= cfg.max_condition:
+        return f"ill-conditioned (condition {a.condition:.3g} > {cfg.max_condition:.3g})"
+    return ""
 
 
 class Tracker:
@@ -47,6 +110,7 @@ class Tracker:
         self.config = config
         self.history: list[float] = []
 
+    # --- the paper's render-loss tracker --------------------------------------------------
     def _optimise(self, submap, rgb, depth, K, init: np.ndarray, iterations: int):
         """init (4, 4) float64 cam_from_world. The twist, its exponential map, the gradient
         w.r.t. the twist and Adam are float64 NumPy on the host (glc_slam.pose_optim, closed
@@ -83,20 +147,8 @@ class Tracker:
         best = int(torch.argmin(torch.nan_to_num(losses, nan=float("inf"))))
         return se3_exp(twists[best]) @ init, float(losses[0]), float(losses[best])
 
-    def track(
-        self,
-        submap,
-        rgb,
-        depth,
-        K,
-        init_cam_from_world,
-        previous_cam_from_world,
-        has_velocity: bool = True,
-    ) -> TrackingResult:
-        """has_velocity=False (the first tracked frame: no motion history yet) gives the run
-        the fallback's iteration budget from the start."""
+    def _track_render(self, submap, rgb, depth, K, init, previous, has_velocity):
         cfg = self.config
-        init = np.asarray(init_cam_from_world, dtype=np.float64)
         iterations = (
             cfg.iterations if has_velocity else int(cfg.iterations * cfg.failure_extra_iterations)
         )
@@ -107,12 +159,119 @@ class Tracker:
         if median is not None and initial > cfg.failure_ratio * max(median, 1e-9):
             fallback = True
             iterations = int(cfg.iterations * cfg.failure_extra_iterations)
-            previous = np.asarray(previous_cam_from_world, dtype=np.float64)
             pose, _, final = self._optimise(submap, rgb, depth, K, init, iterations)
             still_pose, _, still_final = self._optimise(submap, rgb, depth, K, previous, iterations)
             if still_final < 0.7 * final:
                 pose, final = still_pose, still_final
-        return TrackingResult(orthonormalised(pose), initial, final, iterations, fallback)
+        return TrackingResult(
+            orthonormalised(pose),
+            initial,
+            final,
+            iterations,
+            fallback,
+            status="recovered" if fallback else "tracked",
+            reason="render loss far above its running median" if fallback else "",
+        )
+
+    # --- Gauss-Newton alignment -----------------------------------------------------------
+    def _map_view(self, submap, K, shape, cam_from_world: np.ndarray) -> View:
+        """The active submap rendered at cam_from_world: colour and depth divided by alpha
+        (what a surface there looks like), alpha kept for the coverage test."""
+        height, width = shape
+        device = K.device if isinstance(K, torch.Tensor) else None
+        gaussians = {k: v.detach() for k, v in submap.render_args().items()}
+        device = next(iter(gaussians.values())).device if device is None else device
+        pose = torch.tensor(cam_from_world, dtype=torch.float32, device=device)
+        with torch.no_grad():
+            out = rasterize(**gaussians, cam_from_world=pose, K=K, width=width, height=height)
+            alpha = out.alpha
+            safe = alpha.clamp(min=1e-6)
+            covered = alpha > 1e-3
+            rgb = torch.where(covered[..., None], out.color / safe[..., None], 0.0).clamp(0, 1)
+            depth = torch.where(covered, out.depth / safe, 0.0)
+        return View(rgb.contiguous(), depth.contiguous(), cam_from_world, alpha.contiguous())
+
+    def _align_to_map(self, submap, live, K, start, previous_view, settings):
+        refs = [self._map_view(submap, K, live.depth.shape, start)]
+        if previous_view is not None:
+            refs.append(previous_view)
+        return align(live, refs, _as_numpy(K), start, settings)
+
+    def _gauss_newton(self, submap, live, K, start, previous_view) -> Alignment:
+        cfg = self.config
+        result = self._align_to_map(submap, live, K, start, previous_view, align_settings(cfg))
+        if cfg.rerender and not result.failure:
+            again = self._align_to_map(
+                submap, live, K, result.cam_from_world, previous_view, align_settings(cfg, 2)
+            )
+            if not again.failure:
+                again.iterations += result.iterations
+                result = again
+        return result
+
+    def _track_gauss_newton(self, submap, rgb, depth, K, init, previous, previous_frame):
+        cfg = self.config
+        live = View(rgb, depth)
+        previous_view = None
+        if previous_frame is not None and cfg.use_previous_frame:
+            previous_view = View(previous_frame[0], previous_frame[1], previous)
+        attempts = [("map", self._gauss_newton(submap, live, K, init, previous_view))]
+        reason = alignment_failure(attempts[0][1], cfg)
+        if reason:
+            attempts.append(
+                ("previous_pose", self._gauss_newton(submap, live, K, previous, previous_view))
+            )
+            if previous_view is not None:
+                f2f = align(live, [previous_view], _as_numpy(K), init, align_settings(cfg))
+                attempts.append(("frame_to_frame", f2f))
+        passing = [(n, a) for n, a in attempts if not alignment_failure(a, cfg)]
+        pool = passing or attempts
+        name, best = max(pool, key=lambda item: (item[1].inlier_ratio, -item[1].mean_cost))
+        status = "tracked" if not reason else ("recovered" if passing else "lost")
+        pose = best.cam_from_world
+        iterations = sum(a.iterations for _, a in attempts)
+        if cfg.refine_iterations > 0 and status != "lost":
+            pose, _, _ = self._optimise(submap, rgb, depth, K, pose, cfg.refine_iterations)
+            iterations += cfg.refine_iterations
+        return TrackingResult(
+            orthonormalised(pose),
+            attempts[0][1].mean_cost,
+            best.mean_cost,
+            iterations,
+            bool(reason),
+            status=status,
+            reason=reason,
+            attempt=name,
+            inlier_ratio=best.inlier_ratio,
+            condition=best.condition,
+            information=best.information,
+            details={n: alignment_failure(a, cfg) or "ok" for n, a in attempts},
+        )
+
+    def track(
+        self,
+        submap,
+        rgb,  # (H, W, 3)
+        depth,  # (H, W)
+        K,  # (3, 3)
+        init_cam_from_world,  # (4, 4) the constant-velocity prediction
+        previous_cam_from_world,  # (4, 4) the previous frame's pose
+        has_velocity: bool = True,
+        previous_frame: tuple | None = None,  # (rgb (H, W, 3), depth (H, W)) of that frame
+    ) -> TrackingResult:
+        """has_velocity=False (the first tracked frame: no motion history yet) gives the
+        render tracker the fallback's iteration budget from the start."""
+        init = np.asarray(init_cam_from_world, dtype=np.float64)
+        previous = np.asarray(previous_cam_from_world, dtype=np.float64)
+        if self.config.method == "render":
+            return self._track_render(submap, rgb, depth, K, init, previous, has_velocity)
+        return self._track_gauss_newton(submap, rgb, depth, K, init, previous, previous_frame)
+
+
+def _as_numpy(K) -> np.ndarray:
+    if isinstance(K, torch.Tensor):
+        return K.detach().cpu().numpy().astype(np.float64)
+    return np.asarray(K, dtype=np.float64)
 
 
 def orthonormalised(T: np.ndarray) -> np.ndarray:

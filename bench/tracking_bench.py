@@ -1,0 +1,161 @@
+"""Tracking side by side: glc_slam's Gauss-Newton tracker, the paper's render tracker and
+Open3D's frame-to-frame hybrid RGB-D odometry on the same frames in one run. Prints, per
+sequence and method, the ATE RMSE (rigidly aligned), the per-frame relative pose error
+(median and mean translation in cm, rotation in degrees) and milliseconds of tracking per
+frame, as a Markdown table. Not a test.
+
+The two glc_slam methods run the whole System (the tracker needs the map that mapping
+builds); loop closure is off so that the numbers are the tracker's. Open3D (optional,
+`pip install open3d`, needs Debian's libusb-1.0-0) runs `compute_rgbd_odometry` with
+`RGBDOdometryJacobianFromHybridTerm` and default options, chained, as in
+../shared/data/README.md.
+
+    python bench/tracking_bench.py --device cuda --width 640 --height 480
+    python bench/tracking_bench.py --sequences 7scenes --methods gauss_newton open3d \
+        --set tracking.photometric_weight=0.5
+"""
+
+from __future__ import annotations
+
+import argparse
+import time
+from pathlib import Path
+
+import numpy as np
+import torch
+
+from glc_slam.config import SystemConfig
+from glc_slam.evaluation import ate_rmse
+from glc_slam.run import open_sequence
+from glc_slam.system import System
+
+CONFIGS = Path(__file__).resolve().parent.parent / "configs"
+SHARED = Path(__file__).resolve().parent.parent.parent / "shared" / "data"
+SEQUENCES = {
+    "7scenes": (CONFIGS / "sevenscenes/redkitchen.yaml", SHARED / "7scenes_redkitchen_150-199"),
+    "replica": (CONFIGS / "replica/room0.yaml", SHARED / "replica_room0_first20"),
+    "tum": (CONFIGS / "tum/fr1_desk.yaml", SHARED / "tum_fr3_teddy_0-199"),
+    "synthetic": (CONFIGS / "synthetic.yaml", None),
+}
+
+
+def relative_errors(est: np.ndarray, gt: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+    """Per consecutive pair: translation (m) and rotation (deg) of gt_rel^-1 est_rel."""
+    t_err, r_err = [], []
+    for i in range(1, len(est)):
+        e = np.linalg.inv(est[i - 1]) @ est[i]
+        g = np.linalg.inv(gt[i - 1]) @ gt[i]
+        d = np.linalg.inv(g) @ e
+        t_err.append(np.linalg.norm(d[:3, 3]))
+        cos = np.clip((np.trace(d[:3, :3]) - 1) / 2, -1.0, 1.0)
+        r_err.append(np.degrees(np.arccos(cos)))
+    return np.asarray(t_err), np.asarray(r_err)
+
+
+def run_glc(config: SystemConfig, method: str):
+    config = config.with_overrides([f"tracking.method={method}", "loop.enabled=false"])
+    sequence = open_sequence(config)
+    system = System(config)
+    frames, tracking_s = [], []
+    for position in range(len(sequence)):
+        frame = sequence[position]
+        result = system.process(frame)
+        if result.skipped:
+            continue
+        frames.append(position)
+        if "tracking" in result.timings:
+            tracking_s.append(result.timings["tracking"])
+    trajectory = system.finish().trajectory
+    lost = 0
+    return trajectory, frames, float(np.mean(tracking_s)) if tracking_s else 0.0, lost
+
+
+def run_open3d(config: SystemConfig):
+    import open3d as o3d
+
+    sequence = open_sequence(config)
+    frames, poses, seconds = [], [], []
+    previous = None
+    for position in range(len(sequence)):
+        frame = sequence[position]
+        k = frame.intrinsics
+        intrinsic = o3d.camera.PinholeCameraIntrinsic(k.width, k.height, k.fx, k.fy, k.cx, k.cy)
+        color = o3d.geometry.Image(np.ascontiguousarray((frame.rgb * 255).astype(np.uint8)))
+        depth = o3d.geometry.Image(np.ascontiguousarray(frame.depth.astype(np.float32)))
+        rgbd = o3d.geometry.RGBDImage.create_from_color_and_depth(
+            color, depth, depth_scale=1.0, depth_trunc=10.0, convert_rgb_to_intensity=True
+        )
+        if previous is None:
+            world_from_cam = frame.world_from_cam if frame.world_from_cam is not None else np.eye(4)
+        else:
+            start = time.perf_counter()
+            ok, prev_from_cur, _ = o3d.pipelines.odometry.compute_rgbd_odometry(
+                rgbd,
+                previous,
+                intrinsic,
+                np.eye(4),
+                o3d.pipelines.odometry.RGBDOdometryJacobianFromHybridTerm(),
+                o3d.pipelines.odometry.OdometryOption(),
+            )
+            seconds.append(time.perf_counter() - start)
+            world_from_cam = poses[-1] @ (prev_from_cur if ok else np.eye(4))
+        previous = rgbd
+        frames.append(position)
+        poses.append(world_from_cam)
+    return np.stack(poses), frames, float(np.mean(seconds)), 0
+
+
+def main() -> None:
+    parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    parser.add_argument("--device", default="auto", choices=("auto", "cpu", "cuda"))
+    parser.add_argument("--width", type=int, default=0, help="resize (0 = the config's)")
+    parser.add_argument("--height", type=int, default=0)
+    parser.add_argument("--sequences", nargs="*", default=["7scenes", "replica", "synthetic"])
+    parser.add_argument(
+        "--methods", nargs="*", default=["gauss_newton", "render", "open3d"],
+        choices=("gauss_newton", "render", "open3d"),
+    )
+    parser.add_argument("--set", nargs="*", default=[], help="section.key=value for glc_slam")
+    args = parser.parse_intermixed_args()
+    device = args.device
+    card = torch.cuda.get_device_name() if device != "cpu" and torch.cuda.is_available() else "CPU"
+    print(f"device: {card}")
+    print(
+        "| sequence | size | method | ATE cm | RPE t median cm | RPE t mean cm "
+        "| RPE rot median deg | tracking ms/frame |"
+    )
+    print("|---|---|---|---|---|---|---|---|")
+    for name in args.sequences:
+        config_path, data = SEQUENCES[name]
+        overrides = [f"device={device}", *args.set]
+        if data is not None:
+            if not data.is_dir():
+                print(f"| {name} | - | (no data at {data}) | | | | | |")
+                continue
+            overrides.append(f"data.path={data}")
+        if args.width and args.height:
+            overrides += [f"data.width={args.width}", f"data.height={args.height}"]
+        config = SystemConfig.from_yaml(config_path, overrides)
+        gt = open_sequence(config).ground_truth()
+        for method in args.methods:
+            if method == "open3d":
+                try:
+                    trajectory, frames, seconds, _ = run_open3d(config)
+                except ImportError as error:
+                    print(f"| {name} | | open3d | (not installed: {error}) | | | | |")
+                    continue
+            else:
+                trajectory, frames, seconds, _ = run_glc(config, method)
+            truth = gt[frames]
+            t_err, r_err = relative_errors(trajectory, truth)
+            size = f"{config.data.width}x{config.data.height}" if config.data.width else "native"
+            print(
+                f"| {name} | {size} | {method} | {100 * ate_rmse(trajectory, truth):.2f} "
+                f"| {100 * np.median(t_err):.2f} | {100 * np.mean(t_err):.2f} "
+                f"| {np.median(r_err):.3f} | {1000 * seconds:.1f} |",
+                flush=True,
+            )
+
+
+if __name__ == "__main__":
+    main()

@@ -1,0 +1,93 @@
+"""Tracking on top of the aligner (glc_slam.tracking): the Gauss-Newton tracker and the
+paper's render tracker through System, the quality signal and the fallback on a frame that
+cannot be tracked, and its record in metrics.json."""
+
+from __future__ import annotations
+
+import json
+
+import numpy as np
+
+from glc_slam import datasets
+from glc_slam.config import SystemConfig
+from glc_slam.frame import Frame
+from glc_slam.run import default_config_path, run
+from glc_slam.system import System
+
+
+def _config(*overrides):
+    return SystemConfig.from_yaml(
+        default_config_path(), ["loop.enabled=false", "device=cpu", *overrides]
+    )
+
+
+def _translation_errors(system, sequence):
+    est = system.trajectory()
+    gt = sequence.ground_truth()[: len(est)]
+    return np.linalg.norm(est[:, :3, 3] - gt[:, :3, 3], axis=1)
+
+
+def test_both_methods_track_the_first_synthetic_frames():
+    """Eight frames of the loop (10 cm, 4 degrees apart) at 96x72, against a map that is still
+    sparse: both trackers stay within centimetres of the truth (measured at frame 7: 3.6 cm
+    Gauss-Newton, 4.7 cm render, 2 CPU threads; a diverging tracker is off by decimetres
+    within a few frames) and neither needed a retry."""
+    sequence = datasets.Synthetic(width=96, height=72, num_frames=100, max_frames=8)
+    for method in ("gauss_newton", "render"):
+        system = System(_config(f"tracking.method={method}"))
+        results = [system.process(frame) for frame in sequence]
+        errors = _translation_errors(system, sequence)
+        print(method, np.round(errors * 100, 2))
+        assert errors.max() < 0.06
+        assert all(not r.tracking for r in results)  # no retry needed
+
+
+original_getitem = datasets.Synthetic.__getitem__
+
+
+def _foreign_frame(sequence, index):
+    """A frame at `index` whose images are from the opposite side of the room (the camera
+    turned by 180 degrees): nothing in the map matches it."""
+    frame = original_getitem(sequence, index)
+    turned = frame.world_from_cam.copy()
+    turn = np.eye(4)
+    turn[:3, :3] = [[-1, 0, 0], [0, 1, 0], [0, 0, -1]]
+    rgb, depth = sequence.render(turned @ turn)
+    return Frame(frame.index, frame.timestamp, rgb, depth, frame.intrinsics, frame.world_from_cam)
+
+
+def test_an_untrackable_frame_is_retried_and_reported_not_silently_accepted():
+    sequence = datasets.Synthetic(width=96, height=72, num_frames=100, max_frames=6)
+    system = System(_config())
+    results = [system.process(sequence[i]) for i in range(5)]
+    bad = system.process(_foreign_frame(sequence, 5))
+    print(bad.tracking)
+    assert all(not r.tracking for r in results)
+    assert bad.tracking["status"] in ("recovered", "lost")
+    assert "inlier ratio" in bad.tracking["reason"] or "residuals" in bad.tracking["reason"]
+    assert bad.tracking_fallback
+
+
+def test_tracking_issues_are_in_metrics_json(tmp_path, monkeypatch):
+    """run() lists the frames that needed a retry, with the reason."""
+    config = _config(
+        "data.synthetic_frames=100",
+        "data.max_frames=6",
+        "data.width=96",
+        "data.height=72",
+        "mapping.iterations=2",
+        "outputs.mesh_voxel_size=0",
+    )
+    original = datasets.Synthetic.__getitem__
+
+    def with_foreign(self, position):
+        return _foreign_frame(self, position) if position == 4 else original(self, position)
+
+    monkeypatch.setattr(datasets.Synthetic, "__getitem__", with_foreign)
+    metrics = run(config, tmp_path / "run", progress=None)
+    saved = json.loads((tmp_path / "run" / "metrics.json").read_text())
+    assert saved["tracking_method"] == "gauss_newton"
+    issues = saved["tracking_issues"]
+    assert [i["frame"] for i in issues] == [4], issues
+    assert issues[0]["status"] in ("recovered", "lost") and issues[0]["reason"]
+    assert metrics["frames_lost"] == sum(i["status"] == "lost" for i in issues)
