@@ -5,12 +5,17 @@ sequence and method, the ATE RMSE (rigidly aligned), the per-frame relative pose
 frame, as a Markdown table. Not a test.
 
 The two glc_slam methods run the whole System (the tracker needs the map that mapping
-builds); loop closure is off so that the numbers are the tracker's. Open3D (optional,
+builds); loop closure is off so that the numbers are the tracker's (--loop-closure keeps it
+on). "frame ms" is the whole System's time per frame (Open3D: its odometry call). Open3D (optional,
 `pip install open3d`, needs Debian's libusb-1.0-0) runs `compute_rgbd_odometry` with
 `RGBDOdometryJacobianFromHybridTerm` and default options, chained, as in
 ../shared/data/README.md.
 
     python bench/tracking_bench.py --device cuda --width 640 --height 480
+
+With --save DIR every run's trajectory, ground truth and timing go to DIR/*.npz, and
+`--report DIR` prints the table from them (for a GPU machine without evo: run there with
+--save, report here).
     python bench/tracking_bench.py --sequences 7scenes --methods gauss_newton open3d \
         --set tracking.photometric_weight=0.5
 """
@@ -25,16 +30,15 @@ import numpy as np
 import torch
 
 from glc_slam.config import SystemConfig
-from glc_slam.evaluation import ate_rmse
 from glc_slam.run import open_sequence
 from glc_slam.system import System
 
 CONFIGS = Path(__file__).resolve().parent.parent / "configs"
 SHARED = Path(__file__).resolve().parent.parent.parent / "shared" / "data"
-SEQUENCES = {
-    "7scenes": (CONFIGS / "sevenscenes/redkitchen.yaml", SHARED / "7scenes_redkitchen_150-199"),
-    "replica": (CONFIGS / "replica/room0.yaml", SHARED / "replica_room0_first20"),
-    "tum": (CONFIGS / "tum/fr1_desk.yaml", SHARED / "tum_fr3_teddy_0-199"),
+SEQUENCES = {  # config, folder under --data-root
+    "7scenes": (CONFIGS / "sevenscenes/redkitchen.yaml", "7scenes_redkitchen_150-199"),
+    "replica": (CONFIGS / "replica/room0.yaml", "replica_room0_first20"),
+    "tum": (CONFIGS / "tum/fr1_desk.yaml", "tum_fr3_teddy_0-199"),
     "synthetic": (CONFIGS / "synthetic.yaml", None),
 }
 
@@ -52,11 +56,13 @@ def relative_errors(est: np.ndarray, gt: np.ndarray) -> tuple[np.ndarray, np.nda
     return np.asarray(t_err), np.asarray(r_err)
 
 
-def run_glc(config: SystemConfig, method: str):
-    config = config.with_overrides([f"tracking.method={method}", "loop.enabled=false"])
+def run_glc(config: SystemConfig, method: str, loop_closure: bool):
+    config = config.with_overrides(
+        [f"tracking.method={method}", f"loop.enabled={str(loop_closure).lower()}"]
+    )
     sequence = open_sequence(config)
     system = System(config)
-    frames, tracking_s = [], []
+    frames, tracking_s, total_s = [], [], []
     for position in range(len(sequence)):
         frame = sequence[position]
         result = system.process(frame)
@@ -65,9 +71,9 @@ def run_glc(config: SystemConfig, method: str):
         frames.append(position)
         if "tracking" in result.timings:
             tracking_s.append(result.timings["tracking"])
+        total_s.append(result.timings.get("total", 0.0))
     trajectory = system.finish().trajectory
-    lost = 0
-    return trajectory, frames, float(np.mean(tracking_s)) if tracking_s else 0.0, lost
+    return trajectory, frames, float(np.mean(tracking_s)) if tracking_s else 0.0, np.mean(total_s)
 
 
 def run_open3d(config: SystemConfig):
@@ -102,7 +108,46 @@ def run_open3d(config: SystemConfig):
         previous = rgbd
         frames.append(position)
         poses.append(world_from_cam)
-    return np.stack(poses), frames, float(np.mean(seconds)), 0
+    return np.stack(poses), frames, float(np.mean(seconds)), float(np.mean(seconds))
+
+
+def print_header(card: str) -> None:
+    print(f"device: {card}")
+    print(
+        "| sequence | size | method | ATE cm | RPE t median cm | RPE t mean cm "
+        "| RPE rot median deg | tracking ms/frame | frame ms (fps) |"
+    )
+    print("|---|---|---|---|---|---|---|---|---|")
+
+
+def print_row(name, size, method, trajectory, truth, seconds, frame_seconds) -> None:
+    from glc_slam.evaluation import ate_rmse
+
+    t_err, r_err = relative_errors(trajectory, truth)
+    print(
+        f"| {name} | {size} | {method} | {100 * ate_rmse(trajectory, truth):.2f} "
+        f"| {100 * np.median(t_err):.2f} | {100 * np.mean(t_err):.2f} "
+        f"| {np.median(r_err):.3f} | {1000 * seconds:.1f} "
+        f"| {1000 * frame_seconds:.1f} ({1 / max(frame_seconds, 1e-9):.1f}) |",
+        flush=True,
+    )
+
+
+def report(folder: Path) -> None:
+    files = sorted(folder.glob("*.npz"))
+    card = str(np.load(files[0])["card"]) if files else "?"
+    print_header(card)
+    for path in files:
+        d = np.load(path)
+        print_row(
+            str(d["name"]),
+            str(d["size"]),
+            str(d["method"]),
+            d["trajectory"],
+            d["truth"],
+            float(d["seconds"]),
+            float(d["frame_seconds"]),
+        )
 
 
 def main() -> None:
@@ -110,23 +155,32 @@ def main() -> None:
     parser.add_argument("--device", default="auto", choices=("auto", "cpu", "cuda"))
     parser.add_argument("--width", type=int, default=0, help="resize (0 = the config's)")
     parser.add_argument("--height", type=int, default=0)
+    parser.add_argument("--data-root", type=Path, default=SHARED, help="the shared clips")
     parser.add_argument("--sequences", nargs="*", default=["7scenes", "replica", "synthetic"])
     parser.add_argument(
-        "--methods", nargs="*", default=["gauss_newton", "render", "open3d"],
+        "--methods",
+        nargs="*",
+        default=["gauss_newton", "render", "open3d"],
         choices=("gauss_newton", "render", "open3d"),
     )
+    parser.add_argument(
+        "--loop-closure", action="store_true", help="keep loop closure on (off by default)"
+    )
+    parser.add_argument("--save", type=Path, help="write each run to this folder (.npz)")
+    parser.add_argument("--report", type=Path, help="print the table of a --save folder")
     parser.add_argument("--set", nargs="*", default=[], help="section.key=value for glc_slam")
     args = parser.parse_intermixed_args()
+    if args.report:
+        report(args.report)
+        return
     device = args.device
     card = torch.cuda.get_device_name() if device != "cpu" and torch.cuda.is_available() else "CPU"
-    print(f"device: {card}")
-    print(
-        "| sequence | size | method | ATE cm | RPE t median cm | RPE t mean cm "
-        "| RPE rot median deg | tracking ms/frame |"
-    )
-    print("|---|---|---|---|---|---|---|---|")
+    print_header(card)
+    if args.save:
+        args.save.mkdir(parents=True, exist_ok=True)
     for name in args.sequences:
-        config_path, data = SEQUENCES[name]
+        config_path, folder = SEQUENCES[name]
+        data = None if folder is None else args.data_root / folder
         overrides = [f"device={device}", *args.set]
         if data is not None:
             if not data.is_dir():
@@ -140,21 +194,32 @@ def main() -> None:
         for method in args.methods:
             if method == "open3d":
                 try:
-                    trajectory, frames, seconds, _ = run_open3d(config)
+                    trajectory, frames, seconds, frame_seconds = run_open3d(config)
                 except ImportError as error:
                     print(f"| {name} | | open3d | (not installed: {error}) | | | | |")
                     continue
             else:
-                trajectory, frames, seconds, _ = run_glc(config, method)
+                trajectory, frames, seconds, frame_seconds = run_glc(
+                    config, method, args.loop_closure
+                )
             truth = gt[frames]
-            t_err, r_err = relative_errors(trajectory, truth)
             size = f"{config.data.width}x{config.data.height}" if config.data.width else "native"
-            print(
-                f"| {name} | {size} | {method} | {100 * ate_rmse(trajectory, truth):.2f} "
-                f"| {100 * np.median(t_err):.2f} | {100 * np.mean(t_err):.2f} "
-                f"| {np.median(r_err):.3f} | {1000 * seconds:.1f} |",
-                flush=True,
-            )
+            if args.save:
+                np.savez(
+                    args.save / f"{name}_{method}.npz",
+                    name=name,
+                    size=size,
+                    method=method,
+                    trajectory=trajectory,
+                    truth=truth,
+                    seconds=seconds,
+                    frame_seconds=frame_seconds,
+                    card=card,
+                )
+            try:
+                print_row(name, size, method, trajectory, truth, seconds, frame_seconds)
+            except ImportError as error:  # no evo here: report elsewhere from --save
+                print(f"| {name} | {size} | {method} | (no evo: {error}) | | | | |", flush=True)
 
 
 if __name__ == "__main__":

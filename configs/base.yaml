@@ -6,6 +6,15 @@ device: auto
 seed: 0
 output: out
 tracking:
+  # Gauss-Newton RGB-D alignment to the rendered map (DESIGN.md section 11); the photometric
+  # weight 0.3 measured best of 0.1 / 0.3 / 1 / 3 on the 7-Scenes clip and the synthetic loop
+  # (BENCHMARKS.md). `method: render` is the paper's tracker (the keys below `iterations`).
+  method: gauss_newton
+  align_levels: 3
+  align_iterations: 10
+  photometric_weight: 0.3
+  rerender: true
+  use_previous_frame: true
   iterations: 60
   rotation_lr: 0.002
   translation_lr: 0.01

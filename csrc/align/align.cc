@@ -52,8 +52,8 @@ bool IsRigid(const std::array<double, 16>& a) {
 }
 
 void CheckImage(const AlignImage& image, const char* what, int level, bool reference) {
-  GLC_CHECK_ARG(image.intensity != nullptr && image.depth != nullptr, "align: level ", level,
-                " ", what, " needs intensity and depth");
+  GLC_CHECK_ARG(image.intensity != nullptr && image.depth != nullptr, "align: level ", level, " ",
+                what, " needs intensity and depth");
   if (reference)
     GLC_CHECK_ARG(image.grad_x != nullptr && image.grad_y != nullptr, "align: level ", level, " ",
                   what, " needs grad_x and grad_y");
@@ -68,16 +68,16 @@ void ValidateAlignProblem(const AlignProblem& problem) {
   for (size_t l = 0; l < problem.levels.size(); ++l) {
     const AlignLevel& level = problem.levels[l];
     const LevelCamera& c = level.camera;
-    GLC_CHECK_ARG(c.width >= 3 && c.height >= 3, "align: level ", l, " is ", c.width, "x",
-                  c.height, "; at least 3x3 is needed");
+    GLC_CHECK_ARG(c.width >= 3 && c.height >= 3, "align: level ", l, " is ", c.width, "x", c.height,
+                  "; at least 3x3 is needed");
     GLC_CHECK_ARG(std::isfinite(c.fx) && std::isfinite(c.fy) && c.fx > 0 && c.fy > 0 &&
                       std::isfinite(c.cx) && std::isfinite(c.cy),
                   "align: level ", l, " intrinsics must be finite with fx, fy > 0");
     GLC_CHECK_ARG(level.iterations >= 0, "align: level ", l, " iterations must be >= 0");
     CheckImage(level.live, "live", static_cast<int>(l), false);
     for (int r = 0; r < problem.num_references; ++r)
-      CheckImage(level.references[r], r == 0 ? "reference 0" : "reference 1",
-                 static_cast<int>(l), true);
+      CheckImage(level.references[r], r == 0 ? "reference 0" : "reference 1", static_cast<int>(l),
+                 true);
   }
   GLC_CHECK_ARG(IsRigid(problem.init_cam_from_world),
                 "align: init_cam_from_world is not a rigid transform");
@@ -168,9 +168,8 @@ AlignResult SolveAlignment(const AlignProblem& problem, const Evaluator& evaluat
         break;
       }
       const double t_norm = delta.head<3>().norm(), r_norm = delta.tail<3>().norm();
-      const double shrink =
-          std::min({1.0, s.max_translation_step / std::max(t_norm, 1e-300),
-                    s.max_rotation_step / std::max(r_norm, 1e-300)});
+      const double shrink = std::min({1.0, s.max_translation_step / std::max(t_norm, 1e-300),
+                                      s.max_rotation_step / std::max(r_norm, 1e-300)});
       delta *= shrink;
       std::array<double, 6> twist;
       for (int k = 0; k < 6; ++k) twist[k] = delta[k];

@@ -22,13 +22,13 @@ inline constexpr int kMaxReferences = 2;
 // One pyramid level: the live frame and the references at the same size and intrinsics.
 struct AlignLevel {
   LevelCamera camera;
-  AlignImage live;                                  // intensity, depth
+  AlignImage live;                                    // intensity, depth
   std::array<AlignImage, kMaxReferences> references;  // intensity, depth, grad_x, grad_y, alpha?
-  int iterations = 0;                               // Gauss-Newton steps at most
+  int iterations = 0;                                 // Gauss-Newton steps at most
 };
 
 struct SolverSettings {
-  double damping = 1e-4;            // mu of (H + mu diag(H)) delta = -g
+  double damping = 1e-4;               // mu of (H + mu diag(H)) delta = -g
   double min_translation_step = 1e-5;  // metres: below (and rotation below): converged
   double min_rotation_step = 1e-5;     // radians
   double max_translation_step = 0.2;   // metres per step; longer steps are scaled down
@@ -74,8 +74,8 @@ std::array<RigidTransform<float>, kMaxReferences> RefFromLive(const AlignProblem
 std::array<double, 16> Se3Exp(const std::array<double, 6>& twist);
 
 // The sums of align_impl.h on one level at one live pose (written to sums, kSumCount).
-using Evaluator = std::function<void(int level, const std::array<double, 16>& cam_from_world,
-                                     double* sums)>;
+using Evaluator =
+    std::function<void(int level, const std::array<double, 16>& cam_from_world, double* sums)>;
 
 // The Gauss-Newton loop over the levels with a backend's evaluator.
 AlignResult SolveAlignment(const AlignProblem& problem, const Evaluator& evaluate);

@@ -93,16 +93,16 @@ struct LevelCamera {
 
 // Set from glc_slam's TrackingConfig (no defaults that matter here, so there is one source).
 struct AlignParams {
-  float photometric_weight = 1.0f;  // lambda of the intensity term
-  float intensity_sigma = 0.02f;    // sigma_I, intensity units
-  float depth_sigma_base = 0.0012f; // sigma_0, metres
+  float photometric_weight = 1.0f;        // lambda of the intensity term
+  float intensity_sigma = 0.02f;          // sigma_I, intensity units
+  float depth_sigma_base = 0.0012f;       // sigma_0, metres
   float depth_sigma_quadratic = 0.0019f;  // sigma_2, metres per m^2
-  float huber_geometric = 3.0f;    // k on e_g
-  float huber_photometric = 3.0f;  // k on e_p
-  float max_distance = 0.1f;       // |q - s| above: not the same surface (metres)
-  float min_alpha = 0.9f;          // rendered alpha below: not covered by the map
-  float max_depth = 10.0f;         // live depth above: ignored (metres)
-  float depth_jump = 0.1f;         // neighbours further apart (metres): no normal
+  float huber_geometric = 3.0f;           // k on e_g
+  float huber_photometric = 3.0f;         // k on e_p
+  float max_distance = 0.1f;              // |q - s| above: not the same surface (metres)
+  float min_alpha = 0.9f;                 // rendered alpha below: not covered by the map
+  float max_depth = 10.0f;                // live depth above: ignored (metres)
+  float depth_jump = 0.1f;                // neighbours further apart (metres): no normal
 };
 
 // The per-pixel sums of one evaluation, summed over pixels. 32 numbers so that a CUDA block
@@ -350,9 +350,9 @@ GLC_HOST_DEVICE void AddResidual(const Residual<T>& res, Acc* sums) {
 // The whole contribution of live pixel `pixel`: against the first reference that covers it.
 template <typename T, typename Acc>
 GLC_HOST_DEVICE void AccumulatePixel(const LevelCamera& cam, const AlignImage& live,
-                                     const AlignImage* refs,
-                                     const RigidTransform<T>* ref_from_live, int num_refs,
-                                     int64_t pixel, const AlignParams& params, Acc* sums) {
+                                     const AlignImage* refs, const RigidTransform<T>* ref_from_live,
+                                     int num_refs, int64_t pixel, const AlignParams& params,
+                                     Acc* sums) {
   T p[3], i_live;
   if (!LivePoint(cam, live, pixel, params, p, &i_live)) return;
   sums[kLivePixels] += Acc(1);

@@ -22,8 +22,8 @@ void BindAlignCuda(py::module_& m) {
       "align_cuda",
       [](const std::vector<AlignLevelSpec>& levels,
          const std::vector<std::array<double, 16>>& references, const std::array<double, 16>& init,
-         const align::AlignParams& params, const align::SolverSettings& solver,
-         uintptr_t workspace, uintptr_t stream) {
+         const align::AlignParams& params, const align::SolverSettings& solver, uintptr_t workspace,
+         uintptr_t stream) {
         return align::cuda::AlignCuda(AlignProblemFrom(levels, references, init, params, solver),
                                       reinterpret_cast<void*>(workspace), stream);
       },

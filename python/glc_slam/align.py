@@ -47,7 +47,7 @@ class AlignSettings:
     """Plain settings (glc_slam.tracking fills them from TrackingConfig)."""
 
     iterations: tuple = (6, 8, 10)  # Gauss-Newton steps per level, finest first
-    photometric_weight: float = 1.0
+    photometric_weight: float = 0.3
     intensity_sigma: float = 0.02
     depth_sigma_base: float = 0.0012  # metres (Kinect axial noise at 0.4 m)
     depth_sigma_quadratic: float = 0.0019  # metres per m^2
@@ -111,9 +111,10 @@ def _half_depth(depth: torch.Tensor, depth_jump: float) -> torch.Tensor:  # (H, 
 
 def _gradients(plane: torch.Tensor) -> tuple[torch.Tensor, torch.Tensor]:
     """Sobel / 8: dI/dx and dI/dy per pixel, replicated borders."""
-    kernel_x = torch.tensor(
-        [[-1.0, 0.0, 1.0], [-2.0, 0.0, 2.0], [-1.0, 0.0, 1.0]], device=plane.device
-    ) / 8.0
+    kernel_x = (
+        torch.tensor([[-1.0, 0.0, 1.0], [-2.0, 0.0, 2.0], [-1.0, 0.0, 1.0]], device=plane.device)
+        / 8.0
+    )
     kernels = torch.stack([kernel_x, kernel_x.T])[:, None]  # (2, 1, 3, 3)
     padded = F.pad(plane[None, None], (1, 1, 1, 1), mode="replicate")
     grads = F.conv2d(padded, kernels)[0]
@@ -159,20 +160,26 @@ def _check_view(name: str, view: View, shape: tuple, device: torch.device, refer
     if not isinstance(view.rgb, torch.Tensor) or not isinstance(view.depth, torch.Tensor):
         raise TypeError(f"align: {name} rgb and depth must be torch tensors")
     if tuple(view.rgb.shape) != shape + (3,):
-        raise ValueError(f"align: {name} rgb must have shape {shape + (3,)}, got "
-                         f"{tuple(view.rgb.shape)}")
+        raise ValueError(
+            f"align: {name} rgb must have shape {shape + (3,)}, got {tuple(view.rgb.shape)}"
+        )
     if tuple(view.depth.shape) != shape:
-        raise ValueError(f"align: {name} depth must have shape {shape}, got "
-                         f"{tuple(view.depth.shape)}")
+        raise ValueError(
+            f"align: {name} depth must have shape {shape}, got {tuple(view.depth.shape)}"
+        )
     if view.alpha is not None and tuple(view.alpha.shape) != shape:
-        raise ValueError(f"align: {name} alpha must have shape {shape}, got "
-                         f"{tuple(view.alpha.shape)}")
+        raise ValueError(
+            f"align: {name} alpha must have shape {shape}, got {tuple(view.alpha.shape)}"
+        )
     for tensor in (view.rgb, view.depth, view.alpha):
         if tensor is not None and tensor.device != device:
             raise ValueError(f"align: {name} is on {tensor.device}, the live frame on {device}")
     if reference:
-        pose = np.asarray(view.cam_from_world, dtype=np.float64) if view.cam_from_world is not \
-            None else None
+        pose = (
+            np.asarray(view.cam_from_world, dtype=np.float64)
+            if view.cam_from_world is not None
+            else None
+        )
         if pose is None or pose.shape != (4, 4) or not np.isfinite(pose).all():
             raise ValueError(f"align: {name} needs a finite (4, 4) cam_from_world")
 
@@ -187,8 +194,15 @@ def _pose_list(pose) -> list:
 def _core_params(s: AlignSettings):
     params = _core.AlignParams()
     for name in (
-        "photometric_weight", "intensity_sigma", "depth_sigma_base", "depth_sigma_quadratic",
-        "huber_geometric", "huber_photometric", "max_distance", "min_alpha", "max_depth",
+        "photometric_weight",
+        "intensity_sigma",
+        "depth_sigma_base",
+        "depth_sigma_quadratic",
+        "huber_geometric",
+        "huber_photometric",
+        "max_distance",
+        "min_alpha",
+        "max_depth",
         "depth_jump",
     ):
         setattr(params, name, float(getattr(s, name)))

@@ -51,7 +51,7 @@ class TrackingConfig:
     # --- gauss_newton ---
     align_levels: int = _f(3, low=1, high=6, doc="pyramid levels")
     align_iterations: int = _f(10, low=1, high=200, doc="Gauss-Newton steps per level, at most")
-    photometric_weight: float = _f(1.0, low=0.0, doc="weight of the intensity term")
+    photometric_weight: float = _f(0.3, low=0.0, doc="weight of the intensity term")
     intensity_sigma: float = _f(0.02, low=1e-6, high=1.0, doc="intensity noise, [0, 1] units")
     depth_sigma_base: float = _f(0.0012, low=1e-6, doc="depth noise at 0.4 m, metres")
     depth_sigma_quadratic: float = _f(0.0019, low=0.0, doc="depth noise growth, m per m^2")

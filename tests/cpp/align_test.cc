@@ -1,6 +1,8 @@
 // The dense RGB-D aligner's math (align_impl.h): residual Jacobians against central
 // differences in double, the exponential map, Huber, the normal of a plane, the solver on a
 // case with a closed-form answer, and argument checks.
+#include "align/align.h"
+
 #include <gtest/gtest.h>
 
 #include <Eigen/Core>
@@ -8,8 +10,6 @@
 #include <cmath>
 #include <stdexcept>
 #include <vector>
-
-#include "align/align.h"
 
 namespace glc::align {
 namespace {
@@ -35,7 +35,7 @@ LevelCamera Camera() {
 struct PlaneReference {
   std::vector<float> depth, intensity, grad_x, grad_y;
   Eigen::Vector3d normal = Eigen::Vector3d(0.2, -0.1, -1.0).normalized();
-  double offset = -2.0;  // n . X = offset
+  double offset = -2.0;                              // n . X = offset
   double ix = 1.0 / 256, iy = -1.0 / 512, i0 = 0.5;  // exact in float
 
   PlaneReference() {
@@ -113,10 +113,10 @@ TEST(AlignMath, ResidualJacobiansMatchCentralDifferences) {
       const Matrix4 plus = ToMatrix(Se3Exp(step)) * x;
       step[k] = -eps;
       const Matrix4 minus = ToMatrix(Se3Exp(step)) * x;
-      const auto rp = PixelAgainstReference<double>(cam, ref, RefFromLiveDouble(plus), p, i_live,
-                                                    params);
-      const auto rm = PixelAgainstReference<double>(cam, ref, RefFromLiveDouble(minus), p,
-                                                    i_live, params);
+      const auto rp =
+          PixelAgainstReference<double>(cam, ref, RefFromLiveDouble(plus), p, i_live, params);
+      const auto rm =
+          PixelAgainstReference<double>(cam, ref, RefFromLiveDouble(minus), p, i_live, params);
       const double dg = (rp.geometric.r - rm.geometric.r) / (2 * eps);
       const double dp = (rp.photometric.r - rm.photometric.r) / (2 * eps);
       EXPECT_NEAR(at.geometric.jacobian[k], dg, 1e-6 * (1 + std::abs(dg))) << "twist " << k;

@@ -9,9 +9,9 @@ from __future__ import annotations
 import numpy as np
 import pytest
 import torch
-from conftest import SHARED_DATA
 from scipy.spatial.transform import Rotation
 
+from conftest import SHARED_DATA
 from glc_slam.align import AlignSettings, View, align, evaluate
 from glc_slam.datasets.synthetic import Synthetic
 
@@ -111,8 +111,10 @@ def _warp(rgb, depth, K, live_from_ref):
     v, u = np.mgrid[0:h, 0:w]
     z = depth.reshape(-1)
     valid = z > 0
-    rays = np.stack([(u.reshape(-1) - K[0, 2]) / K[0, 0], (v.reshape(-1) - K[1, 2]) / K[1, 1],
-                     np.ones(h * w)], -1)
+    rays = np.stack(
+        [(u.reshape(-1) - K[0, 2]) / K[0, 0], (v.reshape(-1) - K[1, 2]) / K[1, 1], np.ones(h * w)],
+        -1,
+    )
     points = rays[valid] * z[valid, None]
     q = points @ live_from_ref[:3, :3].T + live_from_ref[:3, 3]
     x = np.round(K[0, 0] * q[:, 0] / q[:, 2] + K[0, 2]).astype(int)

@@ -7,10 +7,10 @@ from __future__ import annotations
 import numpy as np
 import pytest
 import torch
-from test_align import offset, pose_error
 
 from glc_slam.align import AlignSettings, View, align, evaluate
 from glc_slam.datasets.synthetic import Synthetic
+from test_align import offset, pose_error
 
 pytestmark = pytest.mark.cuda
 
@@ -21,15 +21,21 @@ def pair():
     rng = np.random.default_rng(3)
     world_from_ref = seq.trajectory[30]
     world_from_live = world_from_ref @ offset([0.03, 0.02, -0.03], 4.0)
-    return seq.intrinsics.K, world_from_ref, world_from_live, seq.render(world_from_ref, rng), \
-        seq.render(world_from_live, rng)
+    return (
+        seq.intrinsics.K,
+        world_from_ref,
+        world_from_live,
+        seq.render(world_from_ref, rng),
+        seq.render(world_from_live, rng),
+    )
 
 
 def _views(pair, device, alpha=None):
     K, world_from_ref, _, (rgb_r, d_r), (rgb_l, d_l) = pair
     t = lambda a: torch.from_numpy(a).to(device)  # noqa: E731
-    ref = View(t(rgb_r), t(d_r), np.linalg.inv(world_from_ref),
-               None if alpha is None else alpha.to(device))
+    ref = View(
+        t(rgb_r), t(d_r), np.linalg.inv(world_from_ref), None if alpha is None else alpha.to(device)
+    )
     return ref, View(t(rgb_l), t(d_l))
 
 
@@ -81,6 +87,7 @@ def test_cuda_geometry_only(pair):
     out = {}
     for device in ("cpu", "cuda"):
         ref, live = _views(pair, device)
-        out[device] = align(live, [ref], K, np.linalg.inv(world_from_ref),
-                            AlignSettings(photometric_weight=0.0))
+        out[device] = align(
+            live, [ref], K, np.linalg.inv(world_from_ref), AlignSettings(photometric_weight=0.0)
+        )
     assert np.abs(out["cpu"].cam_from_world - out["cuda"].cam_from_world).max() < 1e-5

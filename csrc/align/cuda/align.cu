@@ -92,8 +92,8 @@ void EvaluateCuda(const AlignProblem& problem, int level, const std::array<doubl
   CheckCuda(cudaGetLastError(), "align evaluate");
   SumBlocksKernel<<<1, kSumCount, 0, stream>>>(block_sums, blocks, device_sums);
   CheckCuda(cudaGetLastError(), "align block sums");
-  CheckCuda(cudaMemcpyAsync(sums, device_sums, sizeof(double) * kSumCount,
-                            cudaMemcpyDeviceToHost, stream),
+  CheckCuda(cudaMemcpyAsync(sums, device_sums, sizeof(double) * kSumCount, cudaMemcpyDeviceToHost,
+                            stream),
             "align read-back");
   CheckCuda(cudaStreamSynchronize(stream), "align synchronise");
 }
