@@ -194,6 +194,7 @@ AlignResult SolveAlignment(const AlignProblem& problem, const Evaluator& evaluat
   result.photometric_residuals = static_cast<int64_t>(sums[kPhotometricCount]);
   result.live_pixels = static_cast<int64_t>(sums[kLivePixels]);
   result.secondary_pixels = static_cast<int64_t>(sums[kSecondaryPixels]);
+  result.geometric_inliers = static_cast<int64_t>(sums[kGeometricInliers]);
   const Eigen::SelfAdjointEigenSolver<Matrix6> eigen(h, Eigen::EigenvaluesOnly);
   const double lo = eigen.eigenvalues()(0), hi = eigen.eigenvalues()(5);
   result.min_eigenvalue = lo;

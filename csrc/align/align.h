@@ -1,9 +1,9 @@
 // Public API of the dense RGB-D aligner (the model: align_impl.h): Gauss-Newton over an image
 // pyramid, coarse to fine, of the live frame against one or two reference views.
 //
-// The solver loop (align.cc) is shared by both backends; a backend only evaluates the 32 sums
-// of align_impl.h at a pose. On the GPU that is two kernels and one 256-byte read-back per
-// iteration; the 6x6 solve runs on the host in double.
+// The solver loop (align.cc) is shared by both backends; a backend only evaluates the sums
+// of align_impl.h (kSumCount numbers) at a pose. On the GPU that is two kernels and one
+// 264-byte read-back per iteration; the 6x6 solve runs on the host in double.
 #pragma once
 
 #include <array>
@@ -56,6 +56,7 @@ struct AlignResult {
   int64_t photometric_residuals = 0;
   int64_t live_pixels = 0;
   int64_t secondary_pixels = 0;
+  int64_t geometric_inliers = 0;  // ICP residuals within the Huber threshold
   double condition = 0.0;       // largest / smallest eigenvalue of H (inf when singular)
   double min_eigenvalue = 0.0;  // of H
   int iterations = 0;           // steps taken over all levels

@@ -105,10 +105,8 @@ struct AlignParams {
   float depth_jump = 0.1f;                // neighbours further apart (metres): no normal
 };
 
-// The per-pixel sums of one evaluation, summed over pixels. 32 numbers so that a CUDA block
-// reduces them with one value per lane.
+// The per-pixel sums of one evaluation, summed over pixels.
 inline constexpr int kHessianEntries = 21;  // upper triangle of the 6x6, row by row
-inline constexpr int kSumCount = 32;
 enum SumIndex : int {
   kGradient = kHessianEntries,  // 6 entries of g
   kCost = kGradient + 6,        // sum lambda rho(e)
@@ -116,6 +114,8 @@ enum SumIndex : int {
   kPhotometricCount,            // intensity residuals used
   kLivePixels,                  // live pixels with a usable depth
   kSecondaryPixels,             // live pixels matched against the second reference
+  kGeometricInliers,            // ICP residuals within the Huber threshold (|e_g| <= k)
+  kSumCount,
 };
 
 // ref_from_live (R row-major, t) as float numbers: what a kernel receives per reference.
@@ -362,7 +362,11 @@ GLC_HOST_DEVICE void AccumulatePixel(const LevelCamera& cam, const AlignImage& l
     if (!res.covered) continue;
     AddResidual(res.geometric, sums);
     AddResidual(res.photometric, sums);
-    if (res.geometric.valid) sums[kGeometricCount] += Acc(1);
+    if (res.geometric.valid) {
+      sums[kGeometricCount] += Acc(1);
+      const T e = res.geometric.r / res.geometric.sigma;
+      if (AbsValue(e) <= res.geometric.huber) sums[kGeometricInliers] += Acc(1);
+    }
     if (res.photometric.valid) sums[kPhotometricCount] += Acc(1);
     if (r > 0) sums[kSecondaryPixels] += Acc(1);
     return;

@@ -91,6 +91,7 @@ void BindAlign(py::module_& m) {
       .def_readonly("photometric_residuals", &align::AlignResult::photometric_residuals)
       .def_readonly("live_pixels", &align::AlignResult::live_pixels)
       .def_readonly("secondary_pixels", &align::AlignResult::secondary_pixels)
+      .def_readonly("geometric_inliers", &align::AlignResult::geometric_inliers)
       .def_readonly("condition", &align::AlignResult::condition)
       .def_readonly("min_eigenvalue", &align::AlignResult::min_eigenvalue)
       .def_readonly("iterations", &align::AlignResult::iterations)
@@ -125,7 +126,7 @@ void BindAlign(py::module_& m) {
         align::EvaluateCpu(problem, level, x, sums.data(), num_threads);
         return sums;
       },
-      "The 32 sums of align_impl.h on one level at the live cam_from_world x.",
+      "The sums of align_impl.h (SumIndex order) on one level at the live cam_from_world x.",
       py::call_guard<py::gil_scoped_release>());
 }
 

@@ -15,7 +15,7 @@ previous frame, in tracking), so that surfaces entering at the border still hold
 The pyramid is built here with torch (2x2 block averages; depth averaged only over the
 measurements within `depth_jump` of the block's nearest one, so that foreground and
 background are never mixed; Sobel gradients). Each Gauss-Newton step is one core evaluation:
-on the GPU two kernels and one 256-byte read-back, the 6x6 solve on the host.
+on the GPU two kernels and one small read-back, the 6x6 solve on the host.
 """
 
 from __future__ import annotations
@@ -72,6 +72,7 @@ class Alignment:
     photometric_residuals: int
     live_pixels: int  # live pixels with depth on the finest level
     secondary_pixels: int  # matched against the second reference
+    geometric_inliers: int  # ICP residuals within the Huber threshold
     condition: float  # largest / smallest eigenvalue of the information (inf: singular)
     min_eigenvalue: float
     iterations: int
@@ -81,8 +82,9 @@ class Alignment:
 
     @property
     def inlier_ratio(self) -> float:
-        """Share of the live pixels with depth that gave an ICP residual."""
-        return self.geometric_residuals / max(self.live_pixels, 1)
+        """Share of the live pixels with depth whose ICP residual is within the robust
+        threshold (robust_threshold x the depth noise at that depth)."""
+        return self.geometric_inliers / max(self.live_pixels, 1)
 
     @property
     def mean_cost(self) -> float:
@@ -276,6 +278,7 @@ def align(
         photometric_residuals=raw.photometric_residuals,
         live_pixels=raw.live_pixels,
         secondary_pixels=raw.secondary_pixels,
+        geometric_inliers=raw.geometric_inliers,
         condition=raw.condition,
         min_eigenvalue=raw.min_eigenvalue,
         iterations=raw.iterations,
@@ -292,7 +295,7 @@ def evaluate(
     level: int = 0,
     settings: AlignSettings | None = None,
 ) -> np.ndarray:
-    """The 32 sums of align_impl.h (H's upper triangle, g, cost, counts) at one pose on one
+    """The sums of align_impl.h (H's upper triangle, g, cost, counts) at one pose on one
     level: for tests and diagnostics."""
     settings = settings or AlignSettings()
     specs, _keep, poses = prepare(live, references, K, settings)

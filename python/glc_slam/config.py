@@ -73,6 +73,13 @@ class TrackingConfig:
     max_condition: float = _f(
         1e6, low=1.0, doc="largest / smallest eigenvalue of the 6x6 information, at most"
     )
+    max_correction: float = _f(
+        0.3, low=0.0, doc="metres the aligner may move the pose from its start, at most"
+    )
+    max_correction_deg: float = _f(30.0, low=0.0, high=180.0, doc="degrees, likewise")
+    max_cost_ratio: float = _f(
+        2.5, low=1.0, doc="robust cost per residual above this x its running median: failed"
+    )
     # --- render (and render-loss refinement) ---
     iterations: int = _f(40, low=1, high=10000)
     rotation_lr: float = _f(2e-3, low=0.0, high=1.0, doc="Adam step on the twist's rotation")

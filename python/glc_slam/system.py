@@ -134,7 +134,7 @@ class System:
             self.spill_dir = Path(spill_dir or tempfile.mkdtemp(prefix="glc_slam_submaps_"))
         self.generator = torch.Generator().manual_seed(config.seed)
         self.tracker = Tracker(config.tracking)
-        self._previous_frame = None  # (rgb, depth) of the last tracked frame, on the device
+        self._previous_frame = None  # (rgb, depth, cam_from_world) of the last tracked frame
         self.submaps: list[Submap] = []
         self.keyframes: dict[int, Keyframe] = {}  # id -> Keyframe (every submap's)
         self.keyframe_submap: dict[int, int] = {}
@@ -243,7 +243,9 @@ class System:
                     result.iterations,
                 )
             timings["tracking"] = self._clock() - t
-        self._previous_frame = (rgb, depth)
+        # The last tracked frame with its own pose: a frame skipped for lack of depth must not
+        # pair these images with its extrapolated pose.
+        self._previous_frame = (rgb, depth, np.linalg.inv(world_from_cam))
 
         t = self._clock()
         is_keyframe = index == 0 or self._needs_keyframe(world_from_cam, K, depth)

@@ -12,8 +12,10 @@ below map_min_alpha) are matched against the previous frame instead. With `reren
 is rendered again at the result and the finer levels are aligned once more (the map seen from
 the right place covers the view better); `refine_iterations` > 0 adds the paper's render-loss
 Adam steps from there. The frame is judged by the alignment's quality: the share of live depth
-pixels that matched the model (min_inlier_ratio), the conditioning of the 6x6 information
-(max_condition) and whether the finest level could be solved at all. A frame that fails is
+pixels that matched the model within the robust threshold (min_inlier_ratio), the
+conditioning of the 6x6 information (max_condition), whether the finest level could be solved
+at all, how far the pose moved from its start (max_correction, max_correction_deg) and the
+robust cost per residual against its running median (max_cost_ratio). A frame that fails is
 tracked again (1) from the previous pose (zero velocity), (2) frame to frame against the
 previous frame alone; the best attempt that passes is kept, and the outcome, with the reason,
 is in the result (status "tracked", "recovered" or "lost"). A lost frame keeps the best pose
@@ -92,12 +94,26 @@ def align_settings(cfg: TrackingConfig, levels: int | None = None) -> AlignSetti
     )
 
 
-def alignment_failure(a: Alignment, cfg: TrackingConfig) -> str:
-    """Why an alignment does not count as tracked ("" when it does)."""
+def alignment_failure(
+    a: Alignment, cfg: TrackingConfig, start: np.ndarray, cost_median: float | None = None
+) -> str:
+    """Why an alignment started at `start` (cam_from_world) does not count as tracked ("" when
+    it does): the finest level could not be solved; fewer than min_inlier_ratio of the live
+    depth pixels match within the robust threshold; the 6x6 information is ill-conditioned;
+    the pose moved further from its start than a frame's motion can explain; or its robust
+    cost per residual is far above the running median of tracked frames (cost_median)."""
     if a.failure:
         return a.failure
     if not np.isfinite(a.cam_from_world).all():
         return "non-finite pose"
+    correction = a.cam_from_world @ np.linalg.inv(start)
+    moved = float(np.linalg.norm(correction[:3, 3]))
+    cos = np.clip((np.trace(correction[:3, :3]) - 1.0) / 2.0, -1.0, 1.0)
+    turned = float(np.degrees(np.arccos(cos)))
+    if moved > cfg.max_correction or turned > cfg.max_correction_deg:
+        return f"moved {moved:.2f} m / {turned:.1f} deg from its start"
+    if cost_median is not None and a.mean_cost > cfg.max_cost_ratio * cost_median:
+        return f"cost {a.mean_cost:.3g} > {cfg.max_cost_ratio:g} x its median {cost_median:.3g}"
     if a.inlier_ratio < cfg.min_inlier_ratio:
         return f"inlier ratio {a.inlier_ratio:.2f} < {cfg.min_inlier_ratio:.2f}"
     if not a.condition <= cfg.max_condition:
@@ -214,28 +230,34 @@ class Tracker:
         live = View(rgb, depth)
         previous_view = None
         if previous_frame is not None and cfg.use_previous_frame:
-            previous_view = View(previous_frame[0], previous_frame[1], previous)
-        attempts = [("map", self._gauss_newton(submap, live, K, init, previous_view))]
-        reason = alignment_failure(attempts[0][1], cfg)
+            previous_view = View(*previous_frame)
+        median = float(np.median(self.history)) if len(self.history) >= 5 else None
+
+        def failure(start, a):
+            return alignment_failure(a, cfg, start, median)
+
+        attempts = [("map", init, self._gauss_newton(submap, live, K, init, previous_view))]
+        reason = failure(init, attempts[0][2])
         if reason:
-            attempts.append(
-                ("previous_pose", self._gauss_newton(submap, live, K, previous, previous_view))
-            )
+            retry = self._gauss_newton(submap, live, K, previous, previous_view)
+            attempts.append(("previous_pose", previous, retry))
             if previous_view is not None:
                 f2f = align(live, [previous_view], _as_numpy(K), init, align_settings(cfg))
-                attempts.append(("frame_to_frame", f2f))
-        passing = [(n, a) for n, a in attempts if not alignment_failure(a, cfg)]
-        pool = passing or attempts
+                attempts.append(("frame_to_frame", init, f2f))
+        passing = [(n, a) for n, start, a in attempts if not failure(start, a)]
+        pool = passing or [(n, a) for n, _, a in attempts]
         name, best = max(pool, key=lambda item: (item[1].inlier_ratio, -item[1].mean_cost))
+        if passing:
+            self.history = (self.history + [best.mean_cost])[-50:]
         status = "tracked" if not reason else ("recovered" if passing else "lost")
         pose = best.cam_from_world
-        iterations = sum(a.iterations for _, a in attempts)
+        iterations = sum(a.iterations for _, _, a in attempts)
         if cfg.refine_iterations > 0 and status != "lost":
             pose, _, _ = self._optimise(submap, rgb, depth, K, pose, cfg.refine_iterations)
             iterations += cfg.refine_iterations
         return TrackingResult(
             orthonormalised(pose),
-            attempts[0][1].mean_cost,
+            attempts[0][2].mean_cost,
             best.mean_cost,
             iterations,
             bool(reason),
@@ -245,7 +267,7 @@ class Tracker:
             inlier_ratio=best.inlier_ratio,
             condition=best.condition,
             information=best.information,
-            details={n: alignment_failure(a, cfg) or "ok" for n, a in attempts},
+            details={n: failure(start, a) or "ok" for n, start, a in attempts},
         )
 
     def track(
@@ -257,7 +279,8 @@ class Tracker:
         init_cam_from_world,  # (4, 4) the constant-velocity prediction
         previous_cam_from_world,  # (4, 4) the previous frame's pose
         has_velocity: bool = True,
-        previous_frame: tuple | None = None,  # (rgb (H, W, 3), depth (H, W)) of that frame
+        # (rgb (H, W, 3), depth (H, W), cam_from_world (4, 4)) of the last tracked frame
+        previous_frame: tuple | None = None,
     ) -> TrackingResult:
         """has_velocity=False (the first tracked frame: no motion history yet) gives the
         render tracker the fallback's iteration budget from the start."""

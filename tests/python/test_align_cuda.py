@@ -1,4 +1,4 @@
-"""CUDA aligner against the CPU reference (marked cuda: skipped without a GPU): the 32 sums
+"""CUDA aligner against the CPU reference (marked cuda: skipped without a GPU): the sums
 of one evaluation (pixel math in float on both, sums in double; only the order of the
 additions differs), the whole coarse-to-fine solve, determinism, the second reference."""
 

@@ -106,17 +106,21 @@ def test_duplicate_and_decreasing_timestamps_are_refused_with_the_reason():
     _assert_finite(system)
 
 
-def test_a_sudden_jump_is_detected_and_nothing_diverges(caplog):
-    """Frame 6 is replaced by a view from 40 frames later (metres away): the tracking loss
-    jumps far above its running median, the fallback runs and is logged."""
+@pytest.mark.parametrize("method", ["gauss_newton", "render"])
+def test_a_sudden_jump_is_detected_and_nothing_diverges(caplog, method):
+    """Frame 6 is replaced by a view from 40 frames later (metres away): the Gauss-Newton
+    tracker's quality signal (too few matching pixels), or the render tracker's loss far above
+    its running median, flags it; the fallback runs and is logged with its reason."""
     frames = _frames(50)
     sequence = [*frames[:6], _replace(frames[45], index=6, timestamp=frames[6].timestamp)]
     sequence += [_replace(f, index=7 + i) for i, f in enumerate(frames[7:9])]
-    system = System(_config())
+    system = System(_config(f"tracking.method={method}"))
     with caplog.at_level(logging.WARNING, logger="glc_slam"):
         results = [system.process(f) for f in sequence]
     assert results[6].tracking_fallback
-    assert "frame 6: tracking loss" in caplog.text
+    assert results[6].tracking["status"] in ("recovered", "lost")
+    assert results[6].tracking["reason"]
+    assert "frame 6: tracking " in caplog.text
     _assert_finite(system)
 
 
@@ -179,8 +183,12 @@ def test_no_non_finite_value_reaches_an_optimiser(monkeypatch):
         depth[1::7, ::4] = np.inf
         rgb[::4, 1::3] = np.nan
         frames[i] = _replace(frames[i], depth=depth, rgb=rgb)
-    system = System(_config())
-    for frame in frames:
-        system.process(frame)
-    assert steps[0] > 20 and pose_steps[0] > 50 and not bad
-    _assert_finite(system)
+    # The render tracker takes Adam steps on the twist; the Gauss-Newton tracker none (its
+    # poses are checked by _assert_finite).
+    for method, min_pose_steps in (("render", 50), ("gauss_newton", 0)):
+        steps[0], pose_steps[0] = 0, 0
+        system = System(_config(f"tracking.method={method}"))
+        results = [system.process(frame) for frame in frames]
+        assert steps[0] > 20 and pose_steps[0] >= min_pose_steps and not bad, method
+        assert all(np.isfinite(r.world_from_cam).all() for r in results)
+        _assert_finite(system)

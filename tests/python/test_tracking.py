@@ -64,7 +64,9 @@ def test_an_untrackable_frame_is_retried_and_reported_not_silently_accepted():
     print(bad.tracking)
     assert all(not r.tracking for r in results)
     assert bad.tracking["status"] in ("recovered", "lost")
-    assert "inlier ratio" in bad.tracking["reason"] or "residuals" in bad.tracking["reason"]
+    assert any(
+        word in bad.tracking["reason"] for word in ("inlier ratio", "residuals", "moved", "cost")
+    )
     assert bad.tracking_fallback
 
 

@@ -1,6 +1,6 @@
 // CUDA backend of the dense RGB-D aligner (the model: align_impl.h).
 //
-// One evaluation = two launches and one 256-byte read-back: a grid-stride kernel over the
+// One evaluation = two launches and one small read-back: a grid-stride kernel over the
 // live pixels of the level (a fixed grid of at most kMaxBlocks blocks, each thread summing
 // its pixels in double, then warp shuffles and the block's warps in order), and one block
 // that adds the per-block sums in block order. The order of every addition depends only on
@@ -90,7 +90,7 @@ void EvaluateCuda(const AlignProblem& problem, int level, const std::array<doubl
   EvaluateKernel<<<blocks, kThreads, 0, stream>>>(l.camera, l.live, refs, problem.params, pixels,
                                                   block_sums);
   CheckCuda(cudaGetLastError(), "align evaluate");
-  SumBlocksKernel<<<1, kSumCount, 0, stream>>>(block_sums, blocks, device_sums);
+  SumBlocksKernel<<<1, 64, 0, stream>>>(block_sums, blocks, device_sums);
   CheckCuda(cudaGetLastError(), "align block sums");
   CheckCuda(cudaMemcpyAsync(sums, device_sums, sizeof(double) * kSumCount, cudaMemcpyDeviceToHost,
                             stream),
