@@ -6,7 +6,8 @@ frame, as a Markdown table. Not a test.
 
 The two glc_slam methods run the whole System (the tracker needs the map that mapping
 builds); loop closure is off so that the numbers are the tracker's (--loop-closure keeps it
-on). "frame ms" is the whole System's time per frame (Open3D: its odometry call). Open3D (optional,
+on). "tracking ms" is the mean over the frames, "median frame ms" the whole System's median
+time per frame (Open3D: its odometry call); fps = 1000 / that. Open3D (optional,
 `pip install open3d`, needs Debian's libusb-1.0-0) runs `compute_rgbd_odometry` with
 `RGBDOdometryJacobianFromHybridTerm` and default options, chained, as in
 ../shared/data/README.md.
@@ -73,7 +74,10 @@ def run_glc(config: SystemConfig, method: str, loop_closure: bool):
             tracking_s.append(result.timings["tracking"])
         total_s.append(result.timings.get("total", 0.0))
     trajectory = system.finish().trajectory
-    return trajectory, frames, float(np.mean(tracking_s)) if tracking_s else 0.0, np.mean(total_s)
+    # Frame time: the median, so that the first frames' one-off start-up (CUDA context, kernel
+    # loading, allocator growth) does not count; tracking: the mean.
+    mean_tracking = float(np.mean(tracking_s)) if tracking_s else 0.0
+    return trajectory, frames, mean_tracking, float(np.median(total_s))
 
 
 def run_open3d(config: SystemConfig):
@@ -115,7 +119,7 @@ def print_header(card: str) -> None:
     print(f"device: {card}")
     print(
         "| sequence | size | method | ATE cm | RPE t median cm | RPE t mean cm "
-        "| RPE rot median deg | tracking ms/frame | frame ms (fps) |"
+        "| RPE rot median deg | tracking ms/frame | median frame ms (fps) |"
     )
     print("|---|---|---|---|---|---|---|---|---|")
 
