@@ -57,7 +57,11 @@ def relative_errors(est: np.ndarray, gt: np.ndarray) -> tuple[np.ndarray, np.nda
     return np.asarray(t_err), np.asarray(r_err)
 
 
+STAGE_SECONDS: dict = {}  # stage -> seconds per frame of the last glc_slam run
+
+
 def run_glc(config: SystemConfig, method: str, loop_closure: bool):
+    STAGE_SECONDS.clear()
     config = config.with_overrides(
         [f"tracking.method={method}", f"loop.enabled={str(loop_closure).lower()}"]
     )
@@ -73,6 +77,8 @@ def run_glc(config: SystemConfig, method: str, loop_closure: bool):
         if "tracking" in result.timings:
             tracking_s.append(result.timings["tracking"])
         total_s.append(result.timings.get("total", 0.0))
+        for stage, value in result.timings.items():
+            STAGE_SECONDS.setdefault(stage, []).append(value)
     trajectory = system.finish().trajectory
     # Frame time: the median, so that the first frames' one-off start-up (CUDA context, kernel
     # loading, allocator growth) does not count; tracking: the mean.
@@ -172,6 +178,7 @@ def main() -> None:
     )
     parser.add_argument("--save", type=Path, help="write each run to this folder (.npz)")
     parser.add_argument("--report", type=Path, help="print the table of a --save folder")
+    parser.add_argument("--tag", default="", help="appended to the method's name (variants)")
     parser.add_argument("--set", nargs="*", default=[], help="section.key=value for glc_slam")
     args = parser.parse_intermixed_args()
     if args.report:
@@ -207,23 +214,29 @@ def main() -> None:
                     config, method, args.loop_closure
                 )
             truth = gt[frames]
+            label = f"{method}{'+' + args.tag if args.tag else ''}"
             size = f"{config.data.width}x{config.data.height}" if config.data.width else "native"
             if args.save:
                 np.savez(
-                    args.save / f"{name}_{method}.npz",
+                    args.save / f"{name}_{label}.npz",
                     name=name,
                     size=size,
-                    method=method,
+                    method=label,
                     trajectory=trajectory,
                     truth=truth,
                     seconds=seconds,
                     frame_seconds=frame_seconds,
                     card=card,
                 )
+            if method != "open3d":
+                stages = ", ".join(
+                    f"{k} {1000 * sum(v) / len(frames):.1f}" for k, v in STAGE_SECONDS.items()
+                )
+                print(f"<!-- {name} {label}: ms per frame (mean over all frames): {stages} -->")
             try:
-                print_row(name, size, method, trajectory, truth, seconds, frame_seconds)
+                print_row(name, size, label, trajectory, truth, seconds, frame_seconds)
             except ImportError as error:  # no evo here: report elsewhere from --save
-                print(f"| {name} | {size} | {method} | (no evo: {error}) | | | | |", flush=True)
+                print(f"| {name} | {size} | {label} | (no evo: {error}) | | | | |", flush=True)
 
 
 if __name__ == "__main__":

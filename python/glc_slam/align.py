@@ -40,6 +40,9 @@ class View:
     depth: torch.Tensor  # (H, W) metres, 0 = no measurement
     cam_from_world: np.ndarray | None = None  # (4, 4); references only
     alpha: torch.Tensor | None = None  # (H, W) rendered alpha; None = fully covered
+    # Pyramids built from this view, by (levels, depth_jump, reference): a view aligned twice
+    # (tracking's re-render pass, its retries) is downsampled once.
+    cache: dict = field(default_factory=dict, repr=False, compare=False)
 
 
 @dataclass
@@ -138,7 +141,14 @@ def _level_cameras(K: np.ndarray, width: int, height: int, levels: int) -> list:
 
 def pyramid(view: View, levels: int, depth_jump: float, reference: bool) -> list[dict]:
     """Planes per level, finest first: intensity, depth, alpha, grad_x, grad_y (None where
-    not needed). All float32 contiguous on the view's device."""
+    not needed). All float32 contiguous on the view's device; cached on the view."""
+    key = (levels, float(depth_jump), reference)
+    if key not in view.cache:
+        view.cache[key] = _build_pyramid(view, levels, depth_jump, reference)
+    return view.cache[key]
+
+
+def _build_pyramid(view: View, levels: int, depth_jump: float, reference: bool) -> list[dict]:
     gray = intensity(view.rgb.float()).contiguous()
     depth = view.depth.float().contiguous()
     alpha = None if view.alpha is None else view.alpha.float().contiguous()

@@ -75,10 +75,13 @@ class TrackingResult:
         }
 
 
-def align_settings(cfg: TrackingConfig, levels: int | None = None) -> AlignSettings:
-    """The aligner's plain settings from the tracking config; `levels` < align_levels runs
-    only the finest levels (the others get no iterations)."""
+def align_settings(cfg: TrackingConfig, shape: tuple, levels: int | None = None) -> AlignSettings:
+    """The aligner's plain settings from the tracking config for images of `shape` (H, W):
+    align_levels, or fewer where the image is too small for them (the coarsest level keeps at
+    least 8 pixels a side); `levels` runs only the finest levels (the others get no steps)."""
     n = cfg.align_levels
+    while n > 1 and min(shape) >> (n - 1) < 8:
+        n -= 1
     active = n if levels is None else min(levels, n)
     iterations = tuple(cfg.align_iterations if level < active else 0 for level in range(n))
     return AlignSettings(
@@ -215,10 +218,13 @@ class Tracker:
 
     def _gauss_newton(self, submap, live, K, start, previous_view) -> Alignment:
         cfg = self.config
-        result = self._align_to_map(submap, live, K, start, previous_view, align_settings(cfg))
+        shape = tuple(live.depth.shape)
+        result = self._align_to_map(
+            submap, live, K, start, previous_view, align_settings(cfg, shape)
+        )
         if cfg.rerender and not result.failure:
             again = self._align_to_map(
-                submap, live, K, result.cam_from_world, previous_view, align_settings(cfg, 2)
+                submap, live, K, result.cam_from_world, previous_view, align_settings(cfg, shape, 2)
             )
             if not again.failure:
                 again.iterations += result.iterations
@@ -242,7 +248,8 @@ class Tracker:
             retry = self._gauss_newton(submap, live, K, previous, previous_view)
             attempts.append(("previous_pose", previous, retry))
             if previous_view is not None:
-                f2f = align(live, [previous_view], _as_numpy(K), init, align_settings(cfg))
+                settings = align_settings(cfg, tuple(depth.shape))
+                f2f = align(live, [previous_view], _as_numpy(K), init, settings)
                 attempts.append(("frame_to_frame", init, f2f))
         passing = [(n, a) for n, start, a in attempts if not failure(start, a)]
         pool = passing or [(n, a) for n, _, a in attempts]

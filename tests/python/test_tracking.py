@@ -93,3 +93,13 @@ def test_tracking_issues_are_in_metrics_json(tmp_path, monkeypatch):
     assert [i["frame"] for i in issues] == [4], issues
     assert issues[0]["status"] in ("recovered", "lost") and issues[0]["reason"]
     assert metrics["frames_lost"] == sum(i["status"] == "lost" for i in issues)
+
+
+def test_small_images_get_fewer_pyramid_levels():
+    from glc_slam.tracking import align_settings
+
+    cfg = _config().tracking
+    assert len(align_settings(cfg, (480, 640)).iterations) == cfg.align_levels == 3
+    assert len(align_settings(cfg, (30, 40)).iterations) == 2  # 15x20 is the coarsest
+    assert len(align_settings(cfg, (10, 12)).iterations) == 1
+    assert align_settings(cfg, (480, 640), levels=2).iterations == (10, 10, 0)
