@@ -214,7 +214,7 @@ def main() -> None:
                     config, method, args.loop_closure
                 )
             truth = gt[frames]
-            label = f"{method}{'+' + args.tag if args.tag else ''}"
+            label = f"{method}{'_' + args.tag if args.tag else ''}"
             size = f"{config.data.width}x{config.data.height}" if config.data.width else "native"
             if args.save:
                 np.savez(

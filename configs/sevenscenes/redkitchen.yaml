@@ -7,6 +7,10 @@ data:
   width: 160
   height: 120
 tracking:
+  # Colour and depth come from two unregistered cameras: a lower photometric weight than the
+  # base's 0.3 (per-frame translation error 0.29 -> 0.24 cm median at 640x480, ATE 1.17 cm
+  # both; BENCHMARKS.md, tracking).
+  photometric_weight: 0.1
   translation_lr: 0.01
   rotation_lr: 0.003
 mapping:

@@ -32,7 +32,7 @@ def test_synthetic_sequence_on_cuda():
     system = _run(config, sequence)
     ate = ate_rmse(system.trajectory(), sequence.ground_truth())
     print(f"synthetic on CUDA: ATE {ate * 100:.2f} cm")
-    assert ate < 0.06  # the CPU test's bound
+    assert ate < 0.04  # the CPU test's bound
     assert len(system.submaps) >= 2
     assert system.active_submap.tensors["means"].device.type == "cuda"
     assert all(s.tensors["means"].device.type == "cpu" for s in system.submaps[:-1])
@@ -49,6 +49,6 @@ def test_seven_scenes_clip_on_cuda_with_loop_closure():
     system = _run(config, sequence)
     ate = ate_rmse(system.trajectory(), sequence.ground_truth())
     print(f"7-Scenes on CUDA: ATE {ate * 100:.2f} cm")
-    assert ate < 0.05  # the CPU test's bound
+    assert ate < 0.025  # the CPU test's bound
     output = system.finish()
     assert all(s.tensors["means"].device.type == "cpu" for s in output.submaps)

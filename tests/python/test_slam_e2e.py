@@ -20,10 +20,10 @@ def _run(config, sequence):
 
 def test_synthetic_sequence_tracks_within_bound():
     """30 frames (a third of the loop, ~3 m of travel, 10 cm and 4 degrees between frames) at
-    96x72. Tracking that works keeps the error at a few centimetres (measured: see below);
-    a diverging tracker leaves the room within a few frames (errors of decimetres), so a
-    bound of 6 cm separates the two with margin for the sensor noise (measured 2.0 cm on 2
-    CPU threads)."""
+    96x72. Tracking that works keeps the error at a few centimetres; a diverging tracker
+    leaves the room within a few frames (errors of decimetres). Measured 2.75 cm with the
+    Gauss-Newton tracker (2.0 cm with the paper's render tracker, which this tiny image
+    suits), 2 CPU threads; bound 4 cm."""
     config = SystemConfig.from_yaml(
         default_config_path(), ["data.max_frames=30", "loop.enabled=false"]
     )
@@ -37,7 +37,7 @@ def test_synthetic_sequence_tracks_within_bound():
         f"synthetic ATE {ate * 100:.2f} cm (unaligned {unaligned * 100:.2f}), "
         f"keyframes {len(system.keyframes)}"
     )
-    assert ate < 0.06  # measured 2.0 cm
+    assert ate < 0.04  # measured 2.75 cm
     assert sum(r.is_keyframe for r in results) >= 6
     assert len(system.submaps) >= 2  # 3 m of travel crosses the 0.5 m submap threshold
     assert all(s.count > 0 for s in system.submaps)
@@ -47,7 +47,9 @@ def test_synthetic_sequence_tracks_within_bound():
 def test_seven_scenes_clip_tracks_within_bound():
     """The 50 real Kinect frames (redkitchen 150-199) at 160x120. The camera moves ~0.5 m;
     KinectFusion's ground truth itself carries millimetres of error and colour and depth are
-    not registered. Measured 3.8 cm with loop closure on (3.7 cm off), 2 CPU threads; bound 5 cm."""
+    not registered. Measured 1.78 cm with the Gauss-Newton tracker and loop closure on (the
+    paper's render tracker: 3.8 cm), 2 CPU threads; Open3D's odometry gets 1.46 cm at this
+    size. Bound 2.5 cm."""
     if not SEVEN.exists():
         pytest.skip(f"{SEVEN} not present")
     config = SystemConfig.from_yaml(
@@ -57,13 +59,14 @@ def test_seven_scenes_clip_tracks_within_bound():
     system, _ = _run(config, sequence)
     ate = ate_rmse(system.trajectory(), sequence.ground_truth())
     print(f"7-Scenes ATE {ate * 100:.2f} cm")
-    assert ate < 0.05
+    assert ate < 0.025
 
 
 def test_loop_closure_on_the_synthetic_loop_closes_the_revisit_and_lowers_the_ate(tmp_path):
     """The built-in default (100 frames, the last ~8 % revisiting the start) with and
     without loop closure. With it, a loop must join a frame of the last lap's end (>= 90)
-    to one of the first (<= 10), and the ATE must drop (measured: 2.48 vs 6.83 cm)."""
+    to one of the first (<= 10), and the ATE must drop (measured with the Gauss-Newton
+    tracker: 2.27 vs 6.69 cm; with the render tracker 2.48 vs 6.83 cm)."""
     ates = {}
     for enabled in (False, True):
         config = SystemConfig.from_yaml(
