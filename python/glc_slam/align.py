@@ -61,6 +61,8 @@ class AlignSettings:
     max_depth: float = 10.0
     depth_jump: float = 0.1  # metres
     damping: float = 1e-4
+    min_translation_step: float = 1e-5  # metres: a smaller step (and rotation) = converged
+    min_rotation_step: float = 1e-5  # radians
     max_translation_step: float = 0.2  # metres per step
     max_rotation_step: float = 0.2  # radians per step
     min_residuals: int = 60
@@ -220,6 +222,8 @@ def _core_params(s: AlignSettings):
         setattr(params, name, float(getattr(s, name)))
     solver = _core.AlignSolverSettings()
     solver.damping = float(s.damping)
+    solver.min_translation_step = float(s.min_translation_step)
+    solver.min_rotation_step = float(s.min_rotation_step)
     solver.max_translation_step = float(s.max_translation_step)
     solver.max_rotation_step = float(s.max_rotation_step)
     solver.min_residuals = int(s.min_residuals)

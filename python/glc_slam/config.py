@@ -63,6 +63,9 @@ class TrackingConfig:
     use_previous_frame: bool = _f(
         True, doc="pixels the map does not cover are matched against the previous frame"
     )
+    converged_step: float = _f(
+        1e-5, low=0.0, doc="a Gauss-Newton step below this (metres and radians): converged"
+    )
     rerender: bool = _f(True, doc="render again at the result and align once more")
     refine_iterations: int = _f(
         0, low=0, high=10000, doc="render-loss (Eq. 7) Adam iterations after Gauss-Newton"

@@ -94,6 +94,8 @@ def align_settings(cfg: TrackingConfig, shape: tuple, levels: int | None = None)
         huber_photometric=cfg.robust_threshold,
         max_distance=cfg.max_distance,
         min_alpha=cfg.map_min_alpha,
+        min_translation_step=cfg.converged_step,
+        min_rotation_step=cfg.converged_step,
     )
 
 
