@@ -16,10 +16,10 @@ pixels that matched the model within the robust threshold (min_inlier_ratio), th
 conditioning of the 6x6 information (max_condition), whether the finest level could be solved
 at all, how far the pose moved from its start (max_correction, max_correction_deg) and the
 robust cost per residual against its running median (max_cost_ratio). A frame that fails is
-tracked again (1) from the previous pose (zero velocity), (2) frame to frame against the
-previous frame alone; the best attempt that passes is kept, and the outcome, with the reason,
-is in the result (status "tracked", "recovered" or "lost"). A lost frame keeps the best pose
-found, and says so.
+tracked again (1) from the previous pose (zero velocity), (2) from the prediction with one
+more, coarser pyramid level, (3) frame to frame against the previous frame alone; the best
+attempt that passes is kept, and the outcome, with the reason, is in the result (status
+"tracked", "recovered" or "lost"). A lost frame keeps the best pose found, and says so.
 
 render: a twist xi applied on the left, cam_from_world = exp(xi) cam_from_world_init, is
 optimised with Adam (separate steps for rotation and translation) on
@@ -58,7 +58,8 @@ class TrackingResult:
     fallback: bool  # a retry was needed
     status: str = "tracked"  # "tracked", "recovered" (by a retry) or "lost"
     reason: str = ""  # why the first attempt failed ("" when it did not)
-    attempt: str = "map"  # which attempt gave the pose: map, previous_pose, frame_to_frame
+    # which attempt gave the pose: map, previous_pose, coarser, frame_to_frame
+    attempt: str = "map"
     inlier_ratio: float = float("nan")
     condition: float = float("nan")
     information: np.ndarray | None = None  # (6, 6) Gauss-Newton Hessian, (v, w) order
@@ -72,14 +73,18 @@ class TrackingResult:
             "attempt": self.attempt,
             "inlier_ratio": round(float(self.inlier_ratio), 4),
             "condition": float(self.condition),
+            "attempts": dict(self.details),  # attempt -> "ok" or why it failed
         }
 
 
-def align_settings(cfg: TrackingConfig, shape: tuple, levels: int | None = None) -> AlignSettings:
+def align_settings(
+    cfg: TrackingConfig, shape: tuple, levels: int | None = None, extra_levels: int = 0
+) -> AlignSettings:
     """The aligner's plain settings from the tracking config for images of `shape` (H, W):
-    align_levels, or fewer where the image is too small for them (the coarsest level keeps at
-    least 8 pixels a side); `levels` runs only the finest levels (the others get no steps)."""
-    n = cfg.align_levels
+    align_levels (+ extra_levels: a coarser start), or fewer where the image is too small for
+    them (the coarsest level keeps at least 8 pixels a side); `levels` runs only the finest
+    levels (the others get no steps)."""
+    n = cfg.align_levels + extra_levels
     while n > 1 and min(shape) >> (n - 1) < 8:
         n -= 1
     active = n if levels is None else min(levels, n)
@@ -218,12 +223,11 @@ class Tracker:
             refs.append(previous_view)
         return align(live, refs, _as_numpy(K), start, settings)
 
-    def _gauss_newton(self, submap, live, K, start, previous_view) -> Alignment:
+    def _gauss_newton(self, submap, live, K, start, previous_view, extra_levels=0) -> Alignment:
         cfg = self.config
         shape = tuple(live.depth.shape)
-        result = self._align_to_map(
-            submap, live, K, start, previous_view, align_settings(cfg, shape)
-        )
+        settings = align_settings(cfg, shape, extra_levels=extra_levels)
+        result = self._align_to_map(submap, live, K, start, previous_view, settings)
         if cfg.rerender and not result.failure:
             again = self._align_to_map(
                 submap, live, K, result.cam_from_world, previous_view, align_settings(cfg, shape, 2)
@@ -249,6 +253,8 @@ class Tracker:
         if reason:
             retry = self._gauss_newton(submap, live, K, previous, previous_view)
             attempts.append(("previous_pose", previous, retry))
+            coarser = self._gauss_newton(submap, live, K, init, previous_view, extra_levels=1)
+            attempts.append(("coarser", init, coarser))
             if previous_view is not None:
                 settings = align_settings(cfg, tuple(depth.shape))
                 f2f = align(live, [previous_view], _as_numpy(K), init, settings)

@@ -68,6 +68,9 @@ def test_an_untrackable_frame_is_retried_and_reported_not_silently_accepted():
         word in bad.tracking["reason"] for word in ("inlier ratio", "residuals", "moved", "cost")
     )
     assert bad.tracking_fallback
+    attempts = bad.tracking["attempts"]
+    assert list(attempts) == ["map", "previous_pose", "coarser", "frame_to_frame"]
+    assert attempts["map"] == bad.tracking["reason"]
 
 
 def test_tracking_issues_are_in_metrics_json(tmp_path, monkeypatch):
