@@ -151,3 +151,13 @@ def test_a_spilled_submap_reads_back_exactly_on_first_access(tmp_path):
     assert torch.equal(submap.keyframe_ids, torch.full((50,), 7))
     submap.spill(tmp_path / "submap_003.pt")  # and again, after use
     assert torch.equal(submap.render_args()["means"], before["means"])
+
+
+def test_overrides_read_exponent_numbers_as_numbers():
+    """YAML 1.1 reads 1e-4 (no dot) as a string; an override means the number."""
+    config = SystemConfig().with_overrides(
+        ["mapping.lr_means=1e-4", "tracking.converged_step=5E-6"]
+    )
+    assert config.mapping.lr_means == 1e-4
+    assert config.tracking.converged_step == 5e-6
+    assert SystemConfig().with_overrides(["data.path=1e-4x"]).data.path == "1e-4x"
