@@ -14,6 +14,7 @@ tracking:
   align_iterations: 10
   photometric_weight: 0.3
   rerender: true
+  converged_step: 0.00001  # metres / radians
   use_previous_frame: true
   iterations: 60
   rotation_lr: 0.002
