@@ -8,7 +8,7 @@ The two glc_slam methods run the whole System (the tracker needs the map that ma
 builds); loop closure is off so that the numbers are the tracker's (--loop-closure keeps it
 on). "tracking ms" is the mean over the frames, "median frame ms" the whole System's median
 time per frame (Open3D: its odometry call); fps = 1000 / that. Open3D (optional,
-`pip install open3d`, needs Debian's libusb-1.0-0) runs `compute_rgbd_odometry` with
+`pip install '.[bench]'`, needs Debian's libusb-1.0-0) runs `compute_rgbd_odometry` with
 `RGBDOdometryJacobianFromHybridTerm` and default options, chained, as in
 ../shared/data/README.md.
 
