@@ -57,11 +57,11 @@ struct AlignResult {
   int64_t live_pixels = 0;
   int64_t secondary_pixels = 0;
   int64_t geometric_inliers = 0;  // ICP residuals within the Huber threshold
-  double condition = 0.0;       // largest / smallest eigenvalue of H (inf when singular)
-  double min_eigenvalue = 0.0;  // of H
-  int iterations = 0;           // steps taken over all levels
-  bool converged = false;       // the finest level stopped on a small step
-  std::string failure;          // empty, or why a level could not be solved
+  double condition = 0.0;         // largest / smallest eigenvalue of H (inf when singular)
+  double min_eigenvalue = 0.0;    // of H
+  int iterations = 0;             // steps taken over all levels
+  bool converged = false;         // the finest level stopped on a small step
+  std::string failure;            // empty, or why a level could not be solved
 };
 
 // Argument checks with a sentence naming the argument (std::invalid_argument).
