@@ -151,3 +151,41 @@ def test_official_netvlad_checkpoint_loader(tmp_path):
     torch.save({"state_dict": {"foo": torch.zeros(1)}}, tmp_path / "bad.pth")
     with pytest.raises(ValueError, match="not a NetVLAD checkpoint"):
         OfficialNetVLAD.from_checkpoint(tmp_path / "bad.pth")
+
+
+class _Payload:
+    """Unpickling this runs code (writes a marker file): what a crafted checkpoint does."""
+
+    def __init__(self, marker):
+        self.marker = str(marker)
+
+    def __reduce__(self):
+        return (exec, (f"open({self.marker!r}, 'w').write('ran')",))
+
+
+def test_netvlad_checkpoint_never_runs_code(tmp_path):
+    from glc_slam.loop.netvlad_vgg16 import OfficialNetVLAD
+
+    marker = tmp_path / "ran.txt"
+    path = tmp_path / "evil.pth.tar"
+    torch.save({"state_dict": {"pool.centroids": torch.zeros(2, 512)}, "x": _Payload(marker)}, path)
+    with pytest.raises(ValueError, match="evil.pth.tar"):
+        OfficialNetVLAD.from_checkpoint(path)
+    assert not marker.exists()
+    truncated = tmp_path / "truncated.pth.tar"
+    truncated.write_bytes(path.read_bytes()[:100])
+    with pytest.raises(ValueError, match="truncated.pth.tar"):
+        OfficialNetVLAD.from_checkpoint(truncated)
+
+
+def test_netvlad_checkpoint_with_numpy_scalars_loads(tmp_path):
+    """The public port stores its best score as a numpy scalar next to the state_dict."""
+    from glc_slam.loop.netvlad_vgg16 import OfficialNetVLAD, vgg16_encoder
+
+    state = {f"encoder.{k}": v for k, v in vgg16_encoder().state_dict().items()}
+    state["pool.conv.weight"] = torch.zeros(4, 512, 1, 1)
+    state["pool.centroids"] = torch.ones(4, 512)
+    path = tmp_path / "netvlad.pth.tar"
+    torch.save({"epoch": 3, "best_score": np.float64(0.87), "state_dict": state}, path)
+    model = OfficialNetVLAD.from_checkpoint(path)
+    assert torch.equal(model.centroids, state["pool.centroids"])

@@ -30,6 +30,29 @@ def vgg16_encoder() -> torch.nn.Sequential:
     return torch.nn.Sequential(*layers[:-1])
 
 
+def _load_weights(path: Path):
+    """The checkpoint's tensors and plain containers only (torch.load with weights_only):
+    a third-party download must not run code when it is read. The public port's checkpoints
+    also hold numpy scalars (their best score), which are data and allowed."""
+    import pickle
+
+    import numpy as np
+
+    numpy_data = [np.dtype, type(np.dtype("float64")), type(np.dtype("float32"))]
+    try:
+        numpy_data.append(np._core.multiarray.scalar)
+    except AttributeError:  # numpy < 2
+        numpy_data.append(np.core.multiarray.scalar)
+    try:
+        with torch.serialization.safe_globals(numpy_data):
+            return torch.load(path, map_location="cpu", weights_only=True)
+    except (pickle.UnpicklingError, RuntimeError, EOFError) as error:
+        raise ValueError(
+            f"{path}: not read as a NetVLAD checkpoint: it holds more than tensors, containers "
+            f"and numbers, or is damaged ({str(error).splitlines()[0]})"
+        ) from None
+
+
 class OfficialNetVLAD(torch.nn.Module):
     def __init__(self, clusters: int):
         super().__init__()
@@ -42,7 +65,7 @@ class OfficialNetVLAD(torch.nn.Module):
         path = Path(path)
         if not path.is_file():
             raise FileNotFoundError(f"NetVLAD checkpoint not found: {path}")
-        blob = torch.load(path, map_location="cpu", weights_only=False)
+        blob = _load_weights(path)
         state = blob.get("state_dict", blob) if isinstance(blob, dict) else None
         if not isinstance(state, dict) or "pool.centroids" not in state:
             raise ValueError(
