@@ -101,10 +101,95 @@ def load_checkpoint(out_dir: Path):
         raise FileNotFoundError(
             f"{path}: no checkpoint to resume from (run with --checkpoint-every)"
         )
-    # The checkpoint is a pickle of glc_slam objects written by this library: load only
-    # checkpoints you wrote.
-    state = torch.load(path, weights_only=False)
+    import pickle
+
+    try:
+        with torch.serialization.safe_globals(_checkpoint_classes()):
+            state = torch.load(path, weights_only=True)
+    except (pickle.UnpicklingError, RuntimeError, EOFError) as error:
+        raise ValueError(
+            f"{path}: not a glc_slam checkpoint, or a damaged one; it was not loaded "
+            f"({str(error).splitlines()[0][:300]})"
+        ) from None
+    if not isinstance(state, dict) or not {"system", "progress"} <= set(state):
+        raise ValueError(f"{path}: not a glc_slam checkpoint (no system/progress)")
     return state["system"], state["progress"]
+
+
+def _checkpoint_classes() -> list:
+    """What a checkpoint may construct when it is read (torch.load with weights_only): the
+    System's own classes and the data types they hold, nothing that runs code on its own. A
+    class missing here makes resume fail with an error naming it (tests/python/
+    test_checkpoint.py), never silently."""
+    import importlib
+    import pathlib
+
+    import numpy as np
+    from efficientnet_lite_pytorch import model as effnet_model
+    from efficientnet_lite_pytorch import utils as effnet_utils
+
+    names = {
+        "glc_slam.config": [
+            "DataConfig",
+            "KeyframeConfig",
+            "LoopConfig",
+            "MappingConfig",
+            "OutputConfig",
+            "SeedingConfig",
+            "SubmapConfig",
+            "SystemConfig",
+            "TrackingConfig",
+        ],
+        "glc_slam.gaussians": ["Keyframe", "Submap"],
+        "glc_slam.loop.closer": ["LoopCloser", "_Pending", "Loop"],
+        "glc_slam.loop.descriptors": ["KeyframeDatabase", "NetVLAD", "PlaceRecognizer"],
+        "glc_slam.mapping": ["SubmapOptimiser"],
+        "glc_slam.posegraph": ["PoseGraph"],
+        "glc_slam.run": ["_Progress"],
+        "glc_slam.system": ["System", "_PoseRecord"],
+        "glc_slam.tracking": ["Tracker"],
+        "glc_slam.uncertainty": ["KeyframeSelector"],
+    }
+    classes = [
+        getattr(importlib.import_module(module), name)
+        for module, members in names.items()
+        for name in members
+        if hasattr(importlib.import_module(module), name)
+    ]
+    nn = torch.nn
+    classes += [
+        nn.ReLU6,
+        nn.BatchNorm2d,
+        nn.ModuleList,
+        nn.Dropout,
+        nn.Linear,
+        nn.ZeroPad2d,
+        nn.AdaptiveAvgPool2d,
+        nn.Conv2d,
+        nn.Sequential,
+        nn.Identity,
+        nn.ReLU,
+        torch.Generator,
+        effnet_model.EfficientNet,
+        effnet_model.MBConvBlock,
+        effnet_utils.BlockArgs,
+        effnet_utils.Conv2dStaticSamePadding,
+        effnet_utils.GlobalParams,
+        effnet_utils.Identity,
+        set,
+        pathlib.PosixPath,
+        pathlib.WindowsPath,
+        np.ndarray,
+        np.dtype,
+        np._core.multiarray._reconstruct
+        if hasattr(np, "_core")
+        else np.core.multiarray._reconstruct,
+    ]
+    classes += [
+        type(np.dtype(t))
+        for t in ("float16", "float32", "float64", "int64", "bool", "uint8", "int32")
+    ]
+    return classes
 
 
 def run(

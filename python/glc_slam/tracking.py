@@ -204,9 +204,8 @@ class Tracker:
         """The active submap rendered at cam_from_world: colour and depth divided by alpha
         (what a surface there looks like), alpha kept for the coverage test."""
         height, width = shape
-        device = K.device if isinstance(K, torch.Tensor) else None
         gaussians = {k: v.detach() for k, v in submap.render_args().items()}
-        device = next(iter(gaussians.values())).device if device is None else device
+        device = gaussians["means"].device
         pose = torch.tensor(cam_from_world, dtype=torch.float32, device=device)
         with torch.no_grad():
             out = rasterize(**gaussians, cam_from_world=pose, K=K, width=width, height=height)

@@ -84,3 +84,29 @@ def test_resume_without_a_checkpoint_names_the_file(tmp_path):
     config.write(tmp_path / "config.yaml")
     with pytest.raises(FileNotFoundError, match="checkpoint.pt: no checkpoint"):
         run(config, tmp_path, progress=None, resume=True)
+
+
+class _Payload:
+    """Unpickling this runs code (writes a marker file): what a crafted checkpoint does."""
+
+    def __init__(self, marker):
+        self.marker = str(marker)
+
+    def __reduce__(self):
+        return (exec, (f"open({self.marker!r}, 'w').write('ran')",))
+
+
+def test_a_crafted_or_damaged_checkpoint_is_refused_without_running_code(tmp_path):
+    from glc_slam.run import load_checkpoint
+
+    marker = tmp_path / "ran.txt"
+    (tmp_path / "evil").mkdir()
+    torch.save({"system": _Payload(marker), "progress": None}, tmp_path / "evil" / "checkpoint.pt")
+    with pytest.raises(ValueError, match="checkpoint.pt: not a glc_slam checkpoint"):
+        load_checkpoint(tmp_path / "evil")
+    assert not marker.exists()
+    (tmp_path / "cut").mkdir()
+    data = (tmp_path / "evil" / "checkpoint.pt").read_bytes()
+    (tmp_path / "cut" / "checkpoint.pt").write_bytes(data[: len(data) // 2])
+    with pytest.raises(ValueError, match="not a glc_slam checkpoint"):
+        load_checkpoint(tmp_path / "cut")
