@@ -61,6 +61,8 @@ add_library(glc_core STATIC
   csrc/loss/cpu/tracking_loss_cpu.cc
   csrc/align/align.cc
   csrc/align/cpu/align_cpu.cc
+  csrc/align/pyramid.cc
+  csrc/align/cpu/pyramid_cpu.cc
   csrc/posegraph/pose_graph.cc
 )
 target_include_directories(glc_core PUBLIC ${CMAKE_CURRENT_SOURCE_DIR}/csrc)
@@ -80,6 +82,7 @@ if(GLC_HAS_CUDA)
     csrc/raster/cuda/stats.cu
     csrc/loss/cuda/tracking_loss.cu
     csrc/align/cuda/align.cu
+    csrc/align/cuda/pyramid.cu
   )
   # Exact IEEE multiply-add ordering (no FMA contraction) keeps the CUDA results within float
   # rounding of the CPU reference, which the parity tests check.

@@ -1,8 +1,11 @@
-"""torch.profiler over tracked frames: where a SLAM frame's time goes (kernel launches, CPU vs
-GPU time). Not a test.
+"""Where a SLAM frame's time goes: per-part milliseconds of Gauss-Newton tracking (map render,
+pyramids, the core's alignment, the rest), counts of kernel launches and host syncs per
+frame, and torch.profiler's top operators. Not a test.
 
-Runs CONFIG for --warmup frames, then profiles the next --frames frames and prints the stage
-timings per frame and the top operators by CPU and by GPU time.
+Runs CONFIG for --warmup frames, then measures the next --frames frames twice: once with a
+CUDA-synchronising timer around each part of tracking (the parts then add up; the syncs
+shift time between parts but not the total much), once under torch.profiler (CUPTI sees
+every kernel launch and copy, the core's too) for the counts and operator tables.
 
     python bench/profile_tracking.py configs/sevenscenes/redkitchen.yaml --device cuda \
         data.path=PATH data.width=640 data.height=480 loop.enabled=false
@@ -11,13 +14,72 @@ timings per frame and the top operators by CPU and by GPU time.
 from __future__ import annotations
 
 import argparse
+import contextlib
+import time
+from collections import defaultdict
 
+import numpy as np
 import torch
 from torch.profiler import ProfilerActivity, profile
 
+import glc_slam.align as align_module
+import glc_slam.tracking as tracking_module
 from glc_slam.config import SystemConfig
 from glc_slam.run import open_sequence
 from glc_slam.system import System
+
+PARTS: dict = defaultdict(float)  # part -> seconds, this frame
+COUNTS: dict = defaultdict(int)  # part -> calls, this frame
+
+
+def _sync() -> None:
+    if torch.cuda.is_available():
+        torch.cuda.synchronize()
+
+
+def timed(name: str, function):
+    """function wrapped so that its (synchronised) wall time adds to PARTS[name]."""
+
+    def wrapper(*args, **kwargs):
+        _sync()
+        start = time.perf_counter()
+        try:
+            return function(*args, **kwargs)
+        finally:
+            _sync()
+            PARTS[name] += time.perf_counter() - start
+            COUNTS[name] += 1
+
+    return wrapper
+
+
+@contextlib.contextmanager
+def breakdown():
+    """Timers around the parts of Gauss-Newton tracking, removed afterwards."""
+    patches = [
+        (tracking_module.Tracker, "_track_gauss_newton", "tracking (all)"),
+        (tracking_module.Tracker, "_map_view", "map render + normalise"),
+        (tracking_module, "align", "align (all)"),
+        (align_module, "_build_pyramid", "pyramids"),
+        (align_module, "_core", None),
+    ]
+    saved = [(owner, attr, getattr(owner, attr)) for owner, attr, _ in patches]
+    try:
+        for owner, attr, name in patches:
+            if name is not None:
+                setattr(owner, attr, timed(name, getattr(owner, attr)))
+        core = align_module._core
+
+        class CoreTimer:  # the core's align calls, timed; everything else passed through
+            def __getattr__(self, attr):
+                value = getattr(core, attr)
+                return timed("core align", value) if attr.startswith("align_") else value
+
+        align_module._core = CoreTimer()
+        yield
+    finally:
+        for owner, attr, value in saved:
+            setattr(owner, attr, value)
 
 
 def main() -> None:
@@ -25,27 +87,56 @@ def main() -> None:
     parser.add_argument("config")
     parser.add_argument("--device", default="auto", choices=("auto", "cpu", "cuda"))
     parser.add_argument("--warmup", type=int, default=12)
-    parser.add_argument("--frames", type=int, default=4)
+    parser.add_argument("--frames", type=int, default=8)
     parser.add_argument("overrides", nargs="*")
     args = parser.parse_intermixed_args()
     config = SystemConfig.from_yaml(args.config, [*args.overrides, f"device={args.device}"])
     sequence = open_sequence(config)
     system = System(config)
+    if len(sequence) < args.warmup + 2 * args.frames:
+        raise SystemExit(f"the sequence has {len(sequence)} frames, fewer than asked for")
     for i in range(args.warmup):
         system.process(sequence[i])
+    card = torch.cuda.get_device_name() if system.device.type == "cuda" else "CPU"
+    print(f"device: {card}; torch {torch.__version__}; {config.data.width}x{config.data.height}")
+
+    rows = []
+    with breakdown():
+        for i in range(args.warmup, args.warmup + args.frames):
+            PARTS.clear()
+            COUNTS.clear()
+            result = system.process(sequence[i])
+            rows.append((dict(PARTS), dict(COUNTS), result.timings.get("tracking", 0.0)))
+    names = sorted({n for parts, _, _ in rows for n in parts})
+    print("| part | ms per frame (mean) | calls per frame |")
+    print("|---|---|---|")
+    for name in names:
+        ms = np.mean([1000 * parts.get(name, 0.0) for parts, _, _ in rows])
+        calls = np.mean([counts.get(name, 0) for _, counts, _ in rows])
+        print(f"| {name} | {ms:.2f} | {calls:.1f} |")
+    stage_ms = 1000 * np.mean([r[2] for r in rows])
+    print(f"| System tracking stage (timed parts on) | {stage_ms:.2f} | |")
+
     activities = [ProfilerActivity.CPU]
     if system.device.type == "cuda":
-        torch.cuda.synchronize()
+        _sync()
         activities.append(ProfilerActivity.CUDA)
+    tracking_ms = []
+    start = args.warmup + args.frames
     with profile(activities=activities) as prof:
-        for i in range(args.warmup, args.warmup + args.frames):
+        for i in range(start, start + args.frames):
             result = system.process(sequence[i])
+            tracking_ms.append(1000 * result.timings.get("tracking", 0.0))
             ms = {k: round(v * 1000, 1) for k, v in result.timings.items()}
             print(f"frame {i}: keyframe={result.is_keyframe} {ms}")
+    print(f"tracking stage without timers: {np.mean(tracking_ms):.2f} ms per frame (mean)")
     table = prof.key_averages()
+    runtime = {e.key: e.count for e in table if e.key.startswith("cuda")}
+    for key in sorted(runtime):
+        print(f"{key}: {runtime[key] / args.frames:.1f} per frame")
     print(table.table(sort_by="cpu_time_total", row_limit=25, max_name_column_width=50))
     if system.device.type == "cuda":
-        print(table.table(sort_by="cuda_time_total", row_limit=15, max_name_column_width=50))
+        print(table.table(sort_by="cuda_time_total", row_limit=20, max_name_column_width=50))
 
 
 if __name__ == "__main__":

@@ -3,6 +3,10 @@ frame, frames per second, peak memory and the ATE as one Markdown row. Not a tes
 
 Stage times are wall-clock with the CUDA queue drained at each stage boundary (System._clock),
 averaged over all frames (a stage that runs only on keyframes is amortised over every frame).
+With --warmup N the first N frames are run once beforehand in the same process (a throwaway
+run: CUDA context, kernel loading, cuDNN's algorithm search and the allocator's growth are then
+paid before the measured run, as in a live system that has been up for a few seconds); the
+one-off cost is printed separately.
 
     python bench/slam_bench.py configs/sevenscenes/redkitchen.yaml --device cuda \
         data.width=640 data.height=480
@@ -12,6 +16,7 @@ from __future__ import annotations
 
 import argparse
 import tempfile
+import time
 from pathlib import Path
 
 import torch
@@ -27,9 +32,15 @@ def main() -> None:
     parser.add_argument("config", type=Path)
     parser.add_argument("--device", default="auto", choices=("auto", "cpu", "cuda"))
     parser.add_argument("--out", type=Path, default=None, help="keep the run folder here")
+    parser.add_argument("--warmup", type=int, default=0, help="frames of a throwaway run first")
     parser.add_argument("overrides", nargs="*", help="section.key=value")
     args = parser.parse_intermixed_args()
     config = SystemConfig.from_yaml(args.config, [*args.overrides, f"device={args.device}"])
+    if args.warmup > 0:
+        warm = config.with_overrides([f"data.max_frames={args.warmup}"])
+        start = time.perf_counter()
+        run(warm, Path(tempfile.mkdtemp(prefix="glc_slam_warmup_")), progress=None)
+        print(f"warm-up run: {args.warmup} frames in {time.perf_counter() - start:.1f} s")
     out = args.out or Path(tempfile.mkdtemp(prefix="glc_slam_bench_"))
     metrics = run(config, out, progress=None)
     device = metrics["device"]

@@ -8,6 +8,7 @@
 #include <vector>
 
 #include "align/align.h"
+#include "align/pyramid.h"
 #include "loss/tracking_loss.h"
 
 namespace glc::bindings {
@@ -35,5 +36,12 @@ align::AlignProblem AlignProblemFrom(const std::vector<AlignLevelSpec>& levels,
                                      const std::array<double, 16>& init,
                                      const align::AlignParams& params,
                                      const align::SolverSettings& solver);
+
+// Shared by bind_align.cc and bind_align_cuda.cc: one pyramid level as Python passes it,
+// (width, height, 5 pointers: intensity, depth, alpha, grad_x, grad_y; 0 = absent), and the
+// source (colour, depth, alpha pointers) with its premultiplied flag.
+using PyramidLevelSpec = std::tuple<int, int, std::array<uintptr_t, 5>>;
+std::vector<align::PyramidPlanes> PyramidLevelsFrom(const std::vector<PyramidLevelSpec>& levels);
+align::PyramidSource PyramidSourceFrom(const std::array<uintptr_t, 3>& source, bool premultiplied);
 
 }  // namespace glc::bindings

@@ -59,6 +59,31 @@ align::AlignProblem AlignProblemFrom(const std::vector<AlignLevelSpec>& levels,
   return problem;
 }
 
+std::vector<align::PyramidPlanes> PyramidLevelsFrom(const std::vector<PyramidLevelSpec>& levels) {
+  std::vector<align::PyramidPlanes> out;
+  for (const auto& [width, height, p] : levels) {
+    align::PyramidPlanes planes;
+    planes.width = width;
+    planes.height = height;
+    planes.intensity = reinterpret_cast<float*>(p[0]);
+    planes.depth = reinterpret_cast<float*>(p[1]);
+    planes.alpha = reinterpret_cast<float*>(p[2]);
+    planes.grad_x = reinterpret_cast<float*>(p[3]);
+    planes.grad_y = reinterpret_cast<float*>(p[4]);
+    out.push_back(planes);
+  }
+  return out;
+}
+
+align::PyramidSource PyramidSourceFrom(const std::array<uintptr_t, 3>& source, bool premultiplied) {
+  align::PyramidSource out;
+  out.color = reinterpret_cast<const float*>(source[0]);
+  out.depth = reinterpret_cast<const float*>(source[1]);
+  out.alpha = reinterpret_cast<const float*>(source[2]);
+  out.premultiplied = premultiplied;
+  return out;
+}
+
 void BindAlign(py::module_& m) {
   py::class_<align::AlignParams>(m, "AlignParams")
       .def(py::init<>())
@@ -127,6 +152,17 @@ void BindAlign(py::module_& m) {
         return sums;
       },
       "The sums of align_impl.h (SumIndex order) on one level at the live cam_from_world x.",
+      py::call_guard<py::gil_scoped_release>());
+
+  m.def(
+      "align_pyramid_cpu",
+      [](const std::vector<PyramidLevelSpec>& levels, const std::array<uintptr_t, 3>& source,
+         bool premultiplied, float depth_jump, int num_threads) {
+        align::BuildPyramidCpu(PyramidSourceFrom(source, premultiplied), PyramidLevelsFrom(levels),
+                               depth_jump, num_threads);
+      },
+      "levels: finest first, each (width, height, (intensity, depth, alpha, grad_x, grad_y) "
+      "pointers); source: (colour (H, W, 3), depth, alpha) pointers; see pyramid_impl.h.",
       py::call_guard<py::gil_scoped_release>());
 }
 

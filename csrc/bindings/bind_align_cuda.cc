@@ -43,6 +43,15 @@ void BindAlignCuda(py::module_& m) {
         return sums;
       },
       py::call_guard<py::gil_scoped_release>());
+
+  m.def(
+      "align_pyramid_cuda",
+      [](const std::vector<PyramidLevelSpec>& levels, const std::array<uintptr_t, 3>& source,
+         bool premultiplied, float depth_jump, uintptr_t stream) {
+        align::cuda::BuildPyramidCuda(PyramidSourceFrom(source, premultiplied),
+                                      PyramidLevelsFrom(levels), depth_jump, stream);
+      },
+      py::call_guard<py::gil_scoped_release>());
 }
 
 }  // namespace glc::bindings

@@ -12,10 +12,11 @@ A reference's pixels with alpha below `min_alpha` count as "not covered" (the ma
 there yet); a live pixel that lands there is matched against the next reference instead (the
 previous frame, in tracking), so that surfaces entering at the border still hold the pose.
 
-The pyramid is built here with torch (2x2 block averages; depth averaged only over the
-measurements within `depth_jump` of the block's nearest one, so that foreground and
-background are never mixed; Sobel gradients). Each Gauss-Newton step is one core evaluation:
-on the GPU two kernels and one small read-back, the 6x6 solve on the host.
+The pyramid is built in the core too (csrc/align/pyramid_impl.h: luma, 2x2 block averages,
+depth averaged only over the measurements within `depth_jump` of the block's nearest one, so
+that foreground and background are never mixed; Sobel gradients), from a render's output as
+it is (premultiplied by alpha) or from a camera frame. Each Gauss-Newton step is one core
+evaluation: on the GPU two kernels and one small read-back, the 6x6 solve on the host.
 """
 
 from __future__ import annotations
@@ -24,22 +25,25 @@ from dataclasses import dataclass, field
 
 import numpy as np
 import torch
-import torch.nn.functional as F
 
 from glc_slam._ext import _core
 from glc_slam._tensor_ptr import current_stream, ptr
-
-_LUMA = (0.299, 0.587, 0.114)
 
 
 @dataclass
 class View:
     """One RGB-D image to align against (a reference) or to align (the live frame)."""
 
-    rgb: torch.Tensor  # (H, W, 3) in [0, 1] (a render: colour already divided by alpha)
+    rgb: torch.Tensor  # (H, W, 3) in [0, 1]
     depth: torch.Tensor  # (H, W) metres, 0 = no measurement
     cam_from_world: np.ndarray | None = None  # (4, 4); references only
     alpha: torch.Tensor | None = None  # (H, W) rendered alpha; None = fully covered
+    # rgb and depth are a render's alpha-weighted sums (the rasterizer's output as it is):
+    # divided by alpha where it exceeds 1e-3, no data elsewhere (csrc/align/pyramid_impl.h).
+    premultiplied: bool = False
+    # A live frame that will be the next frame's reference: its pyramid gets the gradients
+    # at once, so that it is built once for both uses.
+    reference_later: bool = False
     # Pyramids built from this view, by (levels, depth_jump, reference): a view aligned twice
     # (tracking's re-render pass, its retries) is downsampled once.
     cache: dict = field(default_factory=dict, repr=False, compare=False)
@@ -96,38 +100,6 @@ class Alignment:
         return self.cost / max(self.geometric_residuals + self.photometric_residuals, 1)
 
 
-def intensity(rgb: torch.Tensor) -> torch.Tensor:  # (H, W, 3) -> (H, W)
-    weights = torch.tensor(_LUMA, dtype=rgb.dtype, device=rgb.device)
-    return rgb @ weights
-
-
-def _blocks(plane: torch.Tensor) -> torch.Tensor:  # (H, W) -> (H/2, W/2, 4)
-    h, w = plane.shape[0] // 2, plane.shape[1] // 2
-    return plane[: 2 * h, : 2 * w].reshape(h, 2, w, 2).permute(0, 2, 1, 3).reshape(h, w, 4)
-
-
-def _half_depth(depth: torch.Tensor, depth_jump: float) -> torch.Tensor:  # (H, W) -> (H/2, W/2)
-    blocks = _blocks(depth)
-    valid = blocks > 0
-    nearest = torch.where(valid, blocks, torch.full_like(blocks, float("inf"))).amin(-1)
-    use = valid & (blocks - nearest[..., None] < depth_jump)
-    count = use.sum(-1)
-    total = torch.where(use, blocks, torch.zeros_like(blocks)).sum(-1)
-    return torch.where(count > 0, total / count.clamp(min=1), torch.zeros_like(total))
-
-
-def _gradients(plane: torch.Tensor) -> tuple[torch.Tensor, torch.Tensor]:
-    """Sobel / 8: dI/dx and dI/dy per pixel, replicated borders."""
-    kernel_x = (
-        torch.tensor([[-1.0, 0.0, 1.0], [-2.0, 0.0, 2.0], [-1.0, 0.0, 1.0]], device=plane.device)
-        / 8.0
-    )
-    kernels = torch.stack([kernel_x, kernel_x.T])[:, None]  # (2, 1, 3, 3)
-    padded = F.pad(plane[None, None], (1, 1, 1, 1), mode="replicate")
-    grads = F.conv2d(padded, kernels)[0]
-    return grads[0].contiguous(), grads[1].contiguous()
-
-
 def _level_cameras(K: np.ndarray, width: int, height: int, levels: int) -> list:
     """(width, height, fx, fy, cx, cy) per level, finest first; pixel centres at integers,
     so a 2x2 block's centre maps to (c + 0.5) / 2 - 0.5."""
@@ -143,31 +115,54 @@ def _level_cameras(K: np.ndarray, width: int, height: int, levels: int) -> list:
 
 def pyramid(view: View, levels: int, depth_jump: float, reference: bool) -> list[dict]:
     """Planes per level, finest first: intensity, depth, alpha, grad_x, grad_y (None where
-    not needed). All float32 contiguous on the view's device; cached on the view."""
-    key = (levels, float(depth_jump), reference)
+    not needed). All float32 contiguous on the view's device; cached on the view (a pyramid
+    with gradients serves a use without them)."""
+    with_gradients = (levels, float(depth_jump), True)
+    if with_gradients in view.cache:
+        return view.cache[with_gradients]
+    key = (levels, float(depth_jump), reference or view.reference_later)
     if key not in view.cache:
-        view.cache[key] = _build_pyramid(view, levels, depth_jump, reference)
+        view.cache[key] = _build_pyramid(view, levels, depth_jump, key[2])
     return view.cache[key]
 
 
-def _build_pyramid(view: View, levels: int, depth_jump: float, reference: bool) -> list[dict]:
-    gray = intensity(view.rgb.float()).contiguous()
+_PLANES = ("intensity", "depth", "alpha", "grad_x", "grad_y")
+
+
+def _build_pyramid(view: View, levels: int, depth_jump: float, gradients: bool) -> list[dict]:
+    """One core call (pyramid_impl.h: luma, alpha division of a render, 2x2 block averages
+    with the depth rule, Sobel / 8); on the GPU 2 launches per level and no read-back."""
+    color = view.rgb.float().contiguous()
     depth = view.depth.float().contiguous()
     alpha = None if view.alpha is None else view.alpha.float().contiguous()
-    out = []
+    height, width = depth.shape
+    out, specs = [], []
     for level in range(levels):
-        if level > 0:
-            gray = _blocks(gray).mean(-1).contiguous()
-            depth = _half_depth(depth, depth_jump).contiguous()
-            alpha = None if alpha is None else _blocks(alpha).mean(-1).contiguous()
-        grad_x, grad_y = _gradients(gray) if reference else (None, None)
-        out.append(
-            {"intensity": gray, "depth": depth, "alpha": alpha, "grad_x": grad_x, "grad_y": grad_y}
+        shape = (height, width)
+
+        def plane(shape=shape):
+            return torch.empty(shape, dtype=torch.float32, device=depth.device)
+
+        planes = {
+            "intensity": plane(),
+            "depth": plane(),
+            "alpha": alpha if level == 0 or alpha is None else plane(),
+            "grad_x": plane() if gradients else None,
+            "grad_y": plane() if gradients else None,
+        }
+        out.append(planes)
+        specs.append((width, height, [ptr(planes[name]) for name in _PLANES]))
+        width, height = width // 2, height // 2
+    source = [ptr(color), ptr(depth), ptr(alpha)]
+    if depth.device.type == "cuda":
+        _core.align_pyramid_cuda(
+            specs, source, view.premultiplied, depth_jump, current_stream(depth.device)
+        )
+    else:
+        _core.align_pyramid_cpu(
+            specs, source, view.premultiplied, depth_jump, torch.get_num_threads()
         )
     return out
-
-
-_PLANES = ("intensity", "depth", "alpha", "grad_x", "grad_y")
 
 
 def _check_view(name: str, view: View, shape: tuple, device: torch.device, reference: bool):

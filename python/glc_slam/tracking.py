@@ -37,6 +37,7 @@ only when its final loss is below 0.7 x the other's.
 
 from __future__ import annotations
 
+import dataclasses
 from dataclasses import dataclass, field
 
 import numpy as np
@@ -135,6 +136,8 @@ class Tracker:
     def __init__(self, config: TrackingConfig):
         self.config = config
         self.history: list[float] = []
+        # The last live frame's View: the next frame's second reference, pyramid included.
+        self._last_live: View | None = None
 
     # --- the paper's render-loss tracker --------------------------------------------------
     def _optimise(self, submap, rgb, depth, K, init: np.ndarray, iterations: int):
@@ -201,20 +204,16 @@ class Tracker:
 
     # --- Gauss-Newton alignment -----------------------------------------------------------
     def _map_view(self, submap, K, shape, cam_from_world: np.ndarray) -> View:
-        """The active submap rendered at cam_from_world: colour and depth divided by alpha
-        (what a surface there looks like), alpha kept for the coverage test."""
+        """The active submap rendered at cam_from_world, as the rasterizer gives it (colour and
+        depth alpha-weighted; the aligner's pyramid divides by alpha where the map covers the
+        pixel, csrc/align/pyramid_impl.h), alpha kept for the coverage test."""
         height, width = shape
         gaussians = {k: v.detach() for k, v in submap.render_args().items()}
         device = gaussians["means"].device
         pose = torch.tensor(cam_from_world, dtype=torch.float32, device=device)
         with torch.no_grad():
             out = rasterize(**gaussians, cam_from_world=pose, K=K, width=width, height=height)
-            alpha = out.alpha
-            safe = alpha.clamp(min=1e-6)
-            covered = alpha > 1e-3
-            rgb = torch.where(covered[..., None], out.color / safe[..., None], 0.0).clamp(0, 1)
-            depth = torch.where(covered, out.depth / safe, 0.0)
-        return View(rgb.contiguous(), depth.contiguous(), cam_from_world, alpha.contiguous())
+        return View(out.color, out.depth, cam_from_world, out.alpha, premultiplied=True)
 
     def _align_to_map(self, submap, live, K, start, previous_view, settings):
         refs = [self._map_view(submap, K, live.depth.shape, start)]
@@ -238,10 +237,17 @@ class Tracker:
 
     def _track_gauss_newton(self, submap, rgb, depth, K, init, previous, previous_frame):
         cfg = self.config
-        live = View(rgb, depth)
+        live = View(rgb, depth, reference_later=cfg.use_previous_frame)
         previous_view = None
         if previous_frame is not None and cfg.use_previous_frame:
-            previous_view = View(*previous_frame)
+            last = self._last_live
+            rgb_before, depth_before, _ = previous_frame
+            if last is not None and last.rgb is rgb_before and last.depth is depth_before:
+                # Same images as last frame's live view: its pyramid is reused.
+                previous_view = dataclasses.replace(last, cam_from_world=previous_frame[2])
+            else:
+                previous_view = View(*previous_frame)
+        self._last_live = live
         median = float(np.median(self.history)) if len(self.history) >= 5 else None
 
         def failure(start, a):

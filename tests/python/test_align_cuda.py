@@ -93,3 +93,34 @@ def test_cuda_geometry_only(pair):
     # ICP alone does not converge in 24 steps here (the synthetic room is planar), so float
     # rounding differences grow over the steps: a looser bound than the converged case.
     assert np.abs(out["cpu"].cam_from_world - out["cuda"].cam_from_world).max() < 1e-4
+
+
+@pytest.mark.parametrize("premultiplied", [False, True])
+def test_pyramid_matches_the_cpu(pair, premultiplied):
+    from glc_slam.align import pyramid
+
+    _, _, _, (rgb, depth), _ = pair
+    rgb, depth = torch.from_numpy(rgb)[:239, :317], torch.from_numpy(depth)[:239, :317]
+    alpha = None
+    if premultiplied:
+        alpha = torch.rand(depth.shape, generator=torch.Generator().manual_seed(2))
+        alpha[:30] = 0.0
+        rgb, depth = rgb * alpha[..., None], depth * alpha
+
+    def build(device):
+        view = View(
+            rgb.contiguous().to(device),
+            depth.contiguous().to(device),
+            alpha=None if alpha is None else alpha.to(device),
+            premultiplied=premultiplied,
+        )
+        return pyramid(view, 4, 0.1, reference=True)
+
+    for level, (cpu, gpu) in enumerate(zip(build("cpu"), build("cuda"), strict=True)):
+        for name, plane in cpu.items():
+            if plane is None:
+                assert gpu[name] is None
+                continue
+            torch.testing.assert_close(
+                gpu[name].cpu(), plane, atol=1e-6, rtol=1e-6, msg=f"level {level} {name}"
+            )
