@@ -23,6 +23,7 @@ import torch
 
 from glc_slam.config import SystemConfig
 from glc_slam.run import run
+from glc_slam.run_folder import read_timings
 
 STAGES = ("tracking", "keyframe_check", "seeding", "mapping", "loop_closure", "total")
 
@@ -51,6 +52,18 @@ def main() -> None:
     memory = metrics.get("peak_gpu_memory_mib", metrics["peak_host_memory_mib"])
     ate = metrics.get("ate_rmse_m", float("nan")) * 100
     print(f"device: {device}; torch {torch.__version__}; run folder {out}")
+    rows = read_timings(out)
+    totals = sorted(1000 * row.get("total", 0.0) for row in rows)
+    keyframes = [row for row in rows if row.get("keyframe")]
+    print(
+        f"median frame {totals[len(totals) // 2]:.1f} ms; per keyframe (frame: mapping / loop "
+        "closure ms): "
+        + ", ".join(
+            f"{int(r['frame'])}: {1000 * r.get('mapping', 0):.0f} / "
+            f"{1000 * r.get('loop_closure', 0):.0f}"
+            for r in keyframes
+        )
+    )
     header = ["config", "frames", *(f"{s} ms" for s in STAGES)]
     header += ["fps", "peak MiB", "ATE cm", "keyframes", "Gaussians"]
     print("| " + " | ".join(header) + " |")

@@ -139,6 +139,10 @@ class Tracker:
         # The last live frame's View: the next frame's second reference, pyramid included.
         self._last_live: View | None = None
 
+    def __getstate__(self) -> dict:
+        # The pyramid cache is rebuilt from the next frame on; checkpoints do not carry it.
+        return {**self.__dict__, "_last_live": None}
+
     # --- the paper's render-loss tracker --------------------------------------------------
     def _optimise(self, submap, rgb, depth, K, init: np.ndarray, iterations: int):
         """init (4, 4) float64 cam_from_world. The twist, its exponential map, the gradient

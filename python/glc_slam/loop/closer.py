@@ -112,7 +112,9 @@ class LoopCloser:
     def __init__(self, config, tracking_config, observed_weight: float, device: torch.device):
         self.config, self.observed_weight, self.device = config, observed_weight, device
         self.tracker = Tracker(tracking_config)
-        self.recognizer: PlaceRecognizer | None = None
+        # Loaded here, with the System, not at the first keyframe: a model read from disk is
+        # start-up, not a stall in the middle of the stream (and a bad checkpoint fails early).
+        self.recognizer = self._load_recognizer()
         self.global_db, self.local_db = KeyframeDatabase(), KeyframeDatabase()
         self.all_db = KeyframeDatabase()
         self.descriptors: dict[int, torch.Tensor] = {}
@@ -122,14 +124,16 @@ class LoopCloser:
         self.previous_keyframe: int | None = None
 
     # --- descriptors ---
-    def _describe_pending(self) -> None:
+    def _load_recognizer(self):
         cfg = self.config
-        if self.recognizer is None and cfg.netvlad_checkpoint:
+        if cfg.netvlad_checkpoint:
             from glc_slam.loop.netvlad_vgg16 import OfficialRecognizer
 
-            self.recognizer = OfficialRecognizer(cfg.netvlad_checkpoint, self.device)
-        elif self.recognizer is None:
-            self.recognizer = PlaceRecognizer(cfg.clusters, self.device)
+            return OfficialRecognizer(cfg.netvlad_checkpoint, self.device)
+        return PlaceRecognizer(cfg.clusters, self.device)
+
+    def _describe_pending(self) -> None:
+        cfg = self.config
         if not self.recognizer.vlad.initialised:
             if len(self.pending.keyframes) < cfg.fit_keyframes:
                 return
