@@ -82,6 +82,25 @@ def check_rigid(name: str, matrix) -> np.ndarray:
     return T
 
 
+def rigidity_problem(matrix, atol: float = 1e-3) -> str:
+    """Why `matrix` is not a rigid transform ("" when it is, within atol: datasets' poses are
+    orthonormal only to ~1e-4, 7-Scenes' KinectFusion ones for instance)."""
+    T = np.asarray(matrix, dtype=np.float64)
+    if T.shape != (4, 4):
+        return f"shape {T.shape}, not (4, 4)"
+    if not np.isfinite(T).all():
+        return "NaN or inf"
+    if not np.allclose(T[3], [0, 0, 0, 1], atol=atol):
+        return "last row is not 0 0 0 1"
+    R = T[:3, :3]
+    scale = float(np.cbrt(abs(np.linalg.det(R))))
+    if np.linalg.det(R) < 0:
+        return "a reflection (determinant < 0)"
+    if not np.allclose(R @ R.T, np.eye(3), atol=atol):
+        return f"not a rotation (scale ~{scale:.3g})" if scale > 0 else "not a rotation"
+    return ""
+
+
 def rigid_from_quat_xyzw(quat_xyzw, translation) -> np.ndarray:  # -> (4, 4)
     T = np.eye(4)
     T[:3, :3] = rotation_from_quat_xyzw(quat_xyzw)

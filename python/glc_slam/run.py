@@ -26,6 +26,7 @@ import torch
 
 from glc_slam import run_folder as rf
 from glc_slam.config import SystemConfig
+from glc_slam.evaluation.guarded import guarded, jsonable, trajectory_metrics, valid_ground_truth
 
 log = logging.getLogger("glc_slam")
 SPILL_DIR = "frozen_submaps"  # inside the run folder while it runs (resume needs it)
@@ -204,7 +205,6 @@ def run(
     resume: continue from out_dir/checkpoint.pt (config must be the run's). viewer: an object
     with log_frame(frame, result, system) (glc_slam.viz). stop_after: return after this many
     frames without writing outputs (what a kill does; for tests)."""
-    from glc_slam.evaluation import ate_rmse
     from glc_slam.system import System
 
     out_dir = Path(out_dir)
@@ -248,7 +248,10 @@ def run(
         done.elapsed = time.perf_counter() - start
         n = len(done.kept)
         if gt is not None and n >= 3 and (n % 10 == 0 or position == total - 1):
-            running_ate = ate_rmse(system.trajectory(), gt[done.kept])
+            # Only a progress display: a failure (degenerate motion, bad ground truth) is
+            # reported once at the end, in metrics.json.
+            running = trajectory_metrics(system.trajectory(), gt[done.kept]).get("ate_rmse_m")
+            running_ate = running if running is not None else float("nan")
         if progress is not None:
             bar = "#" * int(30 * (position + 1) / total)
             ate = f" ATE {running_ate * 100:.2f} cm" if np.isfinite(running_ate) else ""
@@ -284,6 +287,8 @@ def run(
     if system.device.type == "cuda":
         metrics["peak_gpu_memory_mib"] = torch.cuda.max_memory_allocated() / 2**20
     gt_kept = gt[done.kept] if gt is not None else None
+    # Outputs first: the trajectory, timings, keyframes and map are on disk before any metric
+    # is computed, so that no evaluation failure can lose them.
     rf.write_trajectories(
         out_dir, output.timestamps, output.trajectory, gt_kept, output.keyframe_frames
     )
@@ -302,7 +307,8 @@ def run(
             for kf_id, kf in system.keyframes.items()
         ],
     )
-    rf.export_point_cloud(out_dir)
+    guarded(metrics, "point_cloud", lambda: rf.export_point_cloud(out_dir))
+    _write_metrics(out_dir, metrics)
     views = [
         rf.KeyframeView(
             kf.frame_index,
@@ -318,9 +324,13 @@ def run(
     metrics.update(
         _evaluate(out_dir, config, output.trajectory, gt_kept, views, gaussians, sequence)
     )
-    (out_dir / rf.METRICS).write_text(json.dumps(metrics, indent=2))
-    _plots_and_report(
-        out_dir, metrics, output.trajectory, gt_kept, output.keyframe_frames, done.rows
+    _write_metrics(out_dir, metrics)
+    guarded(
+        metrics,
+        "plots_and_report",
+        lambda: _plots_and_report(
+            out_dir, metrics, output.trajectory, gt_kept, output.keyframe_frames, done.rows
+        ),
     )
     checkpoint = out_dir / rf.CHECKPOINT
     if checkpoint.is_file():
@@ -332,31 +342,34 @@ def run(
     return metrics
 
 
+def _write_metrics(out_dir: Path, metrics: dict) -> None:
+    (out_dir / rf.METRICS).write_text(json.dumps(jsonable(metrics), indent=2))
+
+
 def _per_frame(rows: list[dict]) -> dict:
     stages = sorted({k for row in rows for k in row} - {"frame", "keyframe", "submap"})
     return {k: sum(row.get(k, 0.0) for row in rows) / len(rows) for k in stages}
 
 
 def _evaluate(out_dir, config, trajectory, gt, views, gaussians, sequence) -> dict:
-    from glc_slam.evaluation import ate_rmse
-
-    metrics = {}
-    if gt is not None and len(trajectory) >= 3:
-        metrics["ate_rmse_m"] = ate_rmse(trajectory, gt)
-        metrics["ate_rmse_unaligned_m"] = ate_rmse(trajectory, gt, align=False)
-    elif gt is not None:
-        metrics["ate_rmse_m"] = None  # alignment needs three poses
-    gt_mesh = sequence.mesh() if hasattr(sequence, "mesh") else None
-    metrics.update(
-        rf.keyframe_outputs(
+    """Trajectory, rendering and mesh metrics, each guarded (glc_slam.evaluation.guarded)."""
+    metrics = trajectory_metrics(trajectory, gt)
+    gt_mesh = guarded(
+        metrics, "ground_truth_mesh", lambda: sequence.mesh() if hasattr(sequence, "mesh") else None
+    )
+    keyframe_metrics = guarded(
+        metrics,
+        "keyframe_metrics",
+        lambda: rf.keyframe_outputs(
             out_dir,
             gaussians,
             views,
             config.outputs.renders,
             config.outputs.mesh_voxel_size,
             gt_mesh,
-        )
+        ),
     )
+    metrics.update(keyframe_metrics or {})
     return metrics
 
 
@@ -366,10 +379,13 @@ def _plots_and_report(out_dir, metrics, trajectory, gt, keyframe_frames, rows) -
 
     plots = out_dir / rf.PLOTS
     plots.mkdir(exist_ok=True)
-    if gt is not None and len(trajectory) >= 3:
+    if gt is not None and metrics.get("ate_rmse_m") is not None:
         accepted = [
             (lp["query_frame"], lp["match_frame"]) for lp in metrics["loops"] if lp["accepted"]
         ]
+        valid = valid_ground_truth(gt)
+        if not valid.all():  # frame numbers no longer match: no loop lines, no keyframe marks
+            trajectory, gt, accepted, keyframe_frames = trajectory[valid], gt[valid], [], []
         plot_trajectory(
             plots / "trajectory.png", trajectory, gt, title=metrics["sequence"], loops=accepted
         )
@@ -410,14 +426,11 @@ def evaluate_run(run_dir, render: bool = True) -> dict:
             )
         gaussians = {info["id"]: g for g, info in rf.read_submaps(run_dir)}
         metrics.update(_evaluate(run_dir, config, trajectory, gt, views, gaussians, sequence))
-    elif gt is not None and len(trajectory) >= 3:
-        from glc_slam.evaluation import ate_rmse
-
-        metrics["ate_rmse_m"] = ate_rmse(trajectory, gt)
-        metrics["ate_rmse_unaligned_m"] = ate_rmse(trajectory, gt, align=False)
+    else:
+        metrics.update(trajectory_metrics(trajectory, gt))
     metrics.setdefault("loops", [])
     metrics.setdefault("sequence", str(run_dir))
-    (run_dir / rf.METRICS).write_text(json.dumps(metrics, indent=2))
+    _write_metrics(run_dir, metrics)
     rows = rf.read_timings(run_dir) if (run_dir / rf.TIMINGS).is_file() else []
     _plots_and_report(run_dir, metrics, trajectory, gt, [kf["frame"] for kf in keyframes], rows)
     return metrics

@@ -66,8 +66,10 @@ def require_run_folder(run_dir) -> Path:
 # --- trajectories and timings ----------------------------------------------------------------
 def write_trajectories(run_dir: Path, timestamps, trajectory, gt, keyframe_frames) -> None:
     write_tum(run_dir / TRAJ_EST, timestamps, trajectory)
-    if gt is not None:
-        write_tum(run_dir / TRAJ_GT, timestamps, gt)
+    if gt is not None:  # frames without a valid ground-truth pose have no line (evo pairs by time)
+        valid = np.isfinite(np.asarray(gt)).all(axis=(1, 2))
+        if valid.any():
+            write_tum(run_dir / TRAJ_GT, np.asarray(timestamps)[valid], np.asarray(gt)[valid])
     frames = np.asarray(keyframe_frames, dtype=np.int64)
     write_tum(run_dir / KEYFRAMES, np.asarray(timestamps)[frames], np.asarray(trajectory)[frames])
 
@@ -78,9 +80,14 @@ def read_trajectories(run_dir) -> tuple[np.ndarray, np.ndarray, np.ndarray | Non
     timestamps, est = read_tum(run_dir / TRAJ_EST)
     gt = None
     if (run_dir / TRAJ_GT).is_file():
-        gt_times, gt = read_tum(run_dir / TRAJ_GT)
-        if not np.allclose(gt_times, timestamps):
-            raise ValueError(f"{run_dir / TRAJ_GT}: timestamps differ from {TRAJ_EST}")
+        gt_times, gt_poses = read_tum(run_dir / TRAJ_GT, invalid="nan")
+        # Frames whose ground truth was not valid have no line: NaN there.
+        rows = np.searchsorted(timestamps, gt_times)
+        rows = np.clip(rows, 0, len(timestamps) - 1)
+        if not np.allclose(timestamps[rows], gt_times, atol=1e-6):
+            raise ValueError(f"{run_dir / TRAJ_GT}: timestamps that {TRAJ_EST} does not have")
+        gt = np.full((len(timestamps), 4, 4), np.nan)
+        gt[rows] = gt_poses
     return timestamps, est, gt
 
 

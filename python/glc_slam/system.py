@@ -202,7 +202,13 @@ class System:
             # The dataset's frame (ground truth is not always exactly orthonormal: 7-Scenes'
             # KinectFusion poses are off by ~1e-4).
             gt = frame.world_from_cam
-            world_from_cam = orthonormalised(gt) if gt is not None else np.eye(4)
+            world_from_cam = np.eye(4)
+            if gt is not None and np.isfinite(gt).all():
+                world_from_cam = orthonormalised(gt)
+            elif gt is not None:
+                log.warning(
+                    "frame %d: its ground-truth pose is not finite; starts at identity", frame.index
+                )
             loss, fallback = float("nan"), False
         else:
             t = self._clock()

@@ -13,6 +13,7 @@ from PIL import Image, UnidentifiedImageError
 
 from glc_slam.camera import Intrinsics
 from glc_slam.frame import Frame
+from glc_slam.geometry import rigidity_problem
 
 
 class DatasetError(ValueError):
@@ -137,8 +138,23 @@ class Sequence(ABC):
             yield self[i]
 
     def ground_truth(self) -> np.ndarray | None:  # (N, 4, 4) or None
+        """world_from_cam per frame; a pose that is not a finite rigid transform (a scaled or
+        reflected matrix, NaN) is NaN here, with a warning naming the frame, and is left out
+        of the evaluation."""
         poses = [self._pose(i) for i in self.indices]
-        return None if any(p is None for p in poses) else np.stack(poses)
+        if any(p is None for p in poses):
+            return None
+        gt = np.stack(poses).astype(np.float64)
+        for position, T in enumerate(gt):
+            problem = rigidity_problem(T)
+            if problem and np.isfinite(T).all():  # NaN ones were reported by the reader
+                warn_skip(
+                    f"{self.path}: the ground-truth pose of frame {position} (file index "
+                    f"{self.indices[position]}) is {problem}; left out of the evaluation"
+                )
+            if problem:
+                gt[position] = np.nan
+        return gt
 
     def __repr__(self) -> str:
         k = self.output_intrinsics

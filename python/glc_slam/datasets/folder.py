@@ -81,7 +81,7 @@ class Folder(Sequence):
         if poses_path.exists():
             from glc_slam.io.tum import read_tum
 
-            self.stamps, self.poses = read_tum(poses_path)
+            self.stamps, self.poses = read_tum(poses_path, invalid="nan")
             if len(self.poses) != len(self.names):
                 raise DatasetError(
                     f"{poses_path}: {len(self.poses)} poses for {len(self.names)} frames"

@@ -44,7 +44,7 @@ def write_gaussians_ply(path, means, quats_wxyz, log_scales, opacity_logits, col
         ("means", means, 3),
         ("quats_wxyz", quats, 4),
         ("log_scales", scales, 3),
-        ("opacity_logits", logits.reshape(n, -1), 1),
+        ("opacity_logits", logits.reshape(n, -1) if n else logits.reshape(0, 1), 1),
         ("colors", colors, 3),
     ):
         if a.shape != (n, width):
