@@ -60,13 +60,20 @@ def _run(args: argparse.Namespace) -> int:
     if args.checkpoint_every is not None:
         overrides.append(f"outputs.checkpoint_every={args.checkpoint_every}")
     config = SystemConfig.from_yaml(path, overrides)
-    out = Path(args.resume or args.out or config.output)
+    if args.resume:
+        out = Path(args.resume)
+    elif args.out:
+        out = Path(args.out)
+    else:  # the default place never replaces an earlier run: out, out-2, out-3, ...
+        from glc_slam.run_folder import next_free_folder
+
+        out = next_free_folder(config.output)
     viewer = None
     if args.viz == "rerun":
         from glc_slam.viz import RerunViewer
 
         viewer = RerunViewer(out / "run.rrd", spawn=args.viz_spawn)
-    metrics = run(config, out, resume=bool(args.resume), viewer=viewer)
+    metrics = run(config, out, resume=bool(args.resume), viewer=viewer, overwrite=args.overwrite)
     summary = f"{metrics['frames']} frames at {metrics['fps']:.2f} fps"
     if metrics.get("ate_rmse_m") is not None:
         summary += f", ATE RMSE {metrics['ate_rmse_m'] * 100:.2f} cm"
@@ -102,7 +109,12 @@ def _info(_: argparse.Namespace) -> int:
 
 
 def main(argv: list[str] | None = None) -> int:
+    """Exit codes: 0 done, 1 an error (one line on stderr; --debug: the traceback), 2 bad
+    command-line usage (argparse)."""
     parser = argparse.ArgumentParser(prog="glc-slam", description=__doc__)
+    parser.add_argument(
+        "--debug", action="store_true", help="show tracebacks of errors (anywhere on the line)"
+    )
     sub = parser.add_subparsers(dest="command", required=True)
     demo = sub.add_parser("demo", help="render a procedural Gaussian room to PNG and time it")
     demo.add_argument("--out", default="demo_out", help="output folder (default: demo_out)")
@@ -115,7 +127,10 @@ def main(argv: list[str] | None = None) -> int:
     run.add_argument("config", nargs="?", help="YAML config (default: configs/synthetic.yaml)")
     run.add_argument("overrides", nargs="*", help="section.key=value overrides")
     run.add_argument("--data", help="dataset folder (sets data.path)")
-    run.add_argument("--out", help="output folder (default: the config's output)")
+    run.add_argument(
+        "--out", help="output folder (default: the config's output, or output-2, ... if used)"
+    )
+    run.add_argument("--overwrite", action="store_true", help="replace the run already in --out")
     run.add_argument("--device", choices=("cpu", "cuda", "auto"))
     run.add_argument("--checkpoint-every", type=int, help="frames between checkpoints")
     run.add_argument(
@@ -141,11 +156,36 @@ def main(argv: list[str] | None = None) -> int:
     synth.set_defaults(func=_synth)
     info = sub.add_parser("info", help="print what this build contains")
     info.set_defaults(func=_info)
-    args = parser.parse_args(argv)
+    argv = list(sys.argv[1:] if argv is None else argv)
+    debug = "--debug" in argv
+    args, rest = parser.parse_known_args([a for a in argv if a != "--debug"])
+    # Overrides (section.key=value) may come anywhere after `run`, also after its options.
+    if args.command == "run":
+        args.overrides = list(args.overrides) + [a for a in rest if _is_override(a)]
+        rest = [a for a in rest if not _is_override(a)]
+    if rest:
+        parser.error(f"unrecognized arguments: {' '.join(rest)}")
     for name in ("width", "height", "gaussians", "repeats", "frames"):
         if getattr(args, name, 1) <= 0:
             parser.error(f"--{name} must be > 0")
-    return args.func(args)
+    if debug:
+        return args.func(args)
+    try:
+        return args.func(args)
+    except KeyboardInterrupt:
+        print("glc-slam: interrupted", file=sys.stderr)
+        return 130
+    except SystemExit:
+        raise
+    except Exception as error:  # noqa: BLE001 - one clear line instead of a traceback
+        message = str(error).strip().splitlines()[0] if str(error).strip() else ""
+        print(f"glc-slam: error: {message or type(error).__name__}", file=sys.stderr)
+        print("(run with --debug for the traceback)", file=sys.stderr)
+        return 1
+
+
+def _is_override(argument: str) -> bool:
+    return not argument.startswith("-") and "=" in argument
 
 
 if __name__ == "__main__":

@@ -29,7 +29,7 @@ from glc_slam.config import SystemConfig
 from glc_slam.evaluation.guarded import guarded, jsonable, trajectory_metrics, valid_ground_truth
 
 log = logging.getLogger("glc_slam")
-SPILL_DIR = "frozen_submaps"  # inside the run folder while it runs (resume needs it)
+SPILL_DIR = rf.SPILL
 
 CONFIG_DIR = Path(__file__).parent / "configs"
 
@@ -88,10 +88,23 @@ class _Progress:
     elapsed: float = 0.0
 
 
+# Bumped whenever what a checkpoint holds changes shape; another format is refused on resume.
+CHECKPOINT_FORMAT = 2
+
+
 def save_checkpoint(out_dir: Path, system, progress: _Progress) -> Path:
+    from glc_slam import __version__
+
     path = Path(out_dir) / rf.CHECKPOINT
     partial = path.with_suffix(".partial")
-    torch.save({"system": system, "progress": progress}, partial)
+    state = {
+        "format": CHECKPOINT_FORMAT,
+        "glc_slam_version": __version__,
+        "config": system.config.to_dict(),
+        "system": system,
+        "progress": progress,
+    }
+    torch.save(state, partial)
     os.replace(partial, path)  # atomic: a kill mid-write keeps the previous checkpoint
     return path
 
@@ -114,7 +127,28 @@ def load_checkpoint(out_dir: Path):
         ) from None
     if not isinstance(state, dict) or not {"system", "progress"} <= set(state):
         raise ValueError(f"{path}: not a glc_slam checkpoint (no system/progress)")
-    return state["system"], state["progress"]
+    if state.get("format") != CHECKPOINT_FORMAT:
+        raise ValueError(
+            f"{path}: checkpoint format {state.get('format', 1)} (glc_slam "
+            f"{state.get('glc_slam_version', 'before 0.2')}), this glc_slam reads format "
+            f"{CHECKPOINT_FORMAT}: start the run again"
+        )
+    system = state["system"]
+    # The run folder may have been moved or copied since: its frozen submaps are here now.
+    system.move_spill_dir(Path(out_dir) / SPILL_DIR)
+    return system, state["progress"]
+
+
+def config_differences(a: dict, b: dict, prefix: str = "") -> list[str]:
+    """'key: a -> b' for every leaf that differs between two config dicts."""
+    out = []
+    for key in sorted(set(a) | set(b)):
+        x, y = a.get(key), b.get(key)
+        if isinstance(x, dict) and isinstance(y, dict):
+            out += config_differences(x, y, f"{prefix}{key}.")
+        elif x != y:
+            out.append(f"{prefix}{key}: {x!r} -> {y!r}")
+    return out
 
 
 def _checkpoint_classes() -> list:
@@ -125,7 +159,6 @@ def _checkpoint_classes() -> list:
     import importlib
     import pathlib
 
-    import numpy as np
     from efficientnet_lite_pytorch import model as effnet_model
     from efficientnet_lite_pytorch import utils as effnet_utils
 
@@ -200,18 +233,32 @@ def run(
     resume: bool = False,
     viewer=None,
     stop_after: int | None = None,
+    overwrite: bool = False,
 ) -> dict:
     """Runs the sequence of `config` and writes the run folder `out_dir`; returns the metrics.
     resume: continue from out_dir/checkpoint.pt (config must be the run's). viewer: an object
     with log_frame(frame, result, system) (glc_slam.viz). stop_after: return after this many
-    frames without writing outputs (what a kill does; for tests)."""
+    frames without writing outputs (what a kill does; for tests). out_dir must be new or empty,
+    or a run folder to resume or (overwrite) to replace (run_folder.prepare_run_folder)."""
     from glc_slam.system import System
 
-    out_dir = Path(out_dir)
-    out_dir.mkdir(parents=True, exist_ok=True)
+    out_dir = rf.prepare_run_folder(out_dir, config.data.path, resume, overwrite)
+    if not resume and config.data.path and Path(config.data.path).exists():
+        # config.yaml names the data absolutely: resume and eval work from any directory.
+        config = dataclasses.replace(
+            config,
+            data=dataclasses.replace(config.data, path=str(Path(config.data.path).resolve())),
+        )
     sequence = open_sequence(config)
     if resume:
         system, done = load_checkpoint(out_dir)
+        changed = config_differences(system.config.to_dict(), config.to_dict())
+        if changed:
+            raise ValueError(
+                f"{out_dir / rf.CONFIG} differs from the configuration the checkpoint was "
+                f"written with ({'; '.join(changed[:5])}); resume continues a run unchanged: "
+                "undo the edit, or start a new run"
+            )
         log.info("resuming %s at frame %d of %d", out_dir, done.next_position, len(sequence))
     else:
         config.write(out_dir / rf.CONFIG)
@@ -222,7 +269,11 @@ def run(
     every = config.outputs.checkpoint_every
     total = len(sequence)
     start = time.perf_counter() - done.elapsed
-    running_ate = float("nan")
+    bar = None
+    if progress is not None:
+        from tqdm import tqdm
+
+        bar = tqdm(total=total, initial=done.next_position, file=progress, unit="frame", leave=True)
     for position in range(done.next_position, total):
         frame, error = _load_frame(sequence, position)
         result = system.process(frame) if frame is not None else None
@@ -251,19 +302,18 @@ def run(
             # Only a progress display: a failure (degenerate motion, bad ground truth) is
             # reported once at the end, in metrics.json.
             running = trajectory_metrics(system.trajectory(), gt[done.kept]).get("ate_rmse_m")
-            running_ate = running if running is not None else float("nan")
-        if progress is not None:
-            bar = "#" * int(30 * (position + 1) / total)
-            ate = f" ATE {running_ate * 100:.2f} cm" if np.isfinite(running_ate) else ""
-            fps = (position + 1) / max(done.elapsed, 1e-9)
-            progress.write(f"\r[{bar:<30}] {position + 1}/{total} {fps:.2f} fps{ate}  ")
-            progress.flush()
+            if bar is not None and running is not None:
+                bar.set_postfix_str(f"ATE {running * 100:.2f} cm", refresh=False)
+        if bar is not None:
+            bar.update(1)
         if every and done.next_position % every == 0:
             save_checkpoint(out_dir, system, done)
         if stop_after is not None and done.next_position >= stop_after:
+            if bar is not None:
+                bar.close()
             return {}
-    if progress is not None:
-        progress.write("\n")
+    if bar is not None:
+        bar.close()
     if not done.kept:
         raise RuntimeError(f"{sequence}: no frame could be processed (see the skipped frames)")
     output = system.finish()

@@ -42,6 +42,71 @@ RENDERS = "renders"
 PLOTS = "plots"
 REPORT = "report.md"
 CHECKPOINT = "checkpoint.pt"
+SPILL = "frozen_submaps"  # frozen submaps while the run goes on (resume needs them)
+VIEWER_LOG = "run.rrd"
+# Everything a run writes: what --overwrite removes (and nothing else).
+OUTPUTS = (
+    CONFIG, TRAJ_EST, TRAJ_GT, KEYFRAMES, KEYFRAMES_META, TIMINGS, METRICS, POINT_CLOUD,
+    SUBMAPS, MESH, RENDERS, PLOTS, REPORT, CHECKPOINT, SPILL, VIEWER_LOG,
+)  # fmt: skip
+
+
+def is_run_folder(path) -> bool:
+    return (Path(path) / CONFIG).is_file()
+
+
+def prepare_run_folder(out_dir, data_path: str, resume: bool, overwrite: bool) -> Path:
+    """Checks where a run may write (FileExistsError / ValueError naming the folder): never
+    into the dataset (its mesh.ply, its files) or a folder holding other things; an existing
+    run folder only to resume it, or with overwrite, which first removes that run's outputs
+    (OUTPUTS; nothing else in the folder is touched), so that no stale submap or render mixes
+    into the new run."""
+    out_dir = Path(out_dir)
+    if data_path:
+        data = Path(data_path).resolve()
+        target = out_dir.resolve()
+        if target == data or data in target.parents:
+            raise ValueError(f"--out {out_dir} is inside the dataset folder {data_path}")
+    if resume:
+        if not (out_dir / CHECKPOINT).is_file():
+            raise FileNotFoundError(
+                f"{out_dir / CHECKPOINT}: no checkpoint to resume from (run with "
+                "--checkpoint-every)"
+            )
+        return out_dir
+    if out_dir.exists() and not out_dir.is_dir():
+        raise FileExistsError(f"--out {out_dir} is a file, not a folder")
+    if out_dir.is_dir() and any(out_dir.iterdir()):
+        if not is_run_folder(out_dir):
+            raise FileExistsError(
+                f"--out {out_dir} is not empty and not a glc_slam run folder; choose another"
+            )
+        if not overwrite:
+            raise FileExistsError(
+                f"--out {out_dir} holds a run already: --overwrite replaces it, --resume "
+                "continues it"
+            )
+        import shutil
+
+        for name in OUTPUTS:
+            path = out_dir / name
+            if path.is_dir():
+                shutil.rmtree(path)
+            elif path.exists():
+                path.unlink()
+    out_dir.mkdir(parents=True, exist_ok=True)
+    return out_dir
+
+
+def next_free_folder(path) -> Path:
+    """path itself when free (missing or empty), else path-2, path-3, ... (the default output
+    of `glc-slam run` never replaces an earlier run)."""
+    path = Path(path)
+    candidate, number = path, 1
+    while candidate.exists() and (not candidate.is_dir() or any(candidate.iterdir())):
+        number += 1
+        candidate = path.with_name(f"{path.name}-{number}")
+    return candidate
 
 
 @dataclass

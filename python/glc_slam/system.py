@@ -104,6 +104,27 @@ def _return_freed_memory() -> None:
     libc.malloc_trim(0)
 
 
+def _warn_if_depth_looks_misscaled(frame: Frame) -> None:
+    """Indoor RGB-D depth has its median within 0.1-20 m; outside, the depth scale is almost
+    always wrong (millimetres read as metres, or the reverse): say which factor fixes it."""
+    depth = np.asarray(frame.depth)
+    valid = depth[np.isfinite(depth) & (depth > 0)]
+    if valid.size == 0:
+        return
+    median = float(np.median(valid))
+    if 0.1 <= median <= 20.0:
+        return
+    factor = 10.0 ** round(np.log10(1.5 / median))
+    log.warning(
+        "frame %d: the median depth is %.4g m, outside the 0.1-20 m of indoor RGB-D; the depth "
+        "scale is likely off by %g (the median would be %.3g m)",
+        frame.index,
+        median,
+        factor,
+        median * factor,
+    )
+
+
 def _resolve_device(name: str) -> torch.device:
     if name == "auto":
         import glc_slam
@@ -161,6 +182,16 @@ class System:
             return np.zeros((0, 4, 4))
         return np.stack([self._world_from_cam(r) for r in self.records])
 
+    def move_spill_dir(self, folder) -> None:
+        """Frozen submaps spilled to disk are in `folder` now (a resumed run folder that was
+        moved or copied): the System reads and writes them there, never in the old place."""
+        if self.spill_dir is None:
+            return
+        self.spill_dir = Path(folder)
+        for submap in self.submaps:
+            if submap.spill_path is not None:
+                submap.spill_path = self.spill_dir / Path(submap.spill_path).name
+
     def process(self, frame: Frame) -> FrameResult:
         result = self._process(frame)
         self._spill_frozen()
@@ -188,6 +219,8 @@ class System:
         if refusal:
             return self._skipped(index, refusal)
         rgb_np, depth_np, usable = _sanitised(frame)
+        if index == 0:
+            _warn_if_depth_looks_misscaled(frame)
         if index == 0 and usable < MIN_DEPTH_FRACTION:
             return self._skipped(
                 index, f"frame {frame.index}: only {usable:.1%} of the first frame has depth"

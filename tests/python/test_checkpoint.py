@@ -110,3 +110,53 @@ def test_a_crafted_or_damaged_checkpoint_is_refused_without_running_code(tmp_pat
     (tmp_path / "cut" / "checkpoint.pt").write_bytes(data[: len(data) // 2])
     with pytest.raises(ValueError, match="not a glc_slam checkpoint"):
         load_checkpoint(tmp_path / "cut")
+
+
+def _checkpointed(tmp_path, name="first", *extra):
+    """A run stopped after its checkpoint at frame 6 (what a kill leaves)."""
+    config = SystemConfig.from_yaml(default_config_path(), [*OVERRIDES, *extra])
+    run(config, tmp_path / name, progress=None, stop_after=6)
+    assert (tmp_path / name / "checkpoint.pt").is_file()
+    return tmp_path / name
+
+
+def test_a_copied_run_folder_resumes_into_itself_and_leaves_the_original_alone(tmp_path):
+    import shutil
+
+    original = _checkpointed(
+        tmp_path, "first", "submaps.offload=true", "submaps.translation_threshold=0.05"
+    )
+    before = {p: p.stat().st_mtime_ns for p in original.rglob("*")}
+    copy = tmp_path / "moved" / "copy"
+    shutil.copytree(original, copy)
+    elsewhere = tmp_path / "cwd"
+    elsewhere.mkdir()
+    cwd = os.getcwd()
+    try:
+        os.chdir(elsewhere)  # resume from another working directory
+        assert cli.main(["run", "--resume", str(copy)]) == 0
+    finally:
+        os.chdir(cwd)
+    assert json.loads((copy / "metrics.json").read_text())["frames"] == 12
+    assert {p: p.stat().st_mtime_ns for p in original.rglob("*")} == before  # untouched
+
+
+def test_resume_refuses_an_edited_config_naming_the_key(tmp_path):
+    folder = _checkpointed(tmp_path)
+    path = folder / "config.yaml"
+    path.write_text(path.read_text().replace("iterations: 3", "iterations: 4", 1))
+    assert cli.main(["run", "--resume", str(folder)]) == 1
+    config = SystemConfig.from_yaml(path)
+    with pytest.raises(ValueError, match=r"differs .*mapping.iterations: 3 -> 4"):
+        run(config, folder, progress=None, resume=True)
+
+
+def test_a_checkpoint_of_another_format_is_refused(tmp_path):
+    from glc_slam.run import load_checkpoint
+
+    folder = _checkpointed(tmp_path)
+    state = torch.load(folder / "checkpoint.pt", weights_only=False)
+    state["format"] = 1
+    torch.save(state, folder / "checkpoint.pt")
+    with pytest.raises(ValueError, match="checkpoint format 1 .* start the run again"):
+        load_checkpoint(folder)

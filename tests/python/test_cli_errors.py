@@ -1,0 +1,121 @@
+"""The CLI and the run folder with bad input (issue 14): one clear line per error and a
+non-zero exit (--debug: the traceback), overrides anywhere, numbers read as numbers, and
+--out that never mixes runs or writes into a dataset."""
+
+import json
+
+import pytest
+
+from glc_slam import cli, datasets
+from glc_slam.config import SystemConfig
+from glc_slam.run import default_config_path, run
+
+FAST = [
+    "data.max_frames=4",
+    "data.width=48",
+    "data.height=36",
+    "tracking.iterations=5",
+    "mapping.iterations=2",
+    "mapping.first_iterations=4",
+    "loop.enabled=false",
+    "outputs.renders=0",
+    "outputs.mesh_voxel_size=0",
+]
+
+
+def _error_line(capsys) -> str:
+    lines = capsys.readouterr().err.strip().splitlines()
+    assert lines and lines[0].startswith("glc-slam: error: ")
+    assert "Traceback" not in "\n".join(lines)
+    return lines[0]
+
+
+def test_overrides_after_options_work_and_numbers_are_numbers(tmp_path):
+    """The README's form: options first, then overrides; 1e-4 is a float, not a string."""
+    out = tmp_path / "run"
+    argv = ["run", "--device", "cpu", "--out", str(out), *FAST, "mapping.lr_means=1e-4"]
+    assert cli.main(argv) == 0
+    saved = SystemConfig.from_yaml(out / "config.yaml")
+    assert saved.mapping.lr_means == pytest.approx(1e-4)
+    assert saved.data.max_frames == 4
+
+
+def test_an_existing_run_is_refused_unless_overwrite_which_removes_stale_outputs(tmp_path, capsys):
+    out = tmp_path / "run"
+    assert cli.main(["run", "--device", "cpu", "--out", str(out), *FAST]) == 0
+    stale = out / "submaps" / "submap_099.ply"
+    stale.write_text("from an older run")
+    assert cli.main(["run", "--device", "cpu", "--out", str(out), *FAST]) == 1
+    assert "--overwrite" in _error_line(capsys)
+    assert cli.main(["run", "--device", "cpu", "--out", str(out), "--overwrite", *FAST]) == 0
+    assert not stale.exists()  # the old run's files went first
+    metrics = json.loads((out / "metrics.json").read_text())
+    assert metrics["frames"] == 4
+
+
+def test_a_folder_with_other_files_or_the_dataset_is_refused(tmp_path):
+    other = tmp_path / "notes"
+    other.mkdir()
+    (other / "thesis.tex").write_text("precious")
+    config = SystemConfig.from_yaml(default_config_path(), [*FAST, "device=cpu"])
+    with pytest.raises(FileExistsError, match="not empty and not a glc_slam run folder"):
+        run(config, other, progress=None)
+    assert (other / "thesis.tex").read_text() == "precious"
+    sequence = datasets.Synthetic(width=48, height=36, num_frames=100, max_frames=4)
+    data = datasets.write_folder(tmp_path / "data", sequence, sequence.intrinsics)
+    config = SystemConfig.from_yaml(
+        default_config_path(), [*FAST, "device=cpu", "data.kind=folder", f"data.path={data}"]
+    )
+    with pytest.raises(ValueError, match="inside the dataset folder"):
+        run(config, data, progress=None)
+    with pytest.raises(ValueError, match="inside the dataset folder"):
+        run(config, data / "out", progress=None)
+
+
+def test_the_default_output_never_replaces_an_earlier_run(tmp_path, monkeypatch):
+    monkeypatch.chdir(tmp_path)
+    argv = ["run", "--device", "cpu", *FAST, "output=runs/synthetic"]
+    assert cli.main(argv) == 0 and cli.main(argv) == 0
+    assert (tmp_path / "runs" / "synthetic" / "metrics.json").is_file()
+    assert (tmp_path / "runs" / "synthetic-2" / "metrics.json").is_file()
+
+
+@pytest.mark.parametrize(
+    ("change", "expected"),
+    [
+        ({"fx": "abc"}, "intrinsics.json: fx must be a number, got 'abc'"),
+        ({"depth_scale": 0}, "intrinsics.json: depth_scale must be > 0, got 0"),
+        ({"width": 47.5}, "intrinsics.json: width must be a whole number"),
+    ],
+)
+def test_bad_intrinsics_name_the_file_and_key_in_one_line(tmp_path, capsys, change, expected):
+    sequence = datasets.Synthetic(width=48, height=36, num_frames=100, max_frames=4)
+    data = datasets.write_folder(tmp_path / "data", sequence, sequence.intrinsics)
+    info = json.loads((data / "intrinsics.json").read_text())
+    (data / "intrinsics.json").write_text(json.dumps({**info, **change}))
+    argv = ["run", "--device", "cpu", "--data", str(data), "--out", str(tmp_path / "o")]
+    assert cli.main([*argv, *FAST, "data.kind=folder"]) == 1
+    assert expected in _error_line(capsys)
+
+
+def test_errors_are_one_line_and_debug_shows_the_traceback(tmp_path, capsys):
+    argv = ["run", str(tmp_path / "missing.yaml"), "--out", str(tmp_path / "o")]
+    assert cli.main(argv) == 1
+    assert "missing.yaml" in _error_line(capsys)
+    with pytest.raises(FileNotFoundError):
+        cli.main([*argv, "--debug"])
+    assert cli.main(["run", "--device", "cpu", *FAST, "mapping.lr_means=5"]) == 1
+    assert "mapping.lr_means" in _error_line(capsys)
+
+
+def test_a_misscaled_depth_is_named_with_the_likely_factor(tmp_path, caplog):
+    sequence = datasets.Synthetic(width=48, height=36, num_frames=100, max_frames=4)
+    data = datasets.write_folder(tmp_path / "data", sequence, sequence.intrinsics)
+    info = json.loads((data / "intrinsics.json").read_text())
+    (data / "intrinsics.json").write_text(json.dumps({**info, "depth_scale": 1.0}))
+    config = SystemConfig.from_yaml(
+        default_config_path(), [*FAST, "device=cpu", "data.kind=folder", f"data.path={data}"]
+    )
+    with caplog.at_level("WARNING", logger="glc_slam"):
+        run(config, tmp_path / "o", progress=None)
+    assert "depth scale is likely off by 0.001" in caplog.text
