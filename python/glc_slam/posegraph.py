@@ -3,6 +3,9 @@ residual), with g2o file I/O (VERTEX_SE3:QUAT / EDGE_SE3:QUAT)."""
 
 from __future__ import annotations
 
+import logging
+import warnings
+from dataclasses import dataclass, field
 from pathlib import Path
 
 import numpy as np
@@ -11,7 +14,26 @@ from glc_slam._ext import _core
 from glc_slam.geometry import check_rigid, quat_xyzw_from_rotation, rigid_from_quat_xyzw
 
 RobustLoss = _core.RobustLoss
-PoseGraphSummary = _core.PoseGraphSummary
+log = logging.getLogger("glc_slam")
+
+
+@dataclass
+class PoseGraphSummary:
+    """Ceres' summary, plus what makes a solution meaningless although Ceres converged: parts
+    of the graph not connected to the fixed (or first) node float freely (usable is False
+    then); edges with zero information constrain nothing and do not connect."""
+
+    iterations: int
+    initial_cost: float
+    final_cost: float
+    termination: str
+    time_s: float
+    usable: bool
+    report: str
+    components: int = 1  # connected by edges that carry information (1 = all connected)
+    uninformative_edges: list = field(default_factory=list)  # (i, j) with zero information
+    problems: list = field(default_factory=list)  # sentences: why usable is False
+
 
 _UPPER = np.triu_indices(6)
 
@@ -83,7 +105,56 @@ class PoseGraph:
         options.robust_scale = float(robust_scale)
         options.function_tolerance = float(function_tolerance)
         options.num_threads = int(num_threads)
-        return self._graph.optimize(options)
+        core = self._graph.optimize(options)
+        summary = PoseGraphSummary(
+            core.iterations,
+            core.initial_cost,
+            core.final_cost,
+            core.termination,
+            core.time_s,
+            core.usable,
+            core.report,
+        )
+        summary.uninformative_edges = [
+            (i, j) for i, j, _, info, _ in self._graph.edges() if not _informative(info)
+        ]
+        summary.components = len(self.components())
+        if summary.components > 1:
+            summary.problems.append(
+                f"the graph has {summary.components} disconnected parts (edges with zero "
+                "information do not join): only the one with the fixed (first) node is "
+                "anchored, the others float freely"
+            )
+        if summary.uninformative_edges:
+            log.warning(
+                "pose graph: %d edges have zero information (first %s) and constrain nothing",
+                len(summary.uninformative_edges),
+                summary.uninformative_edges[0],
+            )
+        if summary.problems:
+            summary.usable = False
+            for problem in summary.problems:
+                log.warning("pose graph: %s", problem)
+        return summary
+
+    def components(self) -> list[set]:
+        """Node ids per connected component (edges with information, either direction),
+        largest first."""
+        parent = {id: id for id in self._graph.node_ids()}
+
+        def root(x):
+            while parent[x] != x:
+                parent[x] = parent[parent[x]]
+                x = parent[x]
+            return x
+
+        for i, j, _, info, _ in self._graph.edges():
+            if _informative(info):
+                parent[root(i)] = root(j)
+        groups: dict = {}
+        for id in parent:
+            groups.setdefault(root(id), set()).add(id)
+        return sorted(groups.values(), key=len, reverse=True)
 
     def cost(self) -> float:
         """1/2 sum over edges of e^T information e, without robust losses."""
@@ -104,9 +175,15 @@ class PoseGraph:
     # --- g2o ---------------------------------------------------------------------------
 
     @classmethod
-    def read_g2o(cls, path) -> PoseGraph:
+    def read_g2o(cls, path, strict: bool = False) -> PoseGraph:
+        """VERTEX_SE3:QUAT / EDGE_SE3:QUAT / FIX records. An edge whose information matrix is
+        indefinite (published benchmark graphs have such: SE-Sync's cubicle, 5021 edges) is
+        projected onto the positive semi-definite cone, its negative eigenvalues set to 0 (the
+        nearest PSD matrix in the Frobenius norm: those directions carry no information),
+        with one warning counting them; strict=True refuses it, naming the line."""
         graph = cls()
         path = Path(path)
+        projected = []
         if not path.is_file():
             raise FileNotFoundError(f"g2o file not found: {path}")
         for number, line in enumerate(path.read_text().splitlines(), start=1):
@@ -128,6 +205,18 @@ class PoseGraph:
                     info = np.zeros((6, 6))
                     info[_UPPER] = values[7:]
                     info = info + np.triu(info, 1).T
+                    if not np.isfinite(info).all():
+                        raise ValueError("the information matrix is not finite")
+                    eigenvalues, vectors = np.linalg.eigh(info)
+                    if eigenvalues.min() < -1e-9 * max(abs(eigenvalues).max(), 1e-300):
+                        if strict:
+                            raise ValueError(
+                                "the information matrix is indefinite (eigenvalue "
+                                f"{eigenvalues.min():.3g})"
+                            )
+                        info = (vectors * np.clip(eigenvalues, 0, None)) @ vectors.T
+                        info = (info + info.T) / 2
+                        projected.append(number)
                     graph._graph.add_edge(
                         int(fields[1]),
                         int(fields[2]),
@@ -143,6 +232,13 @@ class PoseGraph:
                     raise ValueError(f"unsupported record {fields[0]}")
             except ValueError as error:
                 raise ValueError(f"{path}:{number}: {error}") from error
+        if projected:
+            warnings.warn(
+                f"{path}: {len(projected)} edges have an indefinite information matrix (first "
+                f"on line {projected[0]}); projected onto the positive semi-definite cone "
+                "(read_g2o(strict=True) refuses them)",
+                stacklevel=2,
+            )
         return graph
 
     def write_g2o(self, path) -> None:
@@ -154,6 +250,10 @@ class PoseGraph:
             fields = [str(i), str(j), *_fmt(t), *_fmt(quat_xyzw), *_fmt(info[_UPPER])]
             lines.append("EDGE_SE3:QUAT " + " ".join(fields))
         Path(path).write_text("\n".join(lines) + "\n")
+
+
+def _informative(information) -> bool:
+    return bool(np.abs(np.asarray(information)).max() > 0)
 
 
 def _fmt(values) -> list[str]:

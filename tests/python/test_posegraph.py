@@ -89,3 +89,86 @@ def test_benchmark_graph_matches_gtsam(name):
     # No higher than GTSAM's Levenberg-Marquardt from the same start, scored the same way.
     assert graph.cost() <= 1.005 * REFERENCE[name]["gtsam_cost"]
     assert summary.final_cost == pytest.approx(graph.cost(), rel=1e-6)
+
+
+def _loop_graph(rng, n=6, noise=0.02):
+    """A closed loop of n poses with two chords: truth, and noisy relative measurements."""
+    from scipy.spatial.transform import Rotation
+
+    truth = []
+    for k in range(n):
+        angle = 2 * np.pi * k / n
+        T = np.eye(4)
+        T[:3, :3] = Rotation.from_euler("z", angle + np.pi / 2).as_matrix()
+        T[:3, 3] = [np.cos(angle), np.sin(angle), 0.1 * k]
+        truth.append(T)
+
+    def perturbed(T, sigma):
+        D = np.eye(4)
+        D[:3, :3] = Rotation.from_rotvec(rng.normal(0, sigma, 3)).as_matrix()
+        D[:3, 3] = rng.normal(0, sigma, 3)
+        return T @ D
+
+    edges = [(k, (k + 1) % n) for k in range(n)] + [(0, 3), (1, 4)]
+    measured = [perturbed(np.linalg.inv(truth[i]) @ truth[j], noise) for i, j in edges]
+    start = [truth[0]] + [perturbed(T, 0.1) for T in truth[1:]]
+    return truth, start, edges, measured
+
+
+def test_an_indefinite_information_is_projected_with_a_warning_or_refused_when_strict(tmp_path):
+    rng = np.random.default_rng(4)
+    truth, start, edges, measured = _loop_graph(rng)
+    base = np.diag([100.0] * 3 + [400.0] * 3)
+    basis = np.linalg.qr(rng.normal(size=(6, 6)))[0]
+    indefinite = basis @ np.diag([100.0, 100, -30, 400, 400, 400]) @ basis.T
+    projected = basis @ np.diag([100.0, 100, 0, 400, 400, 400]) @ basis.T
+
+    def write(path, bad_info):
+        graph = PoseGraph()
+        for k, T in enumerate(start):
+            graph.add_node(k, T)
+        for e, ((i, j), T) in enumerate(zip(edges, measured, strict=True)):
+            graph.add_edge(i, j, T, projected if e in (2, 6) else base)
+        graph.write_g2o(path)
+        lines = path.read_text().splitlines()
+        if bad_info is not None:  # the same file with the indefinite matrices instead
+            upper = " ".join(repr(float(v)) for v in bad_info[np.triu_indices(6)])
+            for e in (2, 6):
+                fields = lines[len(start) + e].split()
+                lines[len(start) + e] = " ".join(fields[:10]) + " " + upper
+            path.write_text("\n".join(lines) + "\n")
+        return path
+
+    clean = write(tmp_path / "clean.g2o", None)
+    bad = write(tmp_path / "bad.g2o", indefinite)
+    with pytest.raises(ValueError, match=r"bad.g2o:9: the information matrix is indefinite"):
+        PoseGraph.read_g2o(bad, strict=True)
+    with pytest.warns(UserWarning, match="2 edges have an indefinite information matrix"):
+        graph = PoseGraph.read_g2o(bad)
+    reference = PoseGraph.read_g2o(clean)  # the projected matrices written out explicitly
+    for g in (graph, reference):
+        g.set_fixed(0)
+        summary = g.optimize(robust_loss="huber", robust_scale=1e6)
+        assert summary.usable, summary.problems
+    for k in range(len(truth)):
+        assert np.allclose(graph.pose(k), reference.pose(k), atol=1e-7)
+        assert np.linalg.norm(graph.pose(k)[:3, 3] - truth[k][:3, 3]) < 0.1  # near the truth
+
+
+def test_disconnected_parts_and_singular_information_make_a_solution_unusable():
+    rng = np.random.default_rng(5)
+    graph = PoseGraph()
+    for k in range(4):
+        graph.add_node(k, _random_rigid(rng))
+    graph.add_edge(0, 1, _random_rigid(rng))
+    graph.add_edge(2, 3, _random_rigid(rng))  # nothing joins {2, 3} to {0, 1}
+    summary = graph.optimize()
+    assert not summary.usable and summary.components == 2
+    assert "2 disconnected parts" in summary.problems[0]
+    graph.add_edge(1, 2, _random_rigid(rng), np.zeros((6, 6)))  # joins them, but with nothing
+    summary = graph.optimize()
+    assert not summary.usable and summary.components == 2
+    assert summary.uninformative_edges == [(1, 2)]
+    graph.add_edge(1, 2, _random_rigid(rng))
+    summary = graph.optimize()
+    assert summary.usable and summary.components == 1 and not summary.problems
