@@ -57,6 +57,25 @@ def test_replica_shared_clip():
     assert frame.depth.max() < 20
 
 
+def test_replica_pairs_colour_and_depth_by_frame_number(tmp_path):
+    _need(REPLICA)
+    copy = tmp_path / "room0"
+    (copy / "results").mkdir(parents=True)
+    for name in ("cam_params.json", "traj.txt"):
+        (copy / name).symlink_to((REPLICA / name).resolve())
+    for path in (REPLICA / "results").iterdir():
+        if path.name not in ("frame000003.jpg", "depth000007.png"):  # one missing on each side
+            (copy / "results" / path.name).symlink_to(path.resolve())
+    with pytest.warns(UserWarning, match="2 frame numbers have only a colour or only a depth"):
+        seq = datasets.open(copy)
+    whole = datasets.open(REPLICA)
+    assert len(seq) == 18
+    frame = seq[6]  # frame number 8: after both gaps
+    assert frame.timestamp == 8.0
+    assert np.array_equal(frame.depth, whole[8].depth) and np.array_equal(frame.rgb, whole[8].rgb)
+    assert np.allclose(seq.ground_truth()[6], whole.ground_truth()[8])
+
+
 def test_back_projected_depth_agrees_across_frames():
     """World points of a frame lie on the surface seen by another frame: the median distance
     to the other frame's nearest back-projected point measures depth + pose consistency.

@@ -17,6 +17,7 @@ from glc_slam.datasets.base import (
     check_same_size,
     read_color,
     read_depth_png,
+    warn_skip,
 )
 from glc_slam.frame import Frame
 
@@ -29,14 +30,23 @@ class Replica(Sequence):
     def __init__(self, path, **options):
         super().__init__(path, **options)
         results = self.path / "results"
-        self.colors = sorted(results.glob("frame*.jpg")) or sorted(results.glob("frame*.png"))
-        self.depths = sorted(results.glob("depth*.png"))
-        if not self.depths:
+        colors = _numbered(results, "frame", (".jpg", ".png"))
+        depths = _numbered(results, "depth", (".png",))
+        if not depths:
             raise DatasetError(f"{results}: no depth*.png files")
-        if len(self.colors) != len(self.depths):
-            raise DatasetError(
-                f"{results}: {len(self.colors)} colour images but {len(self.depths)} depth images"
+        # Paired by frame number, never by sort position: one missing file must not shift
+        # every later pair.
+        unpaired = sorted(set(colors) ^ set(depths))
+        if unpaired:
+            warn_skip(
+                f"{results}: {len(unpaired)} frame numbers have only a colour or only a depth "
+                f"image (first {unpaired[0]}); those frames are skipped"
             )
+        self.numbers = sorted(set(colors) & set(depths))
+        if not self.numbers:
+            raise DatasetError(f"{results}: no frame number has both frame*.jpg and depth*.png")
+        self.colors = [colors[n] for n in self.numbers]
+        self.depths = [depths[n] for n in self.numbers]
         params_path = next(
             (
                 p
@@ -66,9 +76,12 @@ class Replica(Sequence):
             values = np.loadtxt(traj, dtype=np.float64, ndmin=2)
             if values.shape[1] != 16:
                 raise DatasetError(f"{traj}: expected 16 numbers per line, got {values.shape[1]}")
-            if len(values) < len(self.depths):
-                raise DatasetError(f"{traj}: {len(values)} poses for {len(self.depths)} frames")
-            self.poses = values.reshape(-1, 4, 4)
+            if len(values) <= self.numbers[-1]:
+                raise DatasetError(
+                    f"{traj}: {len(values)} poses, but frame number {self.numbers[-1]} needs "
+                    f"line {self.numbers[-1] + 1}"
+                )
+            self.poses = values.reshape(-1, 4, 4)[self.numbers]  # line k is frame k
 
     def _num_raw(self) -> int:
         return len(self.depths)
@@ -85,6 +98,15 @@ class Replica(Sequence):
                 f"{self.colors[raw_index]}: image is {rgb.shape[1]}x{rgb.shape[0]}, "
                 f"cam_params.json says {self.intrinsics.width}x{self.intrinsics.height}"
             )
-        return Frame(
-            raw_index, float(raw_index), rgb, depth, self.intrinsics, self._pose(raw_index)
-        )
+        number = self.numbers[raw_index]
+        return Frame(raw_index, float(number), rgb, depth, self.intrinsics, self._pose(raw_index))
+
+
+def _numbered(folder: Path, prefix: str, suffixes: tuple) -> dict[int, Path]:
+    """frame number -> file, for PREFIX<digits><suffix> in folder."""
+    out = {}
+    for path in folder.glob(f"{prefix}*"):
+        digits = path.stem[len(prefix) :]
+        if path.suffix.lower() in suffixes and digits.isdigit():
+            out.setdefault(int(digits), path)
+    return out
