@@ -223,7 +223,7 @@ def load_yaml_with_inheritance(path: Path, seen: tuple = ()) -> dict:
         raise ValueError(f"{path}: inheritance cycle")
     if not path.is_file():
         raise FileNotFoundError(f"config file not found: {path}")
-    values = yaml.safe_load(path.read_text()) or {}
+    values = yaml.load(path.read_text(), Loader=_SafeLoader) or {}
     if not isinstance(values, dict):
         raise ValueError(f"{path}: a config file must hold a mapping")
     parent = values.pop("inherit_from", None)
@@ -262,13 +262,20 @@ def _scalar(raw: str):
     are numbers, as a user means them."""
     if not raw.strip():
         return ""
-    value = yaml.safe_load(raw)
-    if isinstance(value, str) and _EXPONENT_NUMBER.fullmatch(value.strip()):
-        return float(value)
-    return value
+    return yaml.load(raw, Loader=_SafeLoader)
 
 
 _EXPONENT_NUMBER = re.compile(r"[+-]?(\d+\.?\d*|\.\d+)[eE][+-]?\d+")
+
+
+class _SafeLoader(yaml.SafeLoader):
+    """yaml.safe_load's loader (plain data only, nothing constructed from tags), with numbers
+    in exponent notation without a dot ("1e-4", "5E3": strings to YAML 1.1) read as floats."""
+
+
+_SafeLoader.add_implicit_resolver(
+    "tag:yaml.org,2002:float", re.compile(_EXPONENT_NUMBER.pattern + "$"), list("-+0123456789.")
+)
 
 
 def _update(obj, values: dict, prefix: str) -> None:

@@ -196,14 +196,19 @@ class Tracker:
             still_pose, _, still_final = self._optimise(submap, rgb, depth, K, previous, iterations)
             if still_final < 0.7 * final:
                 pose, final = still_pose, still_final
+        status = "recovered" if fallback else "tracked"
+        reason = "render loss far above its running median" if fallback else ""
+        if final == 0.0:  # exactly 0: no pixel was compared, the map renders nothing here
+            status, reason = "lost", "the map renders nothing at this pose (loss exactly 0)"
         return TrackingResult(
             orthonormalised(pose),
             initial,
             final,
             iterations,
             fallback,
-            status="recovered" if fallback else "tracked",
-            reason="render loss far above its running median" if fallback else "",
+            status=status,
+            reason=reason,
+            attempt="map",
         )
 
     # --- Gauss-Newton alignment -----------------------------------------------------------

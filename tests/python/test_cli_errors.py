@@ -119,3 +119,13 @@ def test_a_misscaled_depth_is_named_with_the_likely_factor(tmp_path, caplog):
     with caplog.at_level("WARNING", logger="glc_slam"):
         run(config, tmp_path / "o", progress=None)
     assert "depth scale is likely off by 0.001" in caplog.text
+
+
+def test_exponent_numbers_in_a_yaml_file_are_numbers_and_tags_are_refused(tmp_path):
+    path = tmp_path / "mine.yaml"
+    path.write_text(f"inherit_from: {default_config_path()}\nmapping:\n  lr_means: 1e-4\n")
+    assert SystemConfig.from_yaml(path).mapping.lr_means == pytest.approx(1e-4)
+    path.write_text("seed: !!python/object/apply:os.system ['touch pwned']\n")
+    with pytest.raises(Exception, match="python/object"):
+        SystemConfig.from_yaml(path)
+    assert not (tmp_path / "pwned").exists()

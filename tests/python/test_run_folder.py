@@ -99,11 +99,13 @@ def test_eval_recomputes_the_metrics(run_dir, tmp_path):
     assert (copy / rf.REPORT).is_file()
 
 
-def test_eval_and_export_name_a_folder_that_is_not_a_run(tmp_path):
-    with pytest.raises(FileNotFoundError, match="not a glc_slam run folder"):
-        cli.main(["eval", str(tmp_path)])
-    with pytest.raises(FileNotFoundError, match="not a glc_slam run folder"):
-        cli.main(["export", str(tmp_path)])
+def test_eval_and_export_name_a_folder_that_is_not_a_run(tmp_path, capsys):
+    for command in ("eval", "export"):
+        assert cli.main([command, str(tmp_path)]) == 1
+        error = capsys.readouterr().err
+        assert f"glc-slam: error: {tmp_path} is not a glc_slam run folder" in error
+        with pytest.raises(FileNotFoundError, match="not a glc_slam run folder"):
+            cli.main([command, str(tmp_path), "--debug"])
 
 
 def test_export_merges_the_submaps(run_dir, tmp_path):
