@@ -189,3 +189,23 @@ def test_netvlad_checkpoint_with_numpy_scalars_loads(tmp_path):
     torch.save({"epoch": 3, "best_score": np.float64(0.87), "state_dict": state}, path)
     model = OfficialNetVLAD.from_checkpoint(path)
     assert torch.equal(model.centroids, state["pool.centroids"])
+
+
+def test_a_pair_without_enough_features_is_registered_densely_and_correctly(monkeypatch):
+    """PnP made to fail (what low texture or small images do): the dense aligner registers two
+    keyframes that do see the same place, and the loop edge agrees with the ground truth."""
+    import glc_slam.loop.closer as closer_module
+
+    system = _short_run()
+    closer = system.loop_closer
+    ids = sorted(system.keyframes)
+    query, match = system.keyframes[ids[-1]], system.keyframes[ids[-2]]
+    monkeypatch.setattr(closer_module, "pnp_estimate", lambda q, m, n: (None, 3))
+    loop = closer._verify(system, query, match.id, similarity=0.9, kind="local")
+    assert loop.accepted, loop.reason
+    assert loop.registration in ("query_pose", "match_pose") and loop.inliers == 3
+    sequence = datasets.Synthetic(width=96, height=72, num_frames=60, max_frames=14)
+    truth = sequence.ground_truth()
+    _, _, match_from_query, _, _ = closer.graph.edges()[-1]
+    true = np.linalg.inv(truth[match.frame_index]) @ truth[query.frame_index]
+    assert np.linalg.norm(match_from_query[:3, 3] - true[:3, 3]) < 0.03

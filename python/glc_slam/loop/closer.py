@@ -17,13 +17,16 @@ Detection:
   first among all keyframes, but no global keyframe scored above false ones), so the search
   covers every keyframe of the older submaps; the global database keeps the global ones.
 Registration: ORB matches lifted to 3D with the candidate's depth give a PnP-RANSAC estimate
-(OpenCV); it is refined by tracking the keyframe against the candidate's submap (photometric +
-depth, the tracker's loss). Geometry check: the overlap ratio r_o of the Gaussians the two
-keyframes observe in the candidate's submap after registration must exceed min_overlap.
-Accepted loops become robust edges (Cauchy) with an information matrix from the number of PnP
-inliers; the graph is optimised (Ceres LM), every keyframe takes its optimised pose, and
-every submap's Gaussians follow their keyframes (Eq. 15); non-keyframe poses follow through
-their reference keyframes.
+(OpenCV); it is refined by tracking the keyframe against the candidate's submap (the tracker:
+Gauss-Newton RGB-D alignment by default). With too few PnP inliers (low texture, small
+images) the tracker alone registers, started from the keyframe's own estimate and from the
+candidate's pose; an alignment the tracker reports as lost registers nothing. Geometry
+check: the overlap ratio r_o of the Gaussians the two keyframes observe in the candidate's
+submap after registration must exceed min_overlap. Accepted loops become robust edges
+(Cauchy) with an information matrix from the number of PnP inliers (a dense registration
+counts as min_inliers); the graph is optimised (Ceres LM), every keyframe takes its optimised
+pose, and every submap's Gaussians follow their keyframes (Eq. 15); non-keyframe poses follow
+through their reference keyframes.
 """
 
 from __future__ import annotations
@@ -53,6 +56,9 @@ class Loop:
     residual: float  # the registration's final tracking loss
     accepted: bool
     reason: str = ""
+    # how the registration started: "pnp" (feature PnP), or where the dense aligner started
+    # when PnP had too few inliers: "query_pose" (the query's own estimate), "match_pose"
+    registration: str = ""
 
 
 @dataclass
@@ -222,17 +228,31 @@ class LoopCloser:
         )
         query_from_match, inliers = pnp_estimate(query, match, cfg.min_inliers)
         loop.inliers = inliers
-        if query_from_match is None:
-            loop.reason = "registration failed (too few PnP inliers)"
-            return loop
-        init = match.world_from_cam @ np.linalg.inv(
-            query_from_match
-        )  # world_from_query, match's frame
+        if query_from_match is not None:
+            starts = {"pnp": match.world_from_cam @ np.linalg.inv(query_from_match)}
+        else:
+            # Too few features for PnP (low texture, small images): the dense aligner decides,
+            # started from the query's own, drifted estimate and from the match's pose (place
+            # recognition says the two views are close). Only an alignment that passes the
+            # tracker's quality checks registers the loop; the overlap check follows.
+            starts = {"query_pose": query.world_from_cam, "match_pose": match.world_from_cam}
         device = submap.device
         rgb, depth = query.rgb.to(device), query.depth.to(device)
-        result = self.tracker.track(
-            submap, rgb, depth, query.K, np.linalg.inv(init), np.linalg.inv(init)
-        )
+        result = None
+        for name, world_from_start in starts.items():
+            start = np.linalg.inv(world_from_start)
+            attempt = self.tracker.track(submap, rgb, depth, query.K, start, start)
+            if attempt.status == "lost":
+                continue
+            if result is None or attempt.inlier_ratio > result.inlier_ratio:
+                result, loop.registration = attempt, name
+        if result is None:
+            loop.reason = (
+                "registration failed (tracking against the match's submap lost)"
+                if query_from_match is not None
+                else f"registration failed (too few PnP inliers: {inliers}; dense alignment lost)"
+            )
+            return loop
         world_from_query = np.linalg.inv(result.cam_from_world)
         loop.residual = result.final_loss
         seen_query = observed_gaussians(
@@ -246,7 +266,10 @@ class LoopCloser:
             loop.reason = f"geometry check: overlap {loop.overlap:.2f} < {cfg.min_overlap}"
             return loop
         match_from_query = np.linalg.inv(match.world_from_cam) @ world_from_query
-        scale = np.sqrt(100.0 / max(inliers, 1))
+        # A dense registration counts as a PnP one with the fewest inliers accepted.
+        scale = np.sqrt(
+            100.0 / max(inliers if query_from_match is not None else cfg.min_inliers, 1)
+        )
         sigma_t, sigma_r = cfg.loop_sigma_m * scale, np.radians(cfg.loop_sigma_deg) * scale
         info = np.diag([1 / sigma_t**2] * 3 + [1 / sigma_r**2] * 3)
         self.graph.add_edge(match_id, query.id, match_from_query, info, robust=True)
