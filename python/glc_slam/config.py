@@ -165,6 +165,17 @@ class LoopConfig:
     loop_sigma_deg: float = _f(1.0, low=1e-6)
     robust_scale: float = _f(1.0, low=1e-6, doc="Cauchy scale on loop edges, in sigmas")
     refine_iterations: int = _f(10, low=0, doc="mapping iterations after map adjustment")
+    # A loop edge whose chi-square (e^T information e) stays above this after optimisation
+    # does not agree with the rest of the graph: it is switched off and the graph re-solved.
+    # 22.5 = the 99.9 % quantile of chi-square with 6 degrees of freedom.
+    candidates_recorded: int = _f(3, low=1, doc="place-recognition candidates kept on record")
+    max_loop_chi2: float = _f(22.5, low=0.0, doc="loop edge consistency test after optimising")
+    # A loop whose correction of the query keyframe exceeds what odometry can have drifted
+    # since the match (a floor plus a share of the path travelled in between) is refused.
+    plausible_drift_m: float = _f(0.15, low=0.0, doc="correction always plausible, metres")
+    plausible_drift_ratio: float = _f(0.1, low=0.0, doc="plus this share of the path, m/m")
+    plausible_drift_deg: float = _f(10.0, low=0.0, doc="rotation always plausible, degrees")
+    plausible_drift_deg_per_m: float = _f(3.0, low=0.0, doc="plus degrees per metre of path")
 
 
 @dataclass

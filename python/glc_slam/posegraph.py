@@ -166,6 +166,35 @@ class PoseGraph:
     def poses(self) -> dict[int, np.ndarray]:
         return {id: self.pose(id) for id in self._graph.node_ids()}
 
+    def edge_chi2(self) -> list[tuple[int, int, float, bool]]:
+        """(i, j, e^T information e, robust) per edge at the current poses, with the error of
+        csrc/posegraph/pose_graph_error.h: e_t = p_ij - p_m in frame i, e_r = Log(R_m^T R_ij)."""
+        from scipy.spatial.transform import Rotation
+
+        poses = self.poses()
+        out = []
+        for i, j, measured, info, robust in self.edges():
+            estimated = np.linalg.inv(poses[i]) @ poses[j]
+            error = np.concatenate(
+                [
+                    estimated[:3, 3] - measured[:3, 3],
+                    Rotation.from_matrix(measured[:3, :3].T @ estimated[:3, :3]).as_rotvec(),
+                ]
+            )
+            out.append((i, j, float(error @ np.asarray(info) @ error), bool(robust)))
+        return out
+
+    def remove_edge(self, i: int, j: int) -> None:
+        """Removes the edge (i, j) (the first one, if there are several)."""
+        state = self.__getstate__()
+        for k, edge in enumerate(state["edges"]):
+            if edge[0] == i and edge[1] == j:
+                del state["edges"][k]
+                break
+        else:
+            raise KeyError(f"no edge ({i}, {j}) in the pose graph")
+        self.__setstate__(state)
+
     def edges(self) -> list[tuple[int, int, np.ndarray, np.ndarray, bool]]:
         return [
             (i, j, rigid_from_quat_xyzw(*pose), info, robust)

@@ -61,6 +61,8 @@ def plot_timing(path, rows: list[dict]) -> Path:
 
 
 def _fmt(value) -> str:
+    if value is None or (isinstance(value, float) and value != value):  # None or NaN: no value
+        return ""
     if isinstance(value, float):
         return f"{value:.4g}"
     return str(value)
@@ -104,13 +106,22 @@ def write_report(run_dir, metrics: dict) -> Path:
     if loops:
         lines += [
             "",
-            "| loop query frame | match frame | kind | accepted | reason |",
-            "|---|---|---|---|---|",
+            "| loop query frame | match frame | kind | rank | similarity | inliers | overlap "
+            "| registration | accepted | correction cm / deg | edge chi2 | reason |",
+            "|---|---|---|---|---|---|---|---|---|---|---|---|",
         ]
         for lp in loops:
+            correction = (
+                f"{_fmt(lp.get('correction_cm'))} / {_fmt(lp.get('correction_deg'))}"
+                if _fmt(lp.get("correction_cm"))
+                else ""
+            )
             lines.append(
                 f"| {lp.get('query_frame')} | {lp.get('match_frame')} | {lp.get('kind', '')} | "
-                f"{lp.get('accepted')} | {lp.get('reason', '')} |"
+                f"{lp.get('rank', 1)} | {_fmt(lp.get('similarity'))} | {lp.get('inliers', '')} | "
+                f"{_fmt(lp.get('overlap'))} | {lp.get('registration', '')} | "
+                f"{lp.get('accepted')} | {correction} | {_fmt(lp.get('edge_chi2'))} | "
+                f"{lp.get('reason', '')} |"
             )
     skipped = metrics.get("skipped_frames", [])
     if skipped:

@@ -311,6 +311,11 @@ class System:
         )
 
     def finish(self) -> SlamOutput:
+        """The result. With loop closure, a last loop search first (the sequence may end
+        during a revisit, before any new submap would have triggered the global search)."""
+        if self.loop_closer is not None and not getattr(self, "_final_search_done", False):
+            self._final_search_done = True
+            self.loop_closer.final_search(self)
         submaps = [s.to("cpu") for s in self.submaps]  # spilled ones are read back
         if self._owns_spill_dir:
             import shutil

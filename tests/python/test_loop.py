@@ -84,7 +84,7 @@ def test_map_adjustment_moves_each_gaussian_by_its_keyframe_correction():
     assert torch.allclose(R_new, torch.as_tensor(C[:3, :3]) @ R_old, atol=1e-5)
 
 
-def _short_run(frames=14):
+def _short_run(frames=14, extra=()):
     from glc_slam.config import SystemConfig
     from glc_slam.run import default_config_path
     from glc_slam.system import System
@@ -97,6 +97,7 @@ def _short_run(frames=14):
             "tracking.iterations=10",
             "mapping.iterations=3",
             "mapping.first_iterations=10",
+            *extra,
         ],
     )
     system = System(config)
@@ -209,3 +210,75 @@ def test_a_pair_without_enough_features_is_registered_densely_and_correctly(monk
     _, _, match_from_query, _, _ = closer.graph.edges()[-1]
     true = np.linalg.inv(truth[match.frame_index]) @ truth[query.frame_index]
     assert np.linalg.norm(match_from_query[:3, 3] - true[:3, 3]) < 0.03
+
+
+def test_a_correction_beyond_plausible_drift_is_refused():
+    system = _short_run()
+    closer = system.loop_closer
+    ids = sorted(system.keyframes)
+    query, match = system.keyframes[ids[-1]], system.keyframes[ids[0]]
+    near = query.world_from_cam.copy()
+    near[:3, 3] += [0.01, 0.0, 0.0]
+    assert closer._implausible_correction(system, query, match, near) == ""
+    far = query.world_from_cam.copy()
+    far[:3, 3] += [1.5, 0.0, 0.0]  # 1.5 m after well under a metre of path: not drift
+    reason = closer._implausible_correction(system, query, match, far)
+    assert reason.startswith("correction 150.0 cm") and "plausible over" in reason
+
+
+def test_an_inconsistent_loop_edge_is_switched_off_and_the_graph_re_solved():
+    from glc_slam.loop.closer import Loop
+
+    system = _short_run()
+    closer = system.loop_closer
+    ids = sorted(system.keyframes)
+    first, last = system.keyframes[ids[0]], system.keyframes[ids[-1]]
+    before = {k: kf.world_from_cam.copy() for k, kf in system.keyframes.items()}
+    wrong = np.linalg.inv(first.world_from_cam) @ last.world_from_cam
+    wrong[:3, 3] += [0.5, 0.0, -0.3]  # 58 cm off what odometry says
+    closer.graph.add_edge(first.id, last.id, wrong, np.diag([2500.0] * 3 + [3000.0] * 3), True)
+    loop = Loop(last.id, first.id, last.frame_index, first.frame_index, "global", 0.9, 0.5, 40,
+                0.0, True)  # fmt: skip
+    closer.loops.append(loop)
+    closer._close(system)
+    assert not loop.accepted and loop.reason.startswith("switched off: chi-square")
+    loop_edges = [(i, j) for i, j, _, _, robust in closer.graph.edges() if robust]
+    assert (first.id, last.id) not in loop_edges
+    shift = max(
+        np.linalg.norm(system.keyframes[k].world_from_cam[:3, 3] - before[k][:3, 3]) for k in before
+    )
+    assert shift < 0.01  # without the bad edge the odometry chain is left as it was
+
+
+def test_the_final_search_queries_the_last_submap_against_the_older_ones(monkeypatch):
+    """Which keyframes the search at the end queries, and against which: every keyframe of the
+    last submap but its first (searched when the submap began), the recent submaps excluded.
+    Place recognition is replaced by a stub that always offers the oldest keyframe."""
+    from glc_slam.loop.closer import Loop
+
+    system = _short_run(extra=["submaps.translation_threshold=0.1"])
+    closer = system.loop_closer
+    submap_of = system.keyframe_submap
+    active = max(submap_of.values())
+    newest = active - closer.config.exclude_recent_submaps
+    assert min(submap_of.values()) < newest, "the run needs submaps older than the recent ones"
+    excluded, queried = [], []
+
+    def ranked(query, exclude=(), count=3):
+        excluded.append(set(exclude))
+        return [(min(submap_of), 1.0)]
+
+    def verify(system_, query, match_id, similarity, kind):
+        queried.append((query.id, match_id, kind))
+        return Loop(query.id, match_id, query.frame_index, 0, kind, similarity, 0.0, 0, 0.0,
+                    False, "stub")  # fmt: skip
+
+    monkeypatch.setattr(closer.all_db, "ranked", ranked)
+    monkeypatch.setattr(closer, "_verify", verify)
+    found = closer.final_search(system)
+    own = sorted(k for k, s in submap_of.items() if s == active)
+    assert sorted(q for q, _, _ in queried) == own[1:]  # all but the submap's first, newest first
+    assert all(kind == "final" for _, _, kind in queried)
+    for exclude in excluded:
+        assert exclude == {k for k, s in submap_of.items() if s >= newest}
+    assert len(found) == len(queried)

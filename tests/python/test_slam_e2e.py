@@ -66,9 +66,11 @@ def test_loop_closure_on_the_synthetic_loop_closes_the_revisit_and_lowers_the_at
     """The built-in default (100 frames, the last ~8 % revisiting the start) with and
     without loop closure. With it, a loop must join a frame of the last lap's end (>= 90)
     to one of the first (<= 10), and the ATE must drop (measured with the Gauss-Newton
-    tracker: 2.49 vs 6.73 cm on 2026-12-16, two of the three accepted loops registered densely
-    because PnP found too few ORB inliers in the low-texture room; with the render tracker,
-    session 4: 2.48 vs 6.83 cm)."""
+    tracker: 2.15 vs 6.73 cm on 2026-12-16, the loop 91 -> 0 registered by the dense aligner
+    because PnP found only 8 ORB inliers in the low-texture room; two false candidates that
+    the dense aligner "registered" from the match's pose were refused by the plausible-drift
+    check (corrections of 1.8 and 2.2 m); with the render tracker, session 4: 2.48 vs 6.83 cm).
+    """
     ates = {}
     for enabled in (False, True):
         config = SystemConfig.from_yaml(

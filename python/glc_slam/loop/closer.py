@@ -31,6 +31,7 @@ through their reference keyframes.
 
 from __future__ import annotations
 
+import logging
 from dataclasses import dataclass, field
 
 import numpy as np
@@ -42,6 +43,8 @@ from glc_slam.loop.descriptors import KeyframeDatabase, PlaceRecognizer
 from glc_slam.posegraph import PoseGraph
 from glc_slam.tracking import Tracker
 
+log = logging.getLogger("glc_slam")
+
 
 @dataclass
 class Loop:
@@ -49,7 +52,7 @@ class Loop:
     match_keyframe: int
     query_frame: int
     match_frame: int
-    kind: str  # "global" or "local"
+    kind: str  # "global", "local" or "final" (the search when the sequence ends)
     similarity: float
     overlap: float
     inliers: int
@@ -59,6 +62,13 @@ class Loop:
     # how the registration started: "pnp" (feature PnP), or where the dense aligner started
     # when PnP had too few inliers: "query_pose" (the query's own estimate), "match_pose"
     registration: str = ""
+    # For accepted loops, after the pose graph was optimised: how far the query keyframe moved
+    # (the correction applied) and the loop edge's chi-square e^T information e.
+    rank: int = 1  # place recognition's rank of the match (only rank 1 is registered)
+    registered: bool = True  # False: ranked below the best, on record only
+    correction_cm: float = float("nan")
+    correction_deg: float = float("nan")
+    edge_chi2: float = float("nan")
 
 
 @dataclass
@@ -191,16 +201,22 @@ class LoopCloser:
             )
             newest = active - self.config.exclude_recent_submaps
             recent = [k for k in self.all_db.ids if submap_of[k] >= newest]
-            best = self.all_db.best(query, exclude=recent)
-            if best is not None and best[1] >= threshold:
-                found.append(self._verify(system, keyframe, best[0], best[1], "global"))
+            ranked = self.all_db.ranked(
+                query, exclude=recent, count=self.config.candidates_recorded
+            )
+            if ranked and ranked[0][1] >= threshold:
+                found.append(self._verify(system, keyframe, *ranked[0], "global"))
+                found += self._unregistered(keyframe, system, ranked[1:], "global")
         elif not new_submap:
             neighbours = [
                 k for k in self.local_db.ids if abs(k - keyframe.id) <= self.config.temporal_gap
             ]
-            best = self.local_db.best(query, exclude=neighbours)
-            if best is not None and best[1] >= self.config.s_local:
-                found.append(self._verify(system, keyframe, best[0], best[1], "local"))
+            ranked = self.local_db.ranked(
+                query, exclude=neighbours, count=self.config.candidates_recorded
+            )
+            if ranked and ranked[0][1] >= self.config.s_local:
+                found.append(self._verify(system, keyframe, *ranked[0], "local"))
+                found += self._unregistered(keyframe, system, ranked[1:], "local")
         if new_submap:
             self.local_db = KeyframeDatabase()
         self.local_db.add(keyframe.id, query)
@@ -209,6 +225,61 @@ class LoopCloser:
         if accepted:
             self._close(system)
         return found
+
+    def final_search(self, system) -> list[Loop]:
+        """When the sequence ends: the keyframes of the last submap (newest first; the submap's
+        first was searched when it began) against the older submaps, as the global search
+        does it, so that a revisit at the very end is found although no new submap follows.
+        Threshold: the query must be more similar to the match than to the least similar
+        keyframe of its own submap. Stops at the first accepted loop; the graph is closed."""
+        self._describe_pending()
+        submap_of = system.keyframe_submap
+        if not submap_of:
+            return []
+        active = max(submap_of.values())
+        newest = active - self.config.exclude_recent_submaps
+        own = sorted(
+            (k for k, s in submap_of.items() if s == active and k in self.descriptors),
+            reverse=True,
+        )
+        older = [k for k in self.all_db.ids if submap_of[k] < newest]
+        if not older or len(own) < 2:
+            return []
+        recent = [k for k in self.all_db.ids if submap_of[k] >= newest]
+        found = []
+        for query_id in own[:-1]:  # the submap's first keyframe had its global search
+            query = self.descriptors[query_id].float()
+            threshold = min(
+                float(query @ self.descriptors[k].float()) for k in own if k != query_id
+            )
+            ranked = self.all_db.ranked(
+                query, exclude=recent, count=self.config.candidates_recorded
+            )
+            if not ranked or ranked[0][1] < threshold:
+                continue
+            keyframe = system.keyframes[query_id]
+            loop = self._verify(system, keyframe, *ranked[0], "final")
+            found += [loop, *self._unregistered(keyframe, system, ranked[1:], "final")]
+            if loop.accepted:
+                break
+        self.loops.extend(found)
+        if any(loop.accepted for loop in found):
+            self._close(system)
+        return found
+
+    def _unregistered(self, query, system, ranked, kind: str) -> list[Loop]:
+        """The candidates ranked below the best, on record (metrics.json) but not registered."""
+        out = []
+        for rank, (match_id, similarity) in enumerate(ranked, start=2):
+            match = system.keyframes[match_id]
+            loop = Loop(
+                query.id, match_id, query.frame_index, match.frame_index, kind, similarity,
+                float("nan"), 0, float("nan"), False,
+            )  # fmt: skip
+            loop.rank, loop.registered = rank, False
+            loop.reason = f"rank {rank} in place recognition: not registered (only rank 1 is)"
+            out.append(loop)
+        return out
 
     def _verify(self, system, query, match_id: int, similarity: float, kind: str) -> Loop:
         cfg = self.config
@@ -266,6 +337,10 @@ class LoopCloser:
             loop.reason = f"geometry check: overlap {loop.overlap:.2f} < {cfg.min_overlap}"
             return loop
         match_from_query = np.linalg.inv(match.world_from_cam) @ world_from_query
+        implausible = self._implausible_correction(system, query, match, world_from_query)
+        if implausible:
+            loop.reason = implausible
+            return loop
         # A dense registration counts as a PnP one with the fewest inliers accepted.
         scale = np.sqrt(
             100.0 / max(inliers if query_from_match is not None else cfg.min_inliers, 1)
@@ -276,12 +351,66 @@ class LoopCloser:
         loop.accepted = True
         return loop
 
-    def _close(self, system) -> None:
-        before = {k: kf.world_from_cam.copy() for k, kf in system.keyframes.items()}
-        self.graph.optimize(
-            max_iterations=100, robust_loss="cauchy", robust_scale=self.config.robust_scale
+    def _implausible_correction(self, system, query, match, world_from_query) -> str:
+        """Why moving the query keyframe to world_from_query is more than odometry can have
+        drifted since the match ("" when it is not): a floor plus a share of the path the
+        keyframes travelled from the match to the query."""
+        cfg = self.config
+        ids = sorted(k for k in system.keyframes if match.id <= k <= query.id)
+        path = sum(
+            float(
+                np.linalg.norm(
+                    system.keyframes[b].world_from_cam[:3, 3]
+                    - system.keyframes[a].world_from_cam[:3, 3]
+                )
+            )
+            for a, b in zip(ids, ids[1:], strict=False)
         )
+        moved_m, moved_deg = _motion(query.world_from_cam, world_from_query)
+        limit_m = cfg.plausible_drift_m + cfg.plausible_drift_ratio * path
+        limit_deg = cfg.plausible_drift_deg + cfg.plausible_drift_deg_per_m * path
+        if moved_m > limit_m or moved_deg > limit_deg:
+            return (
+                f"correction {100 * moved_m:.1f} cm / {moved_deg:.1f} deg exceeds the drift "
+                f"plausible over {path:.2f} m of path ({100 * limit_m:.1f} cm / "
+                f"{limit_deg:.1f} deg)"
+            )
+        return ""
+
+    def _close(self, system) -> None:
+        """Optimises the pose graph; a loop edge still inconsistent afterwards (chi-square above
+        max_loop_chi2) is switched off, worst first, and the graph re-solved from the poses
+        before; then every keyframe takes its optimised pose and the map follows."""
+        before = {k: kf.world_from_cam.copy() for k, kf in system.keyframes.items()}
+        loops = {(lp.match_keyframe, lp.query_keyframe): lp for lp in self.loops if lp.accepted}
+        while True:
+            self.graph.optimize(
+                max_iterations=100, robust_loss="cauchy", robust_scale=self.config.robust_scale
+            )
+            chi2 = {(i, j): c for i, j, c, robust in self.graph.edge_chi2() if robust}
+            inconsistent = {e: c for e, c in chi2.items() if c > self.config.max_loop_chi2}
+            if not inconsistent:
+                break
+            worst = max(inconsistent, key=inconsistent.get)
+            self.graph.remove_edge(*worst)
+            if worst in loops:
+                loop = loops.pop(worst)
+                loop.accepted = False
+                loop.reason = (
+                    f"switched off: chi-square {inconsistent[worst]:.1f} > "
+                    f"{self.config.max_loop_chi2:g} after optimisation (inconsistent with the "
+                    "rest of the graph)"
+                )
+                log.warning("loop %d -> %d %s", loop.query_frame, loop.match_frame, loop.reason)
+            for k, pose in before.items():  # re-solve from where the graph started
+                if k in self.graph.poses():
+                    self.graph.set_pose(k, pose)
         optimised = self.graph.poses()
+        for (match_id, query_id), loop in loops.items():
+            if np.isnan(loop.edge_chi2):  # this trigger's loops: what it did to their query
+                moved_m, moved_deg = _motion(before[query_id], optimised[query_id])
+                loop.correction_cm, loop.correction_deg = 100 * moved_m, moved_deg
+                loop.edge_chi2 = chi2.get((match_id, query_id), float("nan"))
         corrections = {}
         for k, kf in system.keyframes.items():
             kf.world_from_cam = optimised[k]
@@ -290,3 +419,10 @@ class LoopCloser:
             adjust_submap(submap, corrections)
         optimiser = system.optimisers[system.active_submap.id]
         optimiser.optimise(system.active_submap, self.config.refine_iterations, prune=False)
+
+
+def _motion(world_from_a: np.ndarray, world_from_b: np.ndarray) -> tuple[float, float]:
+    """(metres, degrees) between two camera poses."""
+    delta = np.linalg.inv(world_from_a) @ world_from_b
+    cos = np.clip((np.trace(delta[:3, :3]) - 1.0) / 2.0, -1.0, 1.0)
+    return float(np.linalg.norm(delta[:3, 3])), float(np.degrees(np.arccos(cos)))

@@ -141,6 +141,12 @@ class KeyframeDatabase:
         scores = torch.stack(self.descriptors).float() @ descriptor.detach().cpu().float()
         return dict(zip(self.ids, scores.tolist(), strict=True))
 
+    def ranked(self, descriptor: torch.Tensor, exclude=(), count: int = 3) -> list:
+        """[(keyframe id, similarity)] of the `count` most similar, best first."""
+        excluded = set(exclude)
+        scores = [(k, v) for k, v in self.similarities(descriptor).items() if k not in excluded]
+        return sorted(scores, key=lambda item: -item[1])[:count]
+
     def best(self, descriptor: torch.Tensor, exclude=()) -> tuple[int, float] | None:
         scores = {k: v for k, v in self.similarities(descriptor).items() if k not in set(exclude)}
         if not scores:
