@@ -89,6 +89,25 @@ def _eval(args: argparse.Namespace) -> int:
     metrics = evaluate_run(args.run_dir, render=not args.no_render)
     shown = {k: metrics.get(k) for k in ("frames", "ate_rmse_m", "psnr_db", "depth_l1_m")}
     print(json.dumps({k: v for k, v in shown.items() if v is not None}, indent=2))
+    loops = metrics.get("loops", [])
+    registered = [lp for lp in loops if lp.get("registered", True)]
+    accepted = [lp for lp in registered if lp.get("accepted")]
+    if loops:
+        print(
+            f"loops: {len(loops)} candidates, {len(registered)} registered, "
+            f"{len(accepted)} accepted"
+        )
+    for lp in accepted:
+        correction = lp.get("correction_cm")
+        moved = (
+            f", corrected {correction:.1f} cm / {lp.get('correction_deg', 0.0):.1f} deg"
+            if correction is not None
+            else ""
+        )
+        print(
+            f"  frame {lp['query_frame']} -> {lp['match_frame']} ({lp.get('kind', '')}, "
+            f"{lp.get('registration') or 'pnp'}){moved}"
+        )
     print(f"rewrote {args.run_dir}/metrics.json, plots/ and report.md")
     return 0
 

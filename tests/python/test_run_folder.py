@@ -128,3 +128,27 @@ def test_rerun_viewer_writes_a_recording(tmp_path):
     )
     run(config, tmp_path / "out", progress=None, viewer=RerunViewer(rrd))
     assert rrd.stat().st_size > 10_000  # images, poses and the map of three frames
+
+
+def test_eval_and_the_report_show_the_loop_candidates(run_dir, tmp_path, capsys):
+    out, _ = run_dir
+    copy = tmp_path / "copy"
+    shutil.copytree(out, copy)
+    metrics = json.loads((copy / rf.METRICS).read_text())
+    accepted = {
+        "query_keyframe": 7, "match_keyframe": 0, "query_frame": 7, "match_frame": 0,
+        "kind": "final", "similarity": 0.8, "overlap": 0.6, "inliers": 40, "residual": 0.01,
+        "accepted": True, "reason": "", "registration": "pnp", "rank": 1, "registered": True,
+        "correction_cm": 3.2, "correction_deg": 1.1, "edge_chi2": 0.4,
+    }  # fmt: skip
+    ranked = {**accepted, "accepted": False, "rank": 2, "registered": False,
+              "correction_cm": None, "reason": "rank 2 in place recognition"}  # fmt: skip
+    metrics["loops"] = [accepted, ranked]
+    (copy / rf.METRICS).write_text(json.dumps(metrics))
+    assert cli.main(["eval", str(copy), "--no-render"]) == 0
+    printed = capsys.readouterr().out
+    assert "loops: 2 candidates, 1 registered, 1 accepted" in printed
+    assert "frame 7 -> 0 (final, pnp), corrected 3.2 cm / 1.1 deg" in printed
+    report = (copy / rf.REPORT).read_text()
+    assert "| 7 | 0 | final | 1 | 0.8 | 40 | 0.6 | pnp | True | 3.2 / 1.1 | 0.4 |" in report
+    assert "| 2 |" in report and "rank 2 in place recognition" in report
