@@ -168,6 +168,11 @@ class LoopConfig:
     # A loop edge whose chi-square (e^T information e) stays above this after optimisation
     # does not agree with the rest of the graph: it is switched off and the graph re-solved.
     # 22.5 = the 99.9 % quantile of chi-square with 6 degrees of freedom.
+    # After a loop, frozen submaps whose keyframes moved get a few mapping iterations too
+    # (most-moved first), not only the rigid per-keyframe correction (Eq. 15).
+    frozen_refine_iterations: int = _f(5, low=0, doc="mapping iterations per corrected submap")
+    frozen_refine_submaps: int = _f(4, low=0, doc="at most this many frozen submaps per loop")
+    frozen_refine_seconds: float = _f(0.0, low=0.0, doc="time budget for them, 0 = none")
     candidates_recorded: int = _f(3, low=1, doc="place-recognition candidates kept on record")
     max_loop_chi2: float = _f(22.5, low=0.0, doc="loop edge consistency test after optimising")
     # A loop whose correction of the query keyframe exceeds what odometry can have drifted

@@ -282,3 +282,24 @@ def test_the_final_search_queries_the_last_submap_against_the_older_ones(monkeyp
     for exclude in excluded:
         assert exclude == {k for k, s in submap_of.items() if s >= newest}
     assert len(found) == len(queried)
+
+
+def test_frozen_submaps_the_loop_moved_are_refined_not_only_moved():
+    system = _short_run(extra=["submaps.translation_threshold=0.1"])
+    closer = system.loop_closer
+    frozen = system.submaps[:-1]
+    assert frozen, "the run needs a frozen submap"
+    target = frozen[0]
+    before = {k: v.clone() for k, v in target.render_args().items()}
+    shift = np.eye(4)
+    shift[:3, 3] = [0.03, 0.0, 0.0]  # a loop moved this submap's keyframes by 3 cm
+    corrections = {kf.id: shift for kf in target.keyframes}
+    for kf in target.keyframes:
+        kf.world_from_cam = shift @ kf.world_from_cam
+    refined = closer._refine_frozen(system, corrections)
+    assert refined == [target.id]  # only the submap that moved
+    after = target.render_args()
+    changed = (after["means"] - before["means"]).abs().max()
+    assert changed > 0 and target.device.type == "cpu"  # refined, then back off the device
+    system.config.loop.frozen_refine_iterations = 0
+    assert closer._refine_frozen(system, corrections) == []

@@ -32,6 +32,7 @@ through their reference keyframes.
 from __future__ import annotations
 
 import logging
+import time
 from dataclasses import dataclass, field
 
 import numpy as np
@@ -419,6 +420,41 @@ class LoopCloser:
             adjust_submap(submap, corrections)
         optimiser = system.optimisers[system.active_submap.id]
         optimiser.optimise(system.active_submap, self.config.refine_iterations, prune=False)
+        self._refine_frozen(system, corrections)
+
+    def _refine_frozen(self, system, corrections: dict) -> list[int]:
+        """A few mapping iterations on the frozen submaps whose keyframes the loop moved
+        (by > 5 mm or 0.25 deg), most-moved first, at most frozen_refine_submaps of them and,
+        with frozen_refine_seconds > 0, within that time (then the run is no longer
+        reproducible across machines; the default bound is the count). -> refined ids."""
+        cfg = self.config
+        if cfg.frozen_refine_iterations == 0 or cfg.frozen_refine_submaps == 0:
+            return []
+        moved = []
+        for submap in system.submaps[:-1]:
+            shifts = [  # each keyframe's camera: before the loop -> now
+                _motion(np.linalg.inv(corrections[kf.id]) @ kf.world_from_cam, kf.world_from_cam)
+                for kf in submap.keyframes
+                if kf.id in corrections
+            ]
+            largest = max(shifts, default=(0.0, 0.0))
+            if largest[0] > 0.005 or largest[1] > 0.25:
+                moved.append((largest[0] + 0.01 * largest[1], submap))
+        moved.sort(key=lambda item: -item[0])
+        start, refined = time.perf_counter(), []
+        for _, submap in moved[: cfg.frozen_refine_submaps]:
+            if (
+                cfg.frozen_refine_seconds
+                and time.perf_counter() - start > cfg.frozen_refine_seconds
+            ):
+                log.info("loop: frozen submap refinement stopped at its time budget")
+                break
+            home = submap.device
+            submap.to(system.device)
+            system.optimisers[submap.id].optimise(submap, cfg.frozen_refine_iterations, prune=False)
+            submap.to(home)
+            refined.append(submap.id)
+        return refined
 
 
 def _motion(world_from_a: np.ndarray, world_from_b: np.ndarray) -> tuple[float, float]:
