@@ -173,6 +173,9 @@ class LoopConfig:
     frozen_refine_iterations: int = _f(5, low=0, doc="mapping iterations per corrected submap")
     frozen_refine_submaps: int = _f(4, low=0, doc="at most this many frozen submaps per loop")
     frozen_refine_seconds: float = _f(0.0, low=0.0, doc="time budget for them, 0 = none")
+    min_photometric_ncc: float = _f(
+        0.6, low=-1.0, high=1.0, doc="appearance check: intensity NCC at the registered pose"
+    )
     candidates_recorded: int = _f(3, low=1, doc="place-recognition candidates kept on record")
     max_loop_chi2: float = _f(22.5, low=0.0, doc="loop edge consistency test after optimising")
     # A loop whose correction of the query keyframe exceeds what odometry can have drifted

@@ -84,7 +84,7 @@ def test_map_adjustment_moves_each_gaussian_by_its_keyframe_correction():
     assert torch.allclose(R_new, torch.as_tensor(C[:3, :3]) @ R_old, atol=1e-5)
 
 
-def _short_run(frames=14, extra=()):
+def _short_run(frames=14, extra=(), seed=0):
     from glc_slam.config import SystemConfig
     from glc_slam.run import default_config_path
     from glc_slam.system import System
@@ -101,7 +101,7 @@ def _short_run(frames=14, extra=()):
         ],
     )
     system = System(config)
-    sequence = datasets.Synthetic(width=96, height=72, num_frames=60, max_frames=frames)
+    sequence = datasets.Synthetic(seed=seed, width=96, height=72, num_frames=60, max_frames=frames)
     for frame in sequence:
         system.process(frame)
     return system
@@ -303,3 +303,31 @@ def test_frozen_submaps_the_loop_moved_are_refined_not_only_moved():
     assert changed > 0 and target.device.type == "cpu"  # refined, then back off the device
     system.config.loop.frozen_refine_iterations = 0
     assert closer._refine_frozen(system, corrections) == []
+
+
+def test_a_room_shaped_like_the_mapped_one_but_looking_different_is_refused():
+    """Perceptual aliasing: the synthetic room with another seed has the same walls (depth
+    alone aligns perfectly) but other textures. Its keyframes, offered as loop candidates of
+    the first room's keyframes at the same poses, must all be refused (measured: intensity
+    correlation -0.04 to 0.43 there, against 0.96 for the true revisit of the synthetic loop)."""
+    from types import SimpleNamespace
+
+    mapped = _short_run(frames=10)
+    other = _short_run(frames=10, seed=1)
+    closer = mapped.loop_closer
+    edges = []
+    closer.graph.add_edge = lambda *args, **kwargs: edges.append(args)
+    for k in sorted(other.keyframes)[:4]:
+        seen = other.keyframes[k]
+        match = min(
+            mapped.keyframes.values(),
+            key=lambda kf: np.linalg.norm(kf.world_from_cam[:3, 3] - seen.world_from_cam[:3, 3]),
+        )
+        query = SimpleNamespace(
+            id=10_000 + k, rgb=seen.rgb.clone(), depth=seen.depth.clone(), K=seen.K,
+            world_from_cam=seen.world_from_cam.copy(), frame_index=seen.frame_index,
+        )  # fmt: skip
+        loop = closer._verify(mapped, query, match.id, similarity=0.9, kind="local")
+        assert not loop.accepted, (k, loop)
+        assert loop.reason
+    assert not edges

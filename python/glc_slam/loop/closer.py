@@ -20,7 +20,10 @@ Registration: ORB matches lifted to 3D with the candidate's depth give a PnP-RAN
 (OpenCV); it is refined by tracking the keyframe against the candidate's submap (the tracker:
 Gauss-Newton RGB-D alignment by default). With too few PnP inliers (low texture, small
 images) the tracker alone registers, started from the keyframe's own estimate and from the
-candidate's pose; an alignment the tracker reports as lost registers nothing. Geometry
+candidate's pose; an alignment the tracker reports as lost registers nothing. Appearance
+check: the keyframe's intensity must correlate with the candidate's submap rendered at the
+registered pose (NCC >= min_photometric_ncc: depth alone cannot tell an identically shaped
+room apart). Drift check: the correction must be within what odometry can have drifted. Geometry
 check: the overlap ratio r_o of the Gaussians the two keyframes observe in the candidate's
 submap after registration must exceed min_overlap. Accepted loops become robust edges
 (Cauchy) with an information matrix from the number of PnP inliers (a dense registration
@@ -65,6 +68,9 @@ class Loop:
     registration: str = ""
     # For accepted loops, after the pose graph was optimised: how far the query keyframe moved
     # (the correction applied) and the loop edge's chi-square e^T information e.
+    # Normalised cross-correlation of the query's intensity with the match's submap rendered
+    # at the registered pose (covered pixels with depth): does the place look the same?
+    photometric_ncc: float = float("nan")
     rank: int = 1  # place recognition's rank of the match (only rank 1 is registered)
     registered: bool = True  # False: ranked below the best, on record only
     correction_cm: float = float("nan")
@@ -337,6 +343,13 @@ class LoopCloser:
         if loop.overlap < cfg.min_overlap:
             loop.reason = f"geometry check: overlap {loop.overlap:.2f} < {cfg.min_overlap}"
             return loop
+        loop.photometric_ncc = photometric_agreement(submap, world_from_query, query)
+        if not loop.photometric_ncc >= cfg.min_photometric_ncc:
+            loop.reason = (
+                f"appearance check: intensity correlation {loop.photometric_ncc:.2f} < "
+                f"{cfg.min_photometric_ncc} with the match's submap at the registered pose"
+            )
+            return loop
         match_from_query = np.linalg.inv(match.world_from_cam) @ world_from_query
         implausible = self._implausible_correction(system, query, match, world_from_query)
         if implausible:
@@ -455,6 +468,32 @@ class LoopCloser:
             submap.to(home)
             refined.append(submap.id)
         return refined
+
+
+def photometric_agreement(submap, world_from_query: np.ndarray, query) -> float:
+    """NCC between the query keyframe's intensity and the submap rendered at world_from_query,
+    over pixels the render covers (alpha > 0.9) where the query has depth. Same geometry in a
+    different-looking place (perceptual aliasing, which depth alignment alone cannot see)
+    correlates weakly; a true revisit strongly (measured: 0.95 for a keyframe against its own
+    submap, -0.04 to 0.43 for an identically shaped room with other textures)."""
+    from glc_slam.render import rasterize
+
+    gaussians = {k: v.detach() for k, v in submap.render_args().items()}
+    device = gaussians["means"].device
+    depth = query.depth.to(device)
+    height, width = depth.shape
+    pose = torch.tensor(np.linalg.inv(world_from_query), dtype=torch.float32, device=device)
+    with torch.no_grad():
+        out = rasterize(**gaussians, cam_from_world=pose, K=query.K, width=width, height=height)
+    luma = torch.tensor([0.299, 0.587, 0.114], device=device)
+    rendered = (out.color / out.alpha.clamp(min=1e-6)[..., None]).clamp(0, 1) @ luma
+    observed = query.rgb.to(device).float() @ luma
+    used = (out.alpha > 0.9) & (depth > 0)
+    if int(used.sum()) < 100:
+        return float("nan")
+    x = rendered[used] - rendered[used].mean()
+    y = observed[used] - observed[used].mean()
+    return float((x * y).sum() / (x.norm() * y.norm()).clamp(min=1e-12))
 
 
 def _motion(world_from_a: np.ndarray, world_from_b: np.ndarray) -> tuple[float, float]:
