@@ -39,6 +39,10 @@ class DataConfig:
     crop_edge: int = _f(0, low=0, doc="TUM: border cropped after undistortion, pixels")
     synthetic_frames: int = _f(100, low=2)
     synthetic_seed: int = _f(0)
+    synthetic_revisit_yaw_deg: float = _f(
+        0.0, low=-90.0, high=90.0, doc="the revisit's camera turned by this (hard loop case)"
+    )
+    synthetic_revisit_height: float = _f(0.0, low=-0.5, high=0.5, doc="and raised, metres")
 
 
 @dataclass

@@ -59,6 +59,8 @@ def open_sequence(config: SystemConfig):
             width=width,
             height=height,
             num_frames=data.synthetic_frames,
+            revisit_yaw_deg=data.synthetic_revisit_yaw_deg,
+            revisit_height=data.synthetic_revisit_height,
             **options,
         )
     if not data.path:

@@ -1,6 +1,7 @@
 """The synthetic loop scene: determinism, the loop, the sensor model, the mesh, the CLI."""
 
 import numpy as np
+import pytest
 
 from glc_slam import datasets
 from glc_slam.cli import main
@@ -93,3 +94,19 @@ def test_cli_synth_writes_a_readable_folder(tmp_path):
     assert np.allclose(frame.world_from_cam, truth.world_from_cam, atol=1e-6)
     assert np.abs(frame.depth - truth.depth).max() <= 0.0006  # millimetre PNG quantisation
     assert (tmp_path / "s" / "mesh.ply").exists()
+
+
+def test_the_hard_loop_revisits_the_start_from_another_viewpoint():
+    from glc_slam.datasets.synthetic import loop_trajectory
+
+    plain = loop_trajectory(100)
+    hard = loop_trajectory(100, revisit_yaw_deg=30.0, revisit_height=0.15)
+    early = int(0.8 * 99 / 1.08)  # before the last 15 % of the turn: unchanged
+    assert np.allclose(plain[: early + 1], hard[: early + 1])
+    last_plain, last_hard = plain[-1], hard[-1]
+    assert last_plain[1, 3] - last_hard[1, 3] == pytest.approx(0.15)  # raised (y is down)
+    relative = last_plain[:3, :3].T @ last_hard[:3, :3]
+    angle = np.degrees(np.arccos(np.clip((np.trace(relative) - 1) / 2, -1, 1)))
+    assert angle == pytest.approx(30.0, abs=1.0)  # turned about the vertical by ~30 degrees
+    steps = np.linalg.norm(np.diff(hard[:, :3, 3], axis=0), axis=1)
+    assert steps.max() < 1.5 * np.median(steps)  # smooth: no jump where the turn begins

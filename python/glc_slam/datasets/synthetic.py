@@ -173,16 +173,31 @@ class _Scene:
         return np.concatenate(vertices), np.asarray(faces, dtype=np.int64)
 
 
-def loop_trajectory(num_frames: int, overlap: float = 0.08) -> np.ndarray:
-    """(N, 4, 4) world_from_cam: a loop around the room centre looking outwards."""
+def loop_trajectory(
+    num_frames: int,
+    overlap: float = 0.08,
+    revisit_yaw_deg: float = 0.0,
+    revisit_height: float = 0.0,
+) -> np.ndarray:
+    """(N, 4, 4) world_from_cam: a loop around the room centre looking outwards, `overlap`
+    of a turn past the start. revisit_yaw_deg / revisit_height turn the camera and raise it
+    (metres, up) over the last 15 % of the turn, so that the revisit sees the start from
+    another viewpoint (the hard loop-closure case)."""
     poses = []
     for k in range(num_frames):
         s = k / max(num_frames - 1, 1) * (1.0 + overlap)
         theta = 2 * np.pi * s
+        ramp = float(np.clip((s - 0.85) / 0.15, 0.0, 1.0))
+        ramp = ramp * ramp * (3 - 2 * ramp)  # smoothstep: no jump in velocity
         position = np.array(
-            [1.5 * np.cos(theta), -0.15 + 0.1 * np.sin(2 * theta), 1.1 * np.sin(theta)]
+            [
+                1.5 * np.cos(theta),
+                -0.15 + 0.1 * np.sin(2 * theta) - revisit_height * ramp,  # y points down
+                1.1 * np.sin(theta),
+            ]
         )
         yaw = theta + 0.35 * np.sin(3 * theta)  # look roughly outwards, swaying
+        yaw += np.radians(revisit_yaw_deg) * ramp
         forward = np.array([np.cos(yaw), 0.12 + 0.05 * np.sin(5 * theta), np.sin(yaw)])
         forward /= np.linalg.norm(forward)
         down = np.array([0.0, 1.0, 0.0])
@@ -207,6 +222,8 @@ class Synthetic(Sequence):
         num_frames: int = 120,
         sensor: SensorModel | None = None,
         noise: bool = True,
+        revisit_yaw_deg: float = 0.0,
+        revisit_height: float = 0.0,
         **options,
     ):
         super().__init__(Path(f"synthetic://seed{seed}"), **options)
@@ -219,7 +236,9 @@ class Synthetic(Sequence):
             f, f, (width - 1) / 2, (height - 1) / 2, int(width), int(height)
         )
         self.scene = _Scene(self.seed)
-        self.trajectory = loop_trajectory(self.num_frames)
+        self.trajectory = loop_trajectory(
+            self.num_frames, revisit_yaw_deg=revisit_yaw_deg, revisit_height=revisit_height
+        )
 
     def _num_raw(self) -> int:
         return self.num_frames
