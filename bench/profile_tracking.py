@@ -58,7 +58,7 @@ def breakdown():
     """Timers around the parts of Gauss-Newton tracking, removed afterwards."""
     patches = [
         (tracking_module.Tracker, "_track_gauss_newton", "tracking (all)"),
-        (tracking_module.Tracker, "_map_view", "map render + normalise"),
+        (tracking_module.Tracker, "map_view", "map render + normalise"),
         (tracking_module, "align", "align (all)"),
         (align_module, "_build_pyramid", "pyramids"),
         (align_module, "_core", None),

@@ -26,7 +26,13 @@ import torch
 
 from glc_slam import run_folder as rf
 from glc_slam.config import SystemConfig
-from glc_slam.evaluation.guarded import guarded, jsonable, trajectory_metrics, valid_ground_truth
+from glc_slam.evaluation.guarded import (
+    guarded,
+    jsonable,
+    running_ate,
+    trajectory_metrics,
+    valid_ground_truth,
+)
 
 log = logging.getLogger("glc_slam")
 SPILL_DIR = rf.SPILL
@@ -268,6 +274,7 @@ def run(
     if system.device.type == "cuda":
         torch.cuda.reset_peak_memory_stats()
     gt = sequence.ground_truth()
+    gt_valid = valid_ground_truth(gt) if gt is not None else None
     every = config.outputs.checkpoint_every
     total = len(sequence)
     start = time.perf_counter() - done.elapsed
@@ -303,7 +310,7 @@ def run(
         if gt is not None and n >= 3 and (n % 10 == 0 or position == total - 1):
             # Only a progress display: a failure (degenerate motion, bad ground truth) is
             # reported once at the end, in metrics.json.
-            running = trajectory_metrics(system.trajectory(), gt[done.kept]).get("ate_rmse_m")
+            running = running_ate(system.trajectory(), gt[done.kept], gt_valid[done.kept])
             if bar is not None and running is not None:
                 bar.set_postfix_str(f"ATE {running * 100:.2f} cm", refresh=False)
         if bar is not None:

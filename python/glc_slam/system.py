@@ -165,6 +165,7 @@ class System:
         self.frames_since_keyframe = 0
         self.optimisers: dict[int, SubmapOptimiser] = {}
         self.loop_closer = None
+        self._final_search_done = False  # finish() searches for loops once
         if config.loop.enabled:
             from glc_slam.loop.closer import LoopCloser
 
@@ -313,7 +314,7 @@ class System:
     def finish(self) -> SlamOutput:
         """The result. With loop closure, a last loop search first (the sequence may end
         during a revisit, before any new submap would have triggered the global search)."""
-        if self.loop_closer is not None and not getattr(self, "_final_search_done", False):
+        if self.loop_closer is not None and not self._final_search_done:
             self._final_search_done = True
             self.loop_closer.final_search(self)
         submaps = [s.to("cpu") for s in self.submaps]  # spilled ones are read back

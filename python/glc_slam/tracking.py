@@ -48,6 +48,7 @@ from glc_slam.config import TrackingConfig
 from glc_slam.losses import tracking_loss
 from glc_slam.pose_optim import Adam, se3_exp, twist_gradient
 from glc_slam.render import rasterize
+from glc_slam.se3 import relative_motion
 
 
 @dataclass
@@ -117,10 +118,8 @@ def alignment_failure(
         return a.failure
     if not np.isfinite(a.cam_from_world).all():
         return "non-finite pose"
-    correction = a.cam_from_world @ np.linalg.inv(start)
-    moved = float(np.linalg.norm(correction[:3, 3]))
-    cos = np.clip((np.trace(correction[:3, :3]) - 1.0) / 2.0, -1.0, 1.0)
-    turned = float(np.degrees(np.arccos(cos)))
+    # the camera's motion from start to the result: world_from_start^-1 world_from_result
+    moved, turned = relative_motion(np.linalg.inv(start), np.linalg.inv(a.cam_from_world))
     if moved > cfg.max_correction or turned > cfg.max_correction_deg:
         return f"moved {moved:.2f} m / {turned:.1f} deg from its start"
     if cost_median is not None and a.mean_cost > cfg.max_cost_ratio * cost_median:
@@ -212,7 +211,7 @@ class Tracker:
         )
 
     # --- Gauss-Newton alignment -----------------------------------------------------------
-    def _map_view(self, submap, K, shape, cam_from_world: np.ndarray) -> View:
+    def map_view(self, submap, K, shape, cam_from_world: np.ndarray) -> View:
         """The active submap rendered at cam_from_world, as the rasterizer gives it (colour and
         depth alpha-weighted; the aligner's pyramid divides by alpha where the map covers the
         pixel, csrc/align/pyramid_impl.h), alpha kept for the coverage test."""
@@ -225,7 +224,7 @@ class Tracker:
         return View(out.color, out.depth, cam_from_world, out.alpha, premultiplied=True)
 
     def _align_to_map(self, submap, live, K, start, previous_view, settings):
-        refs = [self._map_view(submap, K, live.depth.shape, start)]
+        refs = [self.map_view(submap, K, live.depth.shape, start)]
         if previous_view is not None:
             refs.append(previous_view)
         return align(live, refs, _as_numpy(K), start, settings)

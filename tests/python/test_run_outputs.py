@@ -12,15 +12,9 @@ from glc_slam import datasets, run_folder
 from glc_slam.config import SystemConfig
 from glc_slam.datasets.synthetic import Synthetic
 from glc_slam.run import default_config_path, evaluate_run, run
+from test_robustness import FAST as ROBUSTNESS_FAST
 
-FAST = [
-    "tracking.iterations=15",
-    "mapping.iterations=3",
-    "mapping.first_iterations=10",
-    "loop.enabled=false",
-    "device=cpu",
-    "outputs.renders=0",
-]
+FAST = [*ROBUSTNESS_FAST, "outputs.renders=0"]
 
 
 def _folder(tmp_path, frames, **options):

@@ -59,6 +59,20 @@ def trajectory_metrics(trajectory: np.ndarray, gt: np.ndarray | None) -> dict:
     return metrics
 
 
+def running_ate(trajectory: np.ndarray, gt: np.ndarray, valid: np.ndarray) -> float | None:
+    """The aligned ATE for a progress display: over the frames with valid ground truth
+    (`valid`, from valid_ground_truth once per run), None when it cannot be computed; no
+    warning (the final metrics report why)."""
+    from glc_slam.evaluation.trajectory import ate_rmse
+
+    if valid.sum() < 3:
+        return None
+    try:
+        return ate_rmse(trajectory[valid], gt[valid])
+    except Exception:  # noqa: BLE001 - a display value only
+        return None
+
+
 def jsonable(value):
     """metrics with non-finite floats as null (json.dumps would write NaN, which is not JSON)."""
     if isinstance(value, dict):

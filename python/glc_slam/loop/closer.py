@@ -41,10 +41,12 @@ from dataclasses import dataclass, field
 import numpy as np
 import torch
 
+from glc_slam.align import View, pyramid
 from glc_slam.keyframes import observed_gaussians, overlap_ratio
 from glc_slam.loop.adjustment import adjust_submap
 from glc_slam.loop.descriptors import KeyframeDatabase, PlaceRecognizer
 from glc_slam.posegraph import PoseGraph
+from glc_slam.se3 import relative_motion
 from glc_slam.tracking import Tracker
 
 log = logging.getLogger("glc_slam")
@@ -208,22 +210,14 @@ class LoopCloser:
             )
             newest = active - self.config.exclude_recent_submaps
             recent = [k for k in self.all_db.ids if submap_of[k] >= newest]
-            ranked = self.all_db.ranked(
-                query, exclude=recent, count=self.config.candidates_recorded
-            )
-            if ranked and ranked[0][1] >= threshold:
-                found.append(self._verify(system, keyframe, *ranked[0], "global"))
-                found += self._unregistered(keyframe, system, ranked[1:], "global")
+            found += self._search(system, keyframe, self.all_db, recent, threshold, "global")
         elif not new_submap:
             neighbours = [
                 k for k in self.local_db.ids if abs(k - keyframe.id) <= self.config.temporal_gap
             ]
-            ranked = self.local_db.ranked(
-                query, exclude=neighbours, count=self.config.candidates_recorded
+            found += self._search(
+                system, keyframe, self.local_db, neighbours, self.config.s_local, "local"
             )
-            if ranked and ranked[0][1] >= self.config.s_local:
-                found.append(self._verify(system, keyframe, *ranked[0], "local"))
-                found += self._unregistered(keyframe, system, ranked[1:], "local")
         if new_submap:
             self.local_db = KeyframeDatabase()
         self.local_db.add(keyframe.id, query)
@@ -259,51 +253,35 @@ class LoopCloser:
             threshold = min(
                 float(query @ self.descriptors[k].float()) for k in own if k != query_id
             )
-            ranked = self.all_db.ranked(
-                query, exclude=recent, count=self.config.candidates_recorded
-            )
-            if not ranked or ranked[0][1] < threshold:
-                continue
             keyframe = system.keyframes[query_id]
-            loop = self._verify(system, keyframe, *ranked[0], "final")
-            found += [loop, *self._unregistered(keyframe, system, ranked[1:], "final")]
-            if loop.accepted:
+            found += self._search(system, keyframe, self.all_db, recent, threshold, "final")
+            if any(loop.accepted for loop in found):
                 break
         self.loops.extend(found)
         if any(loop.accepted for loop in found):
             self._close(system)
         return found
 
-    def _unregistered(self, query, system, ranked, kind: str) -> list[Loop]:
-        """The candidates ranked below the best, on record (metrics.json) but not registered."""
-        out = []
-        for rank, (match_id, similarity) in enumerate(ranked, start=2):
-            match = system.keyframes[match_id]
-            loop = Loop(
-                query.id, match_id, query.frame_index, match.frame_index, kind, similarity,
-                float("nan"), 0, float("nan"), False,
-            )  # fmt: skip
+    def _search(self, system, keyframe, database, exclude, threshold: float, kind: str):
+        """The keyframe's most similar candidate in `database` (outside `exclude`) is verified
+        when it reaches `threshold`; the next ranked ones go on record, unregistered."""
+        query = self.descriptors[keyframe.id]
+        ranked = database.ranked(query, exclude=exclude, count=self.config.candidates_recorded)
+        if not ranked or ranked[0][1] < threshold:
+            return []
+        found = [self._verify(system, keyframe, *ranked[0], kind)]
+        for rank, (match_id, similarity) in enumerate(ranked[1:], start=2):
+            loop = _candidate(keyframe, system.keyframes[match_id], kind, similarity)
             loop.rank, loop.registered = rank, False
             loop.reason = f"rank {rank} in place recognition: not registered (only rank 1 is)"
-            out.append(loop)
-        return out
+            found.append(loop)
+        return found
 
     def _verify(self, system, query, match_id: int, similarity: float, kind: str) -> Loop:
         cfg = self.config
         match = system.keyframes[match_id]
         submap = system.submaps[system.keyframe_submap[match_id]]
-        loop = Loop(
-            query.id,
-            match_id,
-            query.frame_index,
-            match.frame_index,
-            kind,
-            similarity,
-            0.0,
-            0,
-            float("nan"),
-            False,
-        )
+        loop = _candidate(query, match, kind, similarity)
         query_from_match, inliers = pnp_estimate(query, match, cfg.min_inliers)
         loop.inliers = inliers
         if query_from_match is not None:
@@ -343,7 +321,7 @@ class LoopCloser:
         if loop.overlap < cfg.min_overlap:
             loop.reason = f"geometry check: overlap {loop.overlap:.2f} < {cfg.min_overlap}"
             return loop
-        loop.photometric_ncc = photometric_agreement(submap, world_from_query, query)
+        loop.photometric_ncc = photometric_agreement(self.tracker, submap, world_from_query, query)
         if not loop.photometric_ncc >= cfg.min_photometric_ncc:
             loop.reason = (
                 f"appearance check: intensity correlation {loop.photometric_ncc:.2f} < "
@@ -380,7 +358,7 @@ class LoopCloser:
             )
             for a, b in zip(ids, ids[1:], strict=False)
         )
-        moved_m, moved_deg = _motion(query.world_from_cam, world_from_query)
+        moved_m, moved_deg = relative_motion(query.world_from_cam, world_from_query)
         limit_m = cfg.plausible_drift_m + cfg.plausible_drift_ratio * path
         limit_deg = cfg.plausible_drift_deg + cfg.plausible_drift_deg_per_m * path
         if moved_m > limit_m or moved_deg > limit_deg:
@@ -416,13 +394,14 @@ class LoopCloser:
                     "rest of the graph)"
                 )
                 log.warning("loop %d -> %d %s", loop.query_frame, loop.match_frame, loop.reason)
+            nodes = self.graph.poses().keys()
             for k, pose in before.items():  # re-solve from where the graph started
-                if k in self.graph.poses():
+                if k in nodes:
                     self.graph.set_pose(k, pose)
         optimised = self.graph.poses()
         for (match_id, query_id), loop in loops.items():
             if np.isnan(loop.edge_chi2):  # this trigger's loops: what it did to their query
-                moved_m, moved_deg = _motion(before[query_id], optimised[query_id])
+                moved_m, moved_deg = relative_motion(before[query_id], optimised[query_id])
                 loop.correction_cm, loop.correction_deg = 100 * moved_m, moved_deg
                 loop.edge_chi2 = chi2.get((match_id, query_id), float("nan"))
         corrections = {}
@@ -446,7 +425,9 @@ class LoopCloser:
         moved = []
         for submap in system.submaps[:-1]:
             shifts = [  # each keyframe's camera: before the loop -> now
-                _motion(np.linalg.inv(corrections[kf.id]) @ kf.world_from_cam, kf.world_from_cam)
+                relative_motion(
+                    np.linalg.inv(corrections[kf.id]) @ kf.world_from_cam, kf.world_from_cam
+                )
                 for kf in submap.keyframes
                 if kf.id in corrections
             ]
@@ -470,34 +451,33 @@ class LoopCloser:
         return refined
 
 
-def photometric_agreement(submap, world_from_query: np.ndarray, query) -> float:
+def photometric_agreement(tracker, submap, world_from_query: np.ndarray, query) -> float:
     """NCC between the query keyframe's intensity and the submap rendered at world_from_query,
-    over pixels the render covers (alpha > 0.9) where the query has depth. Same geometry in a
-    different-looking place (perceptual aliasing, which depth alignment alone cannot see)
-    correlates weakly; a true revisit strongly (measured: 0.95 for a keyframe against its own
-    submap, -0.04 to 0.43 for an identically shaped room with other textures)."""
-    from glc_slam.render import rasterize
-
-    gaussians = {k: v.detach() for k, v in submap.render_args().items()}
-    device = gaussians["means"].device
-    depth = query.depth.to(device)
-    height, width = depth.shape
-    pose = torch.tensor(np.linalg.inv(world_from_query), dtype=torch.float32, device=device)
-    with torch.no_grad():
-        out = rasterize(**gaussians, cam_from_world=pose, K=query.K, width=width, height=height)
-    luma = torch.tensor([0.299, 0.587, 0.114], device=device)
-    rendered = (out.color / out.alpha.clamp(min=1e-6)[..., None]).clamp(0, 1) @ luma
-    observed = query.rgb.to(device).float() @ luma
-    used = (out.alpha > 0.9) & (depth > 0)
+    over pixels the render covers (alpha > 0.9) where the query has depth. Both intensities
+    come from the aligner's pyramid (level 0: luma, and for the render its division by
+    alpha). Same geometry in a different-looking place (perceptual aliasing, which depth
+    alignment alone cannot see) correlates weakly; a true revisit strongly (measured: 0.95
+    for a keyframe against its own submap, -0.04 to 0.43 for an identically shaped room with
+    other textures)."""
+    device = submap.device
+    live = View(query.rgb.to(device), query.depth.to(device))
+    rendered = tracker.map_view(
+        submap, query.K, tuple(live.depth.shape), np.linalg.inv(world_from_query)
+    )
+    depth_jump = tracker.config.max_distance  # unused on level 0
+    rendered_level = pyramid(rendered, 1, depth_jump, reference=False)[0]
+    observed = pyramid(live, 1, depth_jump, reference=False)[0]["intensity"]
+    used = (rendered.alpha > 0.9) & (live.depth > 0)
     if int(used.sum()) < 100:
         return float("nan")
-    x = rendered[used] - rendered[used].mean()
+    x = rendered_level["intensity"][used] - rendered_level["intensity"][used].mean()
     y = observed[used] - observed[used].mean()
     return float((x * y).sum() / (x.norm() * y.norm()).clamp(min=1e-12))
 
 
-def _motion(world_from_a: np.ndarray, world_from_b: np.ndarray) -> tuple[float, float]:
-    """(metres, degrees) between two camera poses."""
-    delta = np.linalg.inv(world_from_a) @ world_from_b
-    cos = np.clip((np.trace(delta[:3, :3]) - 1.0) / 2.0, -1.0, 1.0)
-    return float(np.linalg.norm(delta[:3, 3])), float(np.degrees(np.arccos(cos)))
+def _candidate(query, match, kind: str, similarity: float) -> Loop:
+    """A candidate pair, not (yet) verified."""
+    return Loop(
+        query.id, match.id, query.frame_index, match.frame_index, kind, similarity,
+        float("nan"), 0, float("nan"), False,
+    )  # fmt: skip

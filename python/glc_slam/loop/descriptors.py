@@ -148,8 +148,5 @@ class KeyframeDatabase:
         return sorted(scores, key=lambda item: -item[1])[:count]
 
     def best(self, descriptor: torch.Tensor, exclude=()) -> tuple[int, float] | None:
-        scores = {k: v for k, v in self.similarities(descriptor).items() if k not in set(exclude)}
-        if not scores:
-            return None
-        best = max(scores, key=scores.get)
-        return best, scores[best]
+        ranked = self.ranked(descriptor, exclude, count=1)
+        return ranked[0] if ranked else None
