@@ -43,6 +43,9 @@ class DataConfig:
         0.0, low=-90.0, high=90.0, doc="the revisit's camera turned by this (hard loop case)"
     )
     synthetic_revisit_height: float = _f(0.0, low=-0.5, high=0.5, doc="and raised, metres")
+    prefetch: int = _f(
+        2, low=0, high=16, doc="frames read ahead by a background thread (0 = in the loop)"
+    )
 
 
 @dataclass

@@ -18,6 +18,7 @@ import resource
 import shutil
 import sys
 import time
+from contextlib import closing
 from dataclasses import dataclass, field
 from pathlib import Path
 
@@ -26,6 +27,7 @@ import torch
 
 from glc_slam import run_folder as rf
 from glc_slam.config import SystemConfig
+from glc_slam.datasets.prefetch import read_ahead
 from glc_slam.evaluation.guarded import (
     guarded,
     jsonable,
@@ -283,44 +285,50 @@ def run(
         from tqdm import tqdm
 
         bar = tqdm(total=total, initial=done.next_position, file=progress, unit="frame", leave=True)
-    for position in range(done.next_position, total):
-        frame, error = _load_frame(sequence, position)
-        result = system.process(frame) if frame is not None else None
-        if result is None or result.skipped:
-            reason = error if result is None else result.skipped
-            log.warning("frame %d skipped: %s", position, reason)
-            done.skipped.append({"frame": position, "reason": reason})
-        else:
-            done.kept.append(position)
-            done.rows.append(
-                {
-                    "frame": position,
-                    "keyframe": int(result.is_keyframe),
-                    "submap": result.submap_id,
-                    **result.timings,
-                }
-            )
-            if result.tracking:
-                done.tracking.append({"frame": position, **result.tracking})
-            if viewer is not None:
-                viewer.log_frame(frame, result, system)
-        done.next_position = position + 1
-        done.elapsed = time.perf_counter() - start
-        n = len(done.kept)
-        if gt is not None and n >= 3 and (n % 10 == 0 or position == total - 1):
-            # Only a progress display: a failure (degenerate motion, bad ground truth) is
-            # reported once at the end, in metrics.json.
-            running = running_ate(system.trajectory(), gt[done.kept], gt_valid[done.kept])
-            if bar is not None and running is not None:
-                bar.set_postfix_str(f"ATE {running * 100:.2f} cm", refresh=False)
-        if bar is not None:
-            bar.update(1)
-        if every and done.next_position % every == 0:
-            save_checkpoint(out_dir, system, done)
-        if stop_after is not None and done.next_position >= stop_after:
+    with closing(
+        read_ahead(
+            lambda position: _load_frame(sequence, position),
+            range(done.next_position, total),
+            config.data.prefetch,
+        )
+    ) as frames:
+        for position, (frame, error) in frames:
+            result = system.process(frame) if frame is not None else None
+            if result is None or result.skipped:
+                reason = error if result is None else result.skipped
+                log.warning("frame %d skipped: %s", position, reason)
+                done.skipped.append({"frame": position, "reason": reason})
+            else:
+                done.kept.append(position)
+                done.rows.append(
+                    {
+                        "frame": position,
+                        "keyframe": int(result.is_keyframe),
+                        "submap": result.submap_id,
+                        **result.timings,
+                    }
+                )
+                if result.tracking:
+                    done.tracking.append({"frame": position, **result.tracking})
+                if viewer is not None:
+                    viewer.log_frame(frame, result, system)
+            done.next_position = position + 1
+            done.elapsed = time.perf_counter() - start
+            n = len(done.kept)
+            if gt is not None and n >= 3 and (n % 10 == 0 or position == total - 1):
+                # Only a progress display: a failure (degenerate motion, bad ground truth) is
+                # reported once at the end, in metrics.json.
+                running = running_ate(system.trajectory(), gt[done.kept], gt_valid[done.kept])
+                if bar is not None and running is not None:
+                    bar.set_postfix_str(f"ATE {running * 100:.2f} cm", refresh=False)
             if bar is not None:
-                bar.close()
-            return {}
+                bar.update(1)
+            if every and done.next_position % every == 0:
+                save_checkpoint(out_dir, system, done)
+            if stop_after is not None and done.next_position >= stop_after:
+                if bar is not None:
+                    bar.close()
+                return {}
     if bar is not None:
         bar.close()
     if not done.kept:
