@@ -27,6 +27,23 @@ def test_descriptor_prefers_the_neighbouring_frame_on_real_data():
     assert wins >= 21  # a frame resembles its neighbour more than one 24 frames away
 
 
+def test_fitting_from_feature_maps_gives_the_descriptors_of_fitting_from_images():
+    # The loop closer computes each keyframe's feature map once, as it arrives, and fits the
+    # centres on those maps: the descriptors must be those of the image path.
+    frames = list(datasets.Synthetic(width=96, height=72, num_frames=30, max_frames=6))
+    by_images, by_features = PlaceRecognizer(clusters=4), PlaceRecognizer(clusters=4)
+    by_images.fit([f.rgb for f in frames[:5]], seed=3)
+    maps = [by_features.features(f.rgb) for f in frames]
+    by_features.fit_features(maps[:5], seed=3)
+    assert torch.equal(by_images.vlad.centres, by_features.vlad.centres)
+    for frame, feature_map in zip(frames, maps, strict=True):
+        assert torch.allclose(
+            by_images.describe(frame.rgb), by_features.describe_features(feature_map)
+        )
+    with pytest.raises(RuntimeError, match="fit"):
+        PlaceRecognizer(clusters=4).describe_features(maps[0])
+
+
 def test_netvlad_layer_shapes_and_normalisation():
     layer = NetVLAD(clusters=4, dim=8)
     layer.init_centres(torch.nn.functional.normalize(torch.randn(100, 8), dim=1))

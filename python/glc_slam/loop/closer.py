@@ -159,20 +159,31 @@ class LoopCloser:
 
     def _describe_pending(self) -> None:
         cfg = self.config
+        pending = self.pending.keyframes  # [keyframe, is_global, feature map or None]
         if not self.recognizer.vlad.initialised:
-            if len(self.pending.keyframes) < cfg.fit_keyframes:
+            # Until the centres are fitted, each keyframe goes through the network once, when
+            # it arrives; the fit and the first descriptors reuse those feature maps, so the
+            # keyframe that completes the fit does not pay for all of them at once.
+            for entry in pending:
+                if entry[2] is None:
+                    entry[2] = self.recognizer.features(entry[0].rgb)
+            if len(pending) < cfg.fit_keyframes:
                 return
-            self.recognizer.fit([kf.rgb for kf, _ in self.pending.keyframes], seed=cfg.seed)
-        for kf, is_global in self.pending.keyframes:
+            self.recognizer.fit_features([features for _, _, features in pending], seed=cfg.seed)
+        for kf, is_global, features in pending:
             # One host copy, shared by the databases, in float16: 40 KB instead of 80 per
             # keyframe (the only per-keyframe memory a long run keeps); similarities are
             # computed in float32 (error ~1e-5 on unit vectors of this size).
-            d = self.recognizer.describe(kf.rgb).detach().cpu().half()
+            if features is None:
+                d = self.recognizer.describe(kf.rgb)
+            else:
+                d = self.recognizer.describe_features(features)
+            d = d.detach().cpu().half()
             self.descriptors[kf.id] = d
             self.all_db.add(kf.id, d)
             if is_global:
                 self.global_db.add(kf.id, d)
-        self.pending.keyframes.clear()
+        pending.clear()
 
     # --- pose graph ---
     def _add_to_graph(self, keyframe) -> None:
@@ -192,7 +203,7 @@ class LoopCloser:
     def add_keyframe(self, system, keyframe, new_submap: bool) -> list[Loop]:
         self._keyframes = system.keyframes
         self._add_to_graph(keyframe)
-        self.pending.keyframes.append((keyframe, new_submap))
+        self.pending.keyframes.append([keyframe, new_submap, None])
         self._describe_pending()
         if keyframe.id not in self.descriptors:
             return []

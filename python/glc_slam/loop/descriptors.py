@@ -105,16 +105,25 @@ class PlaceRecognizer:
     @torch.no_grad()
     def fit(self, images, seed: int = 0) -> None:
         """Initialises the cluster centres from the local features of `images`."""
-        local = [F.normalize(self.features(im).flatten(2)[0].T, dim=1) for im in images]
+        self.fit_features([self.features(im) for im in images], seed=seed)
+
+    @torch.no_grad()
+    def fit_features(self, feature_maps, seed: int = 0) -> None:
+        """The same from feature maps [(1, D, h, w)] already computed by features()."""
+        local = [F.normalize(f.flatten(2)[0].T, dim=1) for f in feature_maps]
         self.vlad.init_centres(torch.cat(local), seed=seed)
 
     @torch.no_grad()
     def describe(self, rgb) -> torch.Tensor:
+        return self.describe_features(self.features(rgb))
+
+    @torch.no_grad()
+    def describe_features(self, feature_map: torch.Tensor) -> torch.Tensor:  # (1, D, h, w)
         if not self.vlad.initialised:
             raise RuntimeError(
                 "PlaceRecognizer: call fit(images) (or load_state) before describe()"
             )
-        return self.vlad(self.features(rgb))[0]
+        return self.vlad(feature_map)[0]
 
     def state(self) -> dict:
         return {"centres": self.vlad.centres.detach().cpu()}
