@@ -127,3 +127,16 @@ def test_the_render_tracker_reports_a_pose_where_the_map_renders_nothing_as_lost
         away,
     )
     assert result.status == "lost" and "renders nothing" in result.reason
+
+
+def test_the_render_tracker_reports_a_frame_its_retries_cannot_fit_as_lost():
+    """A frame from the other side of the room: its render loss stays far above the running
+    median after the retries, so it is lost (with the numbers), not "recovered"."""
+    sequence = datasets.Synthetic(width=96, height=72, num_frames=100, max_frames=6)
+    system = System(_config("tracking.method=render", "tracking.iterations=15"))
+    results = [system.process(sequence[i]) for i in range(5)]
+    bad = system.process(_foreign_frame(sequence, 5))
+    print(bad.tracking)
+    assert all(not r.tracking for r in results)
+    assert bad.tracking["status"] == "lost"
+    assert "after the retries" in bad.tracking["reason"] and "median" in bad.tracking["reason"]
