@@ -201,7 +201,10 @@ class Tracker:
             # The retries did not bring the loss back to what tracked frames reach: no pose
             # found here is trusted.
             status = "lost"
-            reason = f"render loss {final:.3g} after the retries, > {cfg.failure_ratio:g} x its median {median:.3g}"
+            reason = (
+                f"render loss {final:.3g} after the retries, > {cfg.failure_ratio:g} x its "
+                f"median {median:.3g}"
+            )
         if final == 0.0:  # exactly 0: no pixel was compared, the map renders nothing here
             status, reason = "lost", "the map renders nothing at this pose (loss exactly 0)"
         return TrackingResult(
