@@ -1,8 +1,13 @@
 #!/usr/bin/env bash
-# Runs every test: the C++ tests (ctest) and the Python tests (pytest). Needs
-# `bash scripts/install.sh --tests` first. Fails on any failure and when no test ran.
+# Runs every test: lint (ruff, clang-format), the C++ tests (ctest) and the Python tests
+# (pytest). Needs `bash scripts/install.sh --tests` first. Fails on any failure and when no test ran.
 set -euo pipefail
 cd "$(dirname "${BASH_SOURCE[0]}")/.."
 
+# Lint first (seconds): ruff's checks and formatting on Python, clang-format on C++/CUDA.
+.venv/bin/ruff check --quiet python tests bench
+.venv/bin/ruff format --check --quiet python tests bench
+find csrc tests \( -name '*.h' -o -name '*.cc' -o -name '*.cu' -o -name '*.cuh' \) -print0 |
+  xargs -0 .venv/bin/clang-format --dry-run --Werror
 ctest --test-dir build/py --output-on-failure --no-tests=error -j 2
 .venv/bin/python -m pytest "$@"

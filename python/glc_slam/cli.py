@@ -4,6 +4,7 @@ from __future__ import annotations
 
 import argparse
 import json
+import logging
 import sys
 from pathlib import Path
 
@@ -73,7 +74,14 @@ def _run(args: argparse.Namespace) -> int:
         from glc_slam.viz import RerunViewer
 
         viewer = RerunViewer(out / "run.rrd", spawn=args.viz_spawn)
-    metrics = run(config, out, resume=bool(args.resume), viewer=viewer, overwrite=args.overwrite)
+    from tqdm.contrib.logging import logging_redirect_tqdm
+
+    # Log lines above the progress bar instead of through it.
+    loggers = [logging.getLogger("glc_slam"), logging.getLogger("py.warnings")]
+    with logging_redirect_tqdm(loggers=loggers):
+        metrics = run(
+            config, out, resume=bool(args.resume), viewer=viewer, overwrite=args.overwrite
+        )
     summary = f"{metrics['frames']} frames at {metrics['fps']:.2f} fps"
     if metrics.get("ate_rmse_m") is not None:
         summary += f", ATE RMSE {metrics['ate_rmse_m'] * 100:.2f} cm"
@@ -127,6 +135,47 @@ def _info(_: argparse.Namespace) -> int:
     return 0
 
 
+def configure_logging(verbosity: int) -> None:
+    """One channel for everything the library reports: the `glc_slam` logger and Python
+    warnings (warnings.warn from the loaders and the pose graph) go to stderr in one format.
+    verbosity: -1 errors only (-q), 0 warnings (default), 1 info (-v), 2 debug (-vv)."""
+    level = {-1: logging.ERROR, 0: logging.WARNING, 1: logging.INFO}.get(verbosity, logging.DEBUG)
+    handler = _StderrHandler()
+    handler.setFormatter(logging.Formatter("glc-slam %(levelname)s: %(message)s"))
+    logging.captureWarnings(False)  # re-installed even if something reset warnings.showwarning
+    logging.captureWarnings(True)
+    for name in ("glc_slam", "py.warnings"):
+        logger = logging.getLogger(name)
+        logger.handlers[:] = [h for h in logger.handlers if not isinstance(h, _StderrHandler)]
+        logger.addHandler(handler)
+        logger.setLevel(level)
+
+
+class _StderrHandler(logging.StreamHandler):
+    """Writes to whatever sys.stderr is when a record comes (not the one at creation)."""
+
+    @property
+    def stream(self):
+        return sys.stderr
+
+    @stream.setter
+    def stream(self, value):
+        pass
+
+
+def _verbosity(argv: list[str]) -> tuple[int, list[str]]:
+    """-q/--quiet and -v/--verbose (repeatable, -vv) anywhere on the line, like --debug."""
+    verbosity, rest = 0, []
+    for arg in argv:
+        if arg in ("-q", "--quiet"):
+            verbosity = -1
+        elif arg == "--verbose" or (arg.startswith("-v") and set(arg[1:]) == {"v"}):
+            verbosity = max(verbosity, 0) + (1 if arg == "--verbose" else len(arg) - 1)
+        else:
+            rest.append(arg)
+    return verbosity, rest
+
+
 def main(argv: list[str] | None = None) -> int:
     """Exit codes: 0 done, 1 an error (one line on stderr; --debug: the traceback), 2 bad
     command-line usage (argparse)."""
@@ -134,6 +183,8 @@ def main(argv: list[str] | None = None) -> int:
     parser.add_argument(
         "--debug", action="store_true", help="show tracebacks of errors (anywhere on the line)"
     )
+    parser.add_argument("-v", "--verbose", action="count", help="more messages (-vv: debug)")
+    parser.add_argument("-q", "--quiet", action="store_true", help="errors only")
     sub = parser.add_subparsers(dest="command", required=True)
     demo = sub.add_parser("demo", help="render a procedural Gaussian room to PNG and time it")
     demo.add_argument("--out", default="demo_out", help="output folder (default: demo_out)")
@@ -177,6 +228,8 @@ def main(argv: list[str] | None = None) -> int:
     info.set_defaults(func=_info)
     argv = list(sys.argv[1:] if argv is None else argv)
     debug = "--debug" in argv
+    verbosity, argv = _verbosity(argv)
+    configure_logging(verbosity)
     args, rest = parser.parse_known_args([a for a in argv if a != "--debug"])
     # Overrides (section.key=value) may come anywhere after `run`, also after its options.
     if args.command == "run":

@@ -158,6 +158,9 @@ class LoopConfig:
     temporal_gap: int = _f(5, low=0, doc="local search skips keyframes this close in id")
     min_overlap: float = _f(0.2, low=0.0, high=1.0, doc="geometry check: r_o after registration")
     min_inliers: int = _f(15, low=6, doc="PnP RANSAC inliers for a registration")
+    pnp_max_error_px: float = _f(
+        3.0, low=0.1, high=100.0, doc="LO-RANSAC reprojection threshold, query pixels"
+    )
     fit_keyframes: int = _f(5, low=1, doc="keyframes whose features initialise NetVLAD's centres")
     clusters: int = _f(16, low=2)
     netvlad_checkpoint: str = _f(
@@ -168,6 +171,12 @@ class LoopConfig:
     seed: int = _f(0)
     odometry_sigma_m: float = _f(0.02, low=1e-6, doc="sequential edge: translation sigma")
     odometry_sigma_deg: float = _f(1.0, low=1e-6)
+    edge_information: str = _f(
+        "isotropic",
+        choices=("isotropic", "hessian"),
+        doc="pose-graph edge weights: the sigmas in every direction, or shaped by the dense "
+        "alignment's Gauss-Newton Hessian (glc_slam.loop.edge_information; BENCHMARKS.md)",
+    )
     loop_sigma_m: float = _f(0.02, low=1e-6, doc="loop edge sigma at 100 PnP inliers")
     loop_sigma_deg: float = _f(1.0, low=1e-6)
     robust_scale: float = _f(1.0, low=1e-6, doc="Cauchy scale on loop edges, in sigmas")

@@ -22,6 +22,9 @@ class Keyframe:
         self._rgb, self._depth = rgb, depth  # (H, W, 3), (H, W)
         self.K = K  # (3, 3)
         self.owner: Submap | None = owner
+        # (6, 6) Gauss-Newton Hessian of the tracking that placed it ((v, w) order, the
+        # aligner's), or None (first frame, the render tracker): its odometry edge's shape
+        self.tracking_information = None
 
     @property
     def rgb(self) -> torch.Tensor:  # (H, W, 3)

@@ -295,7 +295,10 @@ class System:
                 index, world_from_cam, timings, start, usable, loss, fallback, tracking_quality
             )
         new_submap = index == 0 or self._exceeds_submap_motion(world_from_cam)
-        self._insert_keyframe(index, world_from_cam, rgb, depth, K, new_submap, timings)
+        information = result.information if index > 0 else None
+        self._insert_keyframe(
+            index, world_from_cam, rgb, depth, K, new_submap, timings, information
+        )
         self.records.append(_PoseRecord(self.last_keyframe, np.eye(4)))
         self.frames_since_keyframe = 0
         return self._result(
@@ -460,7 +463,9 @@ class System:
         cfg = self.config.submaps
         return translation > cfg.translation_threshold or rotation > cfg.rotation_threshold
 
-    def _insert_keyframe(self, index, world_from_cam, rgb, depth, K, new_submap, timings):
+    def _insert_keyframe(
+        self, index, world_from_cam, rgb, depth, K, new_submap, timings, information=None
+    ):
         keyframe_id = len(self.keyframes)
         if new_submap:
             if self.submaps:
@@ -471,6 +476,7 @@ class System:
             )
         submap = self.active_submap
         keyframe = Keyframe(keyframe_id, index, world_from_cam, rgb, depth, K)
+        keyframe.tracking_information = information
         self.keyframes[keyframe_id] = keyframe
         self.keyframe_submap[keyframe_id] = submap.id
         submap.keyframes.append(keyframe)

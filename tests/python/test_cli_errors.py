@@ -129,3 +129,29 @@ def test_exponent_numbers_in_a_yaml_file_are_numbers_and_tags_are_refused(tmp_pa
     with pytest.raises(Exception, match="python/object"):
         SystemConfig.from_yaml(path)
     assert not (tmp_path / "pwned").exists()
+
+
+def test_verbosity_flags_anywhere_and_one_channel_for_warnings(capsys):
+    import logging
+    import warnings
+
+    from glc_slam.cli import _verbosity, configure_logging
+
+    assert _verbosity(["run", "-v", "x=1"]) == (1, ["run", "x=1"])
+    assert _verbosity(["-vv", "run"]) == (2, ["run"])
+    assert _verbosity(["run", "--quiet"]) == (-1, ["run"])
+    assert _verbosity(["run", "--viz", "rerun"]) == (0, ["run", "--viz", "rerun"])
+    log = logging.getLogger("glc_slam")
+    try:
+        configure_logging(1)
+        log.info("an info line")
+        warnings.warn("a loader's warning", stacklevel=1)
+        err = capsys.readouterr().err
+        assert "glc-slam INFO: an info line" in err
+        assert "glc-slam WARNING:" in err and "a loader's warning" in err
+        configure_logging(-1)
+        log.warning("not shown")
+        assert "not shown" not in capsys.readouterr().err
+    finally:
+        configure_logging(0)
+        logging.captureWarnings(False)

@@ -10,6 +10,7 @@ from glc_slam.gaussians import Submap
 from glc_slam.geometry import rigid_from_quat_xyzw
 from glc_slam.loop.adjustment import adjust_submap
 from glc_slam.loop.descriptors import KeyframeDatabase, NetVLAD, PlaceRecognizer
+from glc_slam.loop.feature_registration import FeatureRegistration
 
 SEVEN = SHARED_DATA / "7scenes_redkitchen_150-199"
 
@@ -218,7 +219,11 @@ def test_a_pair_without_enough_features_is_registered_densely_and_correctly(monk
     closer = system.loop_closer
     ids = sorted(system.keyframes)
     query, match = system.keyframes[ids[-1]], system.keyframes[ids[-2]]
-    monkeypatch.setattr(closer_module, "pnp_estimate", lambda q, m, n: (None, 3))
+    monkeypatch.setattr(
+        closer_module,
+        "register_features",
+        lambda *args, **kw: FeatureRegistration(None, 3, 20),
+    )
     loop = closer._verify(system, query, match.id, similarity=0.9, kind="local")
     assert loop.accepted, loop.reason
     assert loop.registration in ("query_pose", "match_pose") and loop.inliers == 3
@@ -348,3 +353,27 @@ def test_a_room_shaped_like_the_mapped_one_but_looking_different_is_refused():
         assert not loop.accepted, (k, loop)
         assert loop.reason
     assert not edges
+
+
+@pytest.mark.parametrize("mode", ["isotropic", "hessian"])
+def test_sequential_edges_take_their_weights_from_the_configured_source(mode):
+    """isotropic: the odometry sigmas in every direction; hessian: the keyframe's tracking
+    Hessian moved into the edge's frame at the same level (glc_slam.loop.edge_information)."""
+    from glc_slam.loop.edge_information import edge_information, isotropic_information
+
+    system = _short_run(frames=8, extra=[f"loop.edge_information={mode}"])
+    cfg = system.config.loop
+    iso = isotropic_information(cfg.odometry_sigma_m, np.radians(cfg.odometry_sigma_deg))
+    edges = system.loop_closer.graph.edges()
+    assert len(edges) == len(system.keyframes) - 1 >= 2
+    for _, j, i_from_j, info, _robust in edges:
+        hessian = system.keyframes[j].tracking_information
+        assert hessian is not None and hessian.shape == (6, 6)
+        if mode == "isotropic":
+            np.testing.assert_allclose(info, iso)
+        else:
+            expected = edge_information(
+                hessian, i_from_j, cfg.odometry_sigma_m, np.radians(cfg.odometry_sigma_deg)
+            )
+            np.testing.assert_allclose(info, expected, rtol=1e-6, atol=1e-6 * expected.max())
+            assert not np.allclose(info, np.diag(np.diag(info)))  # shaped, not isotropic

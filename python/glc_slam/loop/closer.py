@@ -16,20 +16,24 @@ Detection:
   revisited view's nearest keyframe was never a submap's first one (the true match ranked
   first among all keyframes, but no global keyframe scored above false ones), so the search
   covers every keyframe of the older submaps; the global database keeps the global ones.
-Registration: ORB matches lifted to 3D with the candidate's depth give a PnP-RANSAC estimate
-(OpenCV); it is refined by tracking the keyframe against the candidate's submap (the tracker:
-Gauss-Newton RGB-D alignment by default). With too few PnP inliers (low texture, small
-images) the tracker alone registers, started from the keyframe's own estimate and from the
-candidate's pose; an alignment the tracker reports as lost registers nothing. Appearance
-check: the keyframe's intensity must correlate with the candidate's submap rendered at the
-registered pose (NCC >= min_photometric_ncc: depth alone cannot tell an identically shaped
-room apart). Drift check: the correction must be within what odometry can have drifted. Geometry
-check: the overlap ratio r_o of the Gaussians the two keyframes observe in the candidate's
-submap after registration must exceed min_overlap. Accepted loops become robust edges
-(Cauchy) with an information matrix from the number of PnP inliers (a dense registration
-counts as min_inliers); the graph is optimised (Ceres LM), every keyframe takes its optimised
-pose, and every submap's Gaussians follow their keyframes (Eq. 15); non-keyframe poses follow
-through their reference keyframes.
+Registration: ORB matches (OpenCV) lifted to 3D with the candidate's depth give an absolute
+pose by LO-RANSAC + refinement (pycolmap, glc_slam.loop.feature_registration); it is refined
+by tracking the keyframe against the candidate's submap (the tracker: Gauss-Newton RGB-D
+alignment by default). With too few PnP inliers (low texture, small images) the tracker
+alone registers, started from the keyframe's own estimate and from the candidate's pose; an
+alignment the tracker reports as lost registers nothing. Appearance check: the keyframe's
+intensity must correlate with the candidate's submap rendered at the registered pose
+(NCC >= min_photometric_ncc: depth alone cannot tell an identically shaped room apart).
+Drift check: the correction must be within what odometry can have drifted. Geometry check:
+the overlap ratio r_o of the Gaussians the two keyframes observe in the candidate's submap
+after registration must exceed min_overlap. Accepted loops become robust edges (Cauchy)
+with the information of loop_sigma_* scaled by the number of PnP inliers (a dense-only
+registration counts as min_inliers), sequential edges that of odometry_sigma_*; with
+edge_information: hessian each is shaped by its Gauss-Newton Hessian (the dense
+registration's, the keyframe's tracking) at that level (glc_slam.loop.edge_information). The
+graph is optimised (Ceres LM), every keyframe takes its optimised pose, and every submap's
+Gaussians follow their keyframes (Eq. 15); non-keyframe poses follow through their reference
+keyframes.
 """
 
 from __future__ import annotations
@@ -45,6 +49,8 @@ from glc_slam.align import View, pyramid
 from glc_slam.keyframes import observed_gaussians, overlap_ratio
 from glc_slam.loop.adjustment import adjust_submap
 from glc_slam.loop.descriptors import KeyframeDatabase, PlaceRecognizer
+from glc_slam.loop.edge_information import edge_information
+from glc_slam.loop.feature_registration import register_features
 from glc_slam.posegraph import PoseGraph
 from glc_slam.se3 import relative_motion
 from glc_slam.tracking import Tracker
@@ -83,54 +89,6 @@ class Loop:
 @dataclass
 class _Pending:
     keyframes: list = field(default_factory=list)
-
-
-def pnp_estimate(query, match, min_inliers: int):
-    """ORB features of the two keyframes; the match's depth lifts its keypoints to 3D; PnP
-    RANSAC gives query_cam_from_match_cam. Returns (4x4, inliers) or (None, inliers)."""
-    import cv2
-
-    def gray(kf):
-        return (kf.rgb.detach().cpu().numpy() * 255).astype(np.uint8).mean(-1).astype(np.uint8)
-
-    orb = cv2.ORB_create(nfeatures=1500, scaleFactor=1.2, nlevels=4, edgeThreshold=8, patchSize=15)
-    kq, dq = orb.detectAndCompute(gray(query), None)
-    km, dm = orb.detectAndCompute(gray(match), None)
-    if dq is None or dm is None or len(kq) < min_inliers or len(km) < min_inliers:
-        return None, 0
-    matches = cv2.BFMatcher(cv2.NORM_HAMMING, crossCheck=True).match(dm, dq)
-    depth = match.depth.detach().cpu().numpy()
-    K = match.K
-    object_points, image_points = [], []
-    for m in matches:
-        u, v = km[m.queryIdx].pt
-        z = (
-            depth[int(round(v)), int(round(u))]
-            if 0 <= round(v) < depth.shape[0] and 0 <= round(u) < depth.shape[1]
-            else 0
-        )
-        if z <= 0:
-            continue
-        object_points.append([(u - K[0, 2]) / K[0, 0] * z, (v - K[1, 2]) / K[1, 1] * z, z])
-        image_points.append(kq[m.trainIdx].pt)
-    if len(object_points) < min_inliers:
-        return None, len(object_points)
-    ok, rvec, tvec, inliers = cv2.solvePnPRansac(
-        np.asarray(object_points, np.float64),
-        np.asarray(image_points, np.float64),
-        query.K,
-        None,
-        iterationsCount=200,
-        reprojectionError=3.0,
-        confidence=0.999,
-    )
-    count = 0 if inliers is None else len(inliers)
-    if not ok or count < min_inliers:
-        return None, count
-    T = np.eye(4)
-    T[:3, :3] = cv2.Rodrigues(rvec)[0]
-    T[:3, 3] = tvec[:, 0]
-    return T, count
 
 
 class LoopCloser:
@@ -191,13 +149,18 @@ class LoopCloser:
         if self.previous_keyframe is not None:
             previous = self._keyframes[self.previous_keyframe]
             relative = np.linalg.inv(previous.world_from_cam) @ keyframe.world_from_cam
-            sigma_t, sigma_r = (
+            info = edge_information(
+                self._hessian(getattr(keyframe, "tracking_information", None)),
+                relative,
                 self.config.odometry_sigma_m,
                 np.radians(self.config.odometry_sigma_deg),
             )
-            info = np.diag([1 / sigma_t**2] * 3 + [1 / sigma_r**2] * 3)
             self.graph.add_edge(previous.id, keyframe.id, relative, info)
         self.previous_keyframe = keyframe.id
+
+    def _hessian(self, information):
+        """An alignment's Hessian where edges take their shape from it, else None."""
+        return information if self.config.edge_information == "hessian" else None
 
     # --- the per-keyframe entry point ---
     def add_keyframe(self, system, keyframe, new_submap: bool) -> list[Loop]:
@@ -233,6 +196,15 @@ class LoopCloser:
             self.local_db = KeyframeDatabase()
         self.local_db.add(keyframe.id, query)
         accepted = [loop for loop in found if loop.accepted]
+        for loop in accepted:
+            log.info(
+                "loop accepted: frame %d -> %d (%s, %s registration, NCC %.2f)",
+                loop.query_frame,
+                loop.match_frame,
+                loop.kind,
+                loop.registration,
+                loop.photometric_ncc,
+            )
         self.loops.extend(found)
         if accepted:
             self._close(system)
@@ -293,7 +265,10 @@ class LoopCloser:
         match = system.keyframes[match_id]
         submap = system.submaps[system.keyframe_submap[match_id]]
         loop = _candidate(query, match, kind, similarity)
-        query_from_match, inliers = pnp_estimate(query, match, cfg.min_inliers)
+        features = register_features(
+            query, match, cfg.min_inliers, cfg.pnp_max_error_px, seed=cfg.seed
+        )
+        query_from_match, inliers = features.query_from_match, features.inliers
         loop.inliers = inliers
         if query_from_match is not None:
             starts = {"pnp": match.world_from_cam @ np.linalg.inv(query_from_match)}
@@ -349,7 +324,9 @@ class LoopCloser:
             100.0 / max(inliers if query_from_match is not None else cfg.min_inliers, 1)
         )
         sigma_t, sigma_r = cfg.loop_sigma_m * scale, np.radians(cfg.loop_sigma_deg) * scale
-        info = np.diag([1 / sigma_t**2] * 3 + [1 / sigma_r**2] * 3)
+        info = edge_information(
+            self._hessian(result.information), match_from_query, sigma_t, sigma_r
+        )
         self.graph.add_edge(match_id, query.id, match_from_query, info, robust=True)
         loop.accepted = True
         return loop
