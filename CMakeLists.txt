@@ -18,14 +18,8 @@ set(GLC_WITH_CUDA "AUTO" CACHE STRING "Build the CUDA backend: AUTO (when nvcc i
 set_property(CACHE GLC_WITH_CUDA PROPERTY STRINGS AUTO ON OFF)
 option(GLC_BUILD_TESTS "Build the C++ tests (GoogleTest, run with ctest)" OFF)
 
-# --- dependencies (Debian: libeigen3-dev, libceres-dev, libsuitesparse-dev, libgtest-dev) ---
-find_package(Eigen3 3.3 REQUIRED NO_MODULE)
-find_package(Ceres 2.1 REQUIRED)
-find_package(SuiteSparse CONFIG QUIET)
-if(NOT SuiteSparse_FOUND)
-  find_path(GLC_CHOLMOD_INCLUDE cholmod.h PATH_SUFFIXES suitesparse REQUIRED)
-  message(STATUS "glc_slam: SuiteSparse (CHOLMOD) headers in ${GLC_CHOLMOD_INCLUDE}")
-endif()
+# --- dependencies: third_party/dependencies.cmake (system packages, version pins) ---
+include(third_party/dependencies.cmake)
 
 # --- CUDA ---
 set(GLC_HAS_CUDA OFF)
@@ -67,7 +61,6 @@ add_library(glc_core STATIC
 )
 target_include_directories(glc_core PUBLIC ${CMAKE_CURRENT_SOURCE_DIR}/csrc)
 target_link_libraries(glc_core PUBLIC Eigen3::Eigen Ceres::ceres)
-find_package(Threads REQUIRED)
 target_link_libraries(glc_core PUBLIC Threads::Threads)
 target_compile_definitions(glc_core PRIVATE GLC_VERSION="${GLC_VERSION}")
 if(CMAKE_CXX_COMPILER_ID MATCHES "GNU|Clang")
@@ -99,8 +92,6 @@ endif()
 
 # --- Python module glc_slam._core ---
 if(SKBUILD)
-  find_package(Python 3.9 REQUIRED COMPONENTS Interpreter Development.Module)
-  find_package(pybind11 CONFIG REQUIRED)
   pybind11_add_module(_core
     csrc/bindings/module.cc
     csrc/bindings/bind_build_info.cc
@@ -122,7 +113,6 @@ endif()
 # --- C++ tests ---
 if(GLC_BUILD_TESTS)
   enable_testing()
-  find_package(GTest REQUIRED)
   include(GoogleTest)
   function(glc_add_test name)
     add_executable(${name} ${ARGN})
