@@ -11,7 +11,10 @@ def test_build_info_reports_the_build():
     if info["cuda_compiled"]:
         assert info["cuda_architectures"]
     assert "cpu" in info["raster_backends"]
-    assert glc_slam.has_cuda() in (True, False)
+    assert ("cuda" in info["raster_backends"]) == info["cuda_compiled"]
+    # has_cuda: the CUDA backend is built and a device is visible, nothing else.
+    expected = info["cuda_compiled"] and info["cuda_devices"] > 0
+    assert glc_slam.has_cuda() is bool(expected)
 
 
 def test_demo_writes_images(tmp_path):
