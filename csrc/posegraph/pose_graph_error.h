@@ -2,13 +2,18 @@
 //
 // Nodes store world_from_i = (q_i, p_i). The estimated relative pose is
 //     q_ij = q_i^-1 q_j,   p_ij = q_i^-1 (p_j - p_i)          (i_from_j)
-// and with the measurement (q_m, p_m) the 6-vector error is
-//     e_t = p_ij - p_m                    (metres, in frame i)
+// and with the measurement (q_m, p_m) the 6-vector error is the measured-frame difference
+// Delta = measured^-1 (i_from_j) = (q_m^-1 q_ij, q_m^-1 (p_ij - p_m)):
+//     e_t = q_m^-1 (p_ij - p_m)           (metres, in the measured frame j)
 //     e_r = Log(q_m^-1 q_ij)              (the rotation vector of the error rotation)
-// in the g2o order [e_t; e_r]. For small errors Log(dq) ~ 2 vec(dq), the residual of Ceres'
-// pose_graph_3d example, and e_r is the rotation part GTSAM's BetweenFactor<Pose3> uses, so
-// costs are comparable. The residual is whitened by S with S^T S = information (from the
-// eigendecomposition, so a positive semi-definite information works), and Ceres minimises
+// in the g2o order [e_t; e_r]. This is the error g2o's EdgeSE3 and GTSAM's
+// BetweenFactor<Pose3> use (g2o: the same translation, the rotation as the quaternion's vector
+// part ~ e_r / 2; GTSAM: Logmap(Delta), whose translation part equals e_t to first order), so
+// an information matrix read from a g2o file weighs the directions it was written for, also
+// when its translation block is anisotropic. (Ceres' pose_graph_3d example takes
+// p_ij - p_m in frame i instead, which rotates such a block by q_m.) The residual is whitened
+// by S with S^T S = information (from the eigendecomposition, so a positive semi-definite
+// information works), and Ceres minimises
 //     1/2 sum_edges |S e|^2 = 1/2 sum_edges e^T information e.
 #pragma once
 
@@ -34,8 +39,9 @@ class RelativePoseError {
     const Eigen::Matrix<T, 3, 1> p_ij = q_i_inverse * (p_j - p_i);
 
     Eigen::Matrix<T, 6, 1> error;
-    error.template head<3>() = p_ij - measured_.p.template cast<T>();
-    const Eigen::Quaternion<T> delta = measured_.q.template cast<T>().conjugate() * q_ij;
+    const Eigen::Quaternion<T> q_m_inverse = measured_.q.template cast<T>().conjugate();
+    error.template head<3>() = q_m_inverse * (p_ij - measured_.p.template cast<T>());
+    const Eigen::Quaternion<T> delta = q_m_inverse * q_ij;
     // Eigen stores (x, y, z, w); Ceres' QuaternionToAngleAxis wants (w, x, y, z). Take the
     // shorter rotation (w >= 0) so that the angle stays within [0, pi].
     const T sign = delta.w() < T(0) ? T(-1) : T(1);

@@ -168,7 +168,7 @@ class PoseGraph:
 
     def edge_chi2(self) -> list[tuple[int, int, float, bool]]:
         """(i, j, e^T information e, robust) per edge at the current poses, with the error of
-        csrc/posegraph/pose_graph_error.h: e_t = p_ij - p_m in frame i, e_r = Log(R_m^T R_ij)."""
+        csrc/posegraph/pose_graph_error.h: e_t = R_m^T (p_ij - p_m), e_r = Log(R_m^T R_ij)."""
         from scipy.spatial.transform import Rotation
 
         poses = self.poses()
@@ -177,7 +177,7 @@ class PoseGraph:
             estimated = np.linalg.inv(poses[i]) @ poses[j]
             error = np.concatenate(
                 [
-                    estimated[:3, 3] - measured[:3, 3],
+                    measured[:3, :3].T @ (estimated[:3, 3] - measured[:3, 3]),
                     Rotation.from_matrix(measured[:3, :3].T @ estimated[:3, :3]).as_rotvec(),
                 ]
             )

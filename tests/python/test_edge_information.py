@@ -10,7 +10,7 @@ from glc_slam.pose_optim import se3_exp
 
 
 def _edge_error(i_from_j, measured):  # the pose graph's (e_t, e_r), pose_graph_error.h
-    e_t = i_from_j[:3, 3] - measured[:3, 3]
+    e_t = measured[:3, :3].T @ (i_from_j[:3, 3] - measured[:3, 3])
     e_r = Rotation.from_matrix(measured[:3, :3].T @ i_from_j[:3, :3]).as_rotvec()
     return np.concatenate([e_t, e_r])
 
@@ -31,7 +31,7 @@ def test_the_cost_of_a_camera_perturbation_is_the_same_in_both_coordinates():
     i_from_j = np.linalg.inv(world_from_i) @ world_from_j
     A = rng.normal(size=(6, 6))
     H = A @ A.T + 0.1 * np.eye(6)
-    info = edge_information(H, i_from_j, sigma_t=0.02, sigma_r=np.radians(1.0))
+    info = edge_information(H, sigma_t=0.02, sigma_r=np.radians(1.0))
     ratios = []
     for _ in range(8):
         xi = 1e-6 * rng.normal(size=6)
@@ -47,7 +47,7 @@ def test_the_best_constrained_direction_gets_the_configured_sigma_and_the_others
     sigma_t, sigma_r = 0.02, np.radians(1.0)
     # A view of a wall: depth constrains z strongly, x and y weakly (100x less).
     H = np.diag([1e6, 1e6, 1e8, 5e7, 5e7, 5e7])
-    info = edge_information(H, np.eye(4), sigma_t, sigma_r)
+    info = edge_information(H, sigma_t, sigma_r)
     D = np.diag([sigma_t] * 3 + [sigma_r] * 3)
     assert np.isclose(np.linalg.eigvalsh(D @ info @ D).max(), 1.0)
     assert np.isclose(info[2, 2], 1 / sigma_t**2)
@@ -59,4 +59,4 @@ def test_no_usable_hessian_gives_the_isotropic_information():
     iso = isotropic_information(0.02, 0.1)
     assert np.allclose(np.diag(iso), [2500] * 3 + [100] * 3)
     for H in (None, np.full((6, 6), np.nan), np.zeros((6, 6)), np.eye(3)):
-        np.testing.assert_array_equal(edge_information(H, np.eye(4), 0.02, 0.1), iso)
+        np.testing.assert_array_equal(edge_information(H, 0.02, 0.1), iso)

@@ -366,14 +366,14 @@ def test_sequential_edges_take_their_weights_from_the_configured_source(mode):
     iso = isotropic_information(cfg.odometry_sigma_m, np.radians(cfg.odometry_sigma_deg))
     edges = system.loop_closer.graph.edges()
     assert len(edges) == len(system.keyframes) - 1 >= 2
-    for _, j, i_from_j, info, _robust in edges:
+    for _, j, _pose, info, _robust in edges:
         hessian = system.keyframes[j].tracking_information
         assert hessian is not None and hessian.shape == (6, 6)
         if mode == "isotropic":
             np.testing.assert_allclose(info, iso)
         else:
             expected = edge_information(
-                hessian, i_from_j, cfg.odometry_sigma_m, np.radians(cfg.odometry_sigma_deg)
+                hessian, cfg.odometry_sigma_m, np.radians(cfg.odometry_sigma_deg)
             )
             np.testing.assert_allclose(info, expected, rtol=1e-6, atol=1e-6 * expected.max())
             assert not np.allclose(info, np.diag(np.diag(info)))  # shaped, not isotropic

@@ -172,3 +172,29 @@ def test_disconnected_parts_and_singular_information_make_a_solution_unusable():
     graph.add_edge(1, 2, _random_rigid(rng))
     summary = graph.optimize()
     assert summary.usable and summary.components == 1 and not summary.problems
+
+
+def test_a_graph_with_indefinite_edges_reaches_the_optimum_gtsam_finds_for_it():
+    """smallGrid3D with 99 of its 297 information matrices made indefinite
+    (bench/posegraph_indefinite.py wrote the file and GTSAM's solution given the same
+    projected information). Each solver minimises its own error definition (GTSAM's Logmap
+    differs from ours at second order): measured 475.51 (ours) against 476.40 (GTSAM's
+    solution) in our cost, 476.37 against 475.45 in GTSAM's, poses within 2.9 cm / 1.9 deg.
+    GTSAM's own readG2o of the file is no reference: its Cholesky of an indefinite matrix
+    fails part-way and leaves the unfactored entries in place (cost 772.6 in ours)."""
+    data = Path(__file__).parent / "data"
+    reference = json.loads((data / "smallGrid3D_indefinite_gtsam.json").read_text())
+    with pytest.warns(UserWarning, match="99 edges have an indefinite information matrix"):
+        graph = PoseGraph.read_g2o(data / "smallGrid3D_indefinite.g2o")
+    for _, _, _, info, _ in graph.edges():
+        assert np.linalg.eigvalsh(info).min() > -1e-9 * np.abs(info).max()
+    summary = graph.optimize(max_iterations=200, function_tolerance=1e-14)
+    assert summary.usable, summary.problems
+    ours = graph.cost()
+    gtsam_poses = {int(k): np.array(T) for k, T in reference["gtsam_poses"].items()}
+    assert ours <= reference["gtsam_cost"] <= 1.005 * ours
+    for id, T in gtsam_poses.items():
+        mine = graph.pose(id)
+        assert np.linalg.norm(mine[:3, 3] - T[:3, 3]) < 0.05, id
+        cos = (np.trace(mine[:3, :3].T @ T[:3, :3]) - 1) / 2
+        assert np.degrees(np.arccos(np.clip(cos, -1, 1))) < 3.0, id

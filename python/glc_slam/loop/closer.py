@@ -151,7 +151,6 @@ class LoopCloser:
             relative = np.linalg.inv(previous.world_from_cam) @ keyframe.world_from_cam
             info = edge_information(
                 self._hessian(getattr(keyframe, "tracking_information", None)),
-                relative,
                 self.config.odometry_sigma_m,
                 np.radians(self.config.odometry_sigma_deg),
             )
@@ -324,9 +323,7 @@ class LoopCloser:
             100.0 / max(inliers if query_from_match is not None else cfg.min_inliers, 1)
         )
         sigma_t, sigma_r = cfg.loop_sigma_m * scale, np.radians(cfg.loop_sigma_deg) * scale
-        info = edge_information(
-            self._hessian(result.information), match_from_query, sigma_t, sigma_r
-        )
+        info = edge_information(self._hessian(result.information), sigma_t, sigma_r)
         self.graph.add_edge(match_id, query.id, match_from_query, info, robust=True)
         loop.accepted = True
         return loop

@@ -3,11 +3,11 @@
 The aligner's Hessian H (glc_slam.align) is for a twist xi = (v, w) on the left of the
 aligned camera's cam_from_world: cam_from_world' = exp(xi) cam_from_world, so
 world_from_cam' = world_from_cam exp(-xi). An edge i -> j (i_from_j = (R, t), the aligned
-camera is j) then changes as i_from_j' = i_from_j exp(-xi), and its error in the pose graph's
-order (csrc/posegraph/pose_graph_error.h: e_t = p_ij - p_m in frame i, e_r = Log(q_m^-1 q_ij)
-in frame j) moves to first order by
-    e_t = -R v,   e_r = -w,   i.e.  e = -B xi,  B = diag(R, I).
-Information transforms with the inverse Jacobian: Lambda_e = B H B^T (the sign cancels).
+camera is j) then changes as i_from_j' = i_from_j exp(-xi) = (R (I - [w]x), t - R v) to first
+order, and its error in the pose graph (csrc/posegraph/pose_graph_error.h, at the measurement
+(R_m, t_m) = (R, t): e_t = R_m^T (p_ij - p_m), e_r = Log(R_m^T R_ij), both in frame j) moves by
+    e_t = R^T (-R v) = -v,   e_r = -w,   i.e.  e = -xi.
+The aligner's coordinates are the edge's: Lambda_e = H (the sign cancels).
 
 The Hessian sums hundreds of thousands of pixels as if their errors were independent; they
 are not (the map, the depth sensor's bias and the image are correlated over whole regions),
@@ -31,7 +31,7 @@ def isotropic_information(sigma_t: float, sigma_r: float) -> np.ndarray:  # (6, 
 
 def edge_information(
     hessian: np.ndarray | None,  # (6, 6) the aligner's, (v, w) order; None: not available
-    i_from_j: np.ndarray,  # (4, 4) the edge's relative pose, j the aligned camera
+    # of the edge's camera j; e = -xi whatever the edge's relative pose (module docstring)
     sigma_t: float,  # metres, the best-constrained direction's translation sigma
     sigma_r: float,  # radians
 ) -> np.ndarray:  # (6, 6) in the pose graph's (e_t, e_r) order
@@ -42,9 +42,7 @@ def edge_information(
     H = np.asarray(hessian, np.float64)
     if H.shape != (6, 6) or not np.isfinite(H).all():
         return isotropic_information(sigma_t, sigma_r)
-    B = np.eye(6)
-    B[:3, :3] = np.asarray(i_from_j, np.float64)[:3, :3]
-    Lambda = B @ (0.5 * (H + H.T)) @ B.T
+    Lambda = 0.5 * (H + H.T)
     D = np.diag([sigma_t] * 3 + [sigma_r] * 3)
     largest = float(np.linalg.eigvalsh(D @ Lambda @ D).max())
     if not largest > 0:
