@@ -99,7 +99,7 @@ class _Progress:
 
 
 # Bumped whenever what a checkpoint holds changes shape; another format is refused on resume.
-CHECKPOINT_FORMAT = 2
+CHECKPOINT_FORMAT = 3
 
 
 def save_checkpoint(out_dir: Path, system, progress: _Progress) -> Path:
@@ -186,6 +186,7 @@ def _checkpoint_classes() -> list:
         ],
         "glc_slam.gaussians": ["Keyframe", "Submap"],
         "glc_slam.loop.closer": ["LoopCloser", "_Pending", "Loop"],
+        "glc_slam.slam_map": ["SlamMap"],
         "glc_slam.loop.descriptors": ["KeyframeDatabase", "NetVLAD", "PlaceRecognizer"],
         "glc_slam.mapping": ["SubmapOptimiser"],
         "glc_slam.posegraph": ["PoseGraph"],
@@ -360,18 +361,18 @@ def run(
         out_dir, output.timestamps, output.trajectory, gt_kept, output.keyframe_frames
     )
     rf.write_timings(out_dir, done.rows)
-    keyframe_frame_of = {kf_id: kf.frame_index for kf_id, kf in system.keyframes.items()}
+    keyframe_frame_of = {kf.id: kf.frame_index for kf in output.keyframes}
     rf.write_submaps(out_dir, output.submaps, keyframe_frame_of)
     rf.write_keyframes_meta(
         out_dir,
         [
             {
-                "keyframe_id": kf_id,
+                "keyframe_id": kf.id,
                 "frame": kf.frame_index,
                 "dataset_index": done.kept[kf.frame_index],
-                "submap": system.keyframe_submap[kf_id],
+                "submap": output.keyframe_submap[kf.id],
             }
-            for kf_id, kf in system.keyframes.items()
+            for kf in output.keyframes
         ],
     )
     guarded(metrics, "point_cloud", lambda: rf.export_point_cloud(out_dir))
@@ -379,13 +380,13 @@ def run(
     views = [
         rf.KeyframeView(
             kf.frame_index,
-            system.keyframe_submap[kf_id],
+            output.keyframe_submap[kf.id],
             kf.world_from_cam,
             kf.rgb.cpu().numpy(),
             kf.depth.cpu().numpy(),
             kf.K,
         )
-        for kf_id, kf in system.keyframes.items()
+        for kf in output.keyframes
     ]
     gaussians = {s.id: s.render_args() for s in output.submaps}
     metrics.update(

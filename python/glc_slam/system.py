@@ -29,6 +29,7 @@ from glc_slam.keyframes import observed_gaussians, overlap_ratio
 from glc_slam.mapping import SubmapOptimiser, seed_gaussians
 from glc_slam.render import rasterize
 from glc_slam.se3 import relative_motion
+from glc_slam.slam_map import Correction, SlamMap
 from glc_slam.tracking import Tracker, orthonormalised
 
 log = logging.getLogger("glc_slam")
@@ -58,6 +59,8 @@ class SlamOutput:
     keyframe_frames: list  # frame index of every keyframe
     submaps: list  # Submap (on the CPU)
     loops: list = field(default_factory=list)  # loop candidates (glc_slam.loop.closer.Loop)
+    keyframes: list = field(default_factory=list)  # Keyframe (id, frame_index, pose, images)
+    keyframe_submap: dict = field(default_factory=dict)  # keyframe id -> submap id
 
 
 @dataclass
@@ -156,9 +159,7 @@ class System:
         self.generator = torch.Generator().manual_seed(config.seed)
         self.tracker = Tracker(config.tracking)
         self._previous_frame = None  # (rgb, depth, cam_from_world) of the last tracked frame
-        self.submaps: list[Submap] = []
-        self.keyframes: dict[int, Keyframe] = {}  # id -> Keyframe (every submap's)
-        self.keyframe_submap: dict[int, int] = {}
+        self.map = SlamMap()  # submaps, keyframes, keyframe -> submap: its only owner
         self.records: list[_PoseRecord] = []
         self.timestamps: list[float] = []
         self.last_keyframe: int | None = None
@@ -176,7 +177,19 @@ class System:
     # --- public API -----------------------------------------------------------------------
     @property
     def active_submap(self) -> Submap | None:
-        return self.submaps[-1] if self.submaps else None
+        return self.map.active_submap
+
+    @property
+    def submaps(self) -> list[Submap]:  # read-only view of the map's (SlamMap owns them)
+        return self.map.submaps
+
+    @property
+    def keyframes(self) -> dict[int, Keyframe]:  # id -> Keyframe, read-only view
+        return self.map.keyframes
+
+    @property
+    def keyframe_submap(self) -> dict[int, int]:  # keyframe id -> submap id, read-only view
+        return self.map.keyframe_submap
 
     def trajectory(self) -> np.ndarray:  # (N, 4, 4) world_from_cam of the processed frames
         if not self.records:
@@ -319,7 +332,9 @@ class System:
         during a revisit, before any new submap would have triggered the global search)."""
         if self.loop_closer is not None and not self._final_search_done:
             self._final_search_done = True
-            self.loop_closer.final_search(self)
+            search = self.loop_closer.final_search(self.map)
+            if search.correction is not None:
+                self.apply_correction(search.correction)
         submaps = [s.to("cpu") for s in self.submaps]  # spilled ones are read back
         if self._owns_spill_dir:
             import shutil
@@ -327,7 +342,13 @@ class System:
             shutil.rmtree(self.spill_dir, ignore_errors=True)
         keyframe_frames = [kf.frame_index for kf in self.keyframes.values()]
         return SlamOutput(
-            self.trajectory(), np.asarray(self.timestamps), keyframe_frames, submaps, self.loops
+            self.trajectory(),
+            np.asarray(self.timestamps),
+            keyframe_frames,
+            submaps,
+            self.loops,
+            list(self.keyframes.values()),
+            dict(self.keyframe_submap),
         )
 
     # --- internals --------------------------------------------------------------------------
@@ -466,20 +487,14 @@ class System:
     def _insert_keyframe(
         self, index, world_from_cam, rgb, depth, K, new_submap, timings, information=None
     ):
-        keyframe_id = len(self.keyframes)
         if new_submap:
-            if self.submaps:
-                self.submaps[-1].to("cpu")  # frozen submaps leave the compute device
-            self.submaps.append(Submap(len(self.submaps), keyframe_id, self.device))
-            self.optimisers[self.submaps[-1].id] = SubmapOptimiser(
+            submap = self.map.add_submap(self.device)
+            self.optimisers[submap.id] = SubmapOptimiser(
                 self.config.mapping, self.config.keyframes.observed_weight, self.generator
             )
         submap = self.active_submap
-        keyframe = Keyframe(keyframe_id, index, world_from_cam, rgb, depth, K)
-        keyframe.tracking_information = information
-        self.keyframes[keyframe_id] = keyframe
-        self.keyframe_submap[keyframe_id] = submap.id
-        submap.keyframes.append(keyframe)
+        keyframe = self.map.add_keyframe(index, world_from_cam, rgb, depth, K, information)
+        keyframe_id = keyframe.id
         self.last_keyframe = keyframe_id
 
         t = self._clock()
@@ -510,8 +525,56 @@ class System:
         timings["mapping"] = self._clock() - t
         if self.loop_closer is not None:
             t = self._clock()
-            self.loop_closer.add_keyframe(self, keyframe, new_submap)
+            search = self.loop_closer.add_keyframe(self.map, keyframe, new_submap)
+            if search.correction is not None:
+                self.apply_correction(search.correction)
             timings["loop_closure"] = self._clock() - t
+
+    def apply_correction(self, correction: Correction) -> list[int]:
+        """A loop closure's correction: the map moves (keyframes, and the Gaussians with their
+        keyframes, Eq. 15), then the active submap gets loop.refine_iterations mapping
+        iterations and the frozen submaps the loop moved a few of their own
+        (_refine_frozen). -> the frozen submaps refined."""
+        self.map.apply_correction(correction)
+        active = self.active_submap
+        self.optimisers[active.id].optimise(active, self.config.loop.refine_iterations, prune=False)
+        return self._refine_frozen(correction.world_after_from_world_before)
+
+    def _refine_frozen(self, corrections: dict) -> list[int]:
+        """A few mapping iterations on the frozen submaps whose keyframes the loop moved
+        (by > 5 mm or 0.25 deg), most-moved first, at most loop.frozen_refine_submaps of them
+        and, with loop.frozen_refine_seconds > 0, within that time (then the run is no longer
+        reproducible across machines; the default bound is the count). -> refined ids."""
+        cfg = self.config.loop
+        if cfg.frozen_refine_iterations == 0 or cfg.frozen_refine_submaps == 0:
+            return []
+        moved = []
+        for submap in self.submaps[:-1]:
+            shifts = [  # each keyframe's camera: before the loop -> now
+                relative_motion(
+                    np.linalg.inv(corrections[kf.id]) @ kf.world_from_cam, kf.world_from_cam
+                )
+                for kf in submap.keyframes
+                if kf.id in corrections
+            ]
+            largest = max(shifts, default=(0.0, 0.0))
+            if largest[0] > 0.005 or largest[1] > 0.25:
+                moved.append((largest[0] + 0.01 * largest[1], submap))
+        moved.sort(key=lambda item: -item[0])
+        start, refined = time.perf_counter(), []
+        for _, submap in moved[: cfg.frozen_refine_submaps]:
+            if (
+                cfg.frozen_refine_seconds
+                and time.perf_counter() - start > cfg.frozen_refine_seconds
+            ):
+                log.info("loop: frozen submap refinement stopped at its time budget")
+                break
+            home = submap.device
+            submap.to(self.device)
+            self.optimisers[submap.id].optimise(submap, cfg.frozen_refine_iterations, prune=False)
+            submap.to(home)
+            refined.append(submap.id)
+        return refined
 
     @property
     def loops(self) -> list:

@@ -262,7 +262,7 @@ def test_an_inconsistent_loop_edge_is_switched_off_and_the_graph_re_solved():
     loop = Loop(last.id, first.id, last.frame_index, first.frame_index, "global", 0.9, 0.5, 40,
                 0.0, True)  # fmt: skip
     closer.loops.append(loop)
-    closer._close(system)
+    system.apply_correction(closer._close(system.map))
     assert not loop.accepted and loop.reason.startswith("switched off: chi-square")
     loop_edges = [(i, j) for i, j, _, _, robust in closer.graph.edges() if robust]
     assert (first.id, last.id) not in loop_edges
@@ -297,7 +297,7 @@ def test_the_final_search_queries_the_last_submap_against_the_older_ones(monkeyp
 
     monkeypatch.setattr(closer.all_db, "ranked", ranked)
     monkeypatch.setattr(closer, "_verify", verify)
-    found = closer.final_search(system)
+    found = closer.final_search(system.map).loops
     own = sorted(k for k, s in submap_of.items() if s == active)
     assert sorted(q for q, _, _ in queried) == own[1:]  # all but the submap's first, newest first
     assert all(kind == "final" for _, _, kind in queried)
@@ -308,7 +308,6 @@ def test_the_final_search_queries_the_last_submap_against_the_older_ones(monkeyp
 
 def test_frozen_submaps_the_loop_moved_are_refined_not_only_moved():
     system = _short_run(extra=["submaps.translation_threshold=0.1"])
-    closer = system.loop_closer
     frozen = system.submaps[:-1]
     assert frozen, "the run needs a frozen submap"
     target = frozen[0]
@@ -318,13 +317,13 @@ def test_frozen_submaps_the_loop_moved_are_refined_not_only_moved():
     corrections = {kf.id: shift for kf in target.keyframes}
     for kf in target.keyframes:
         kf.world_from_cam = shift @ kf.world_from_cam
-    refined = closer._refine_frozen(system, corrections)
+    refined = system._refine_frozen(corrections)
     assert refined == [target.id]  # only the submap that moved
     after = target.render_args()
     changed = (after["means"] - before["means"]).abs().max()
     assert changed > 0 and target.device.type == "cpu"  # refined, then back off the device
     system.config.loop.frozen_refine_iterations = 0
-    assert closer._refine_frozen(system, corrections) == []
+    assert system._refine_frozen(corrections) == []
 
 
 def test_a_room_shaped_like_the_mapped_one_but_looking_different_is_refused():

@@ -39,7 +39,6 @@ keyframes.
 from __future__ import annotations
 
 import logging
-import time
 from dataclasses import dataclass, field
 
 import numpy as np
@@ -47,12 +46,12 @@ import torch
 
 from glc_slam.align import View, pyramid
 from glc_slam.keyframes import observed_gaussians, overlap_ratio
-from glc_slam.loop.adjustment import adjust_submap
 from glc_slam.loop.descriptors import KeyframeDatabase, PlaceRecognizer
 from glc_slam.loop.edge_information import edge_information
 from glc_slam.loop.feature_registration import register_features
 from glc_slam.posegraph import PoseGraph
 from glc_slam.se3 import relative_motion
+from glc_slam.slam_map import Correction
 from glc_slam.tracking import Tracker
 
 log = logging.getLogger("glc_slam")
@@ -84,6 +83,15 @@ class Loop:
     correction_cm: float = float("nan")
     correction_deg: float = float("nan")
     edge_chi2: float = float("nan")
+
+
+@dataclass
+class LoopSearch:
+    """One search's loop candidates (accepted or not) and, when one was accepted, the
+    correction the optimised pose graph asks of the map (None otherwise)."""
+
+    loops: list
+    correction: Correction | None = None
 
 
 @dataclass
@@ -162,15 +170,18 @@ class LoopCloser:
         return information if self.config.edge_information == "hessian" else None
 
     # --- the per-keyframe entry point ---
-    def add_keyframe(self, system, keyframe, new_submap: bool) -> list[Loop]:
-        self._keyframes = system.keyframes
+    def add_keyframe(self, slam_map, keyframe, new_submap: bool) -> LoopSearch:
+        """The keyframe just added to the map (`slam_map`: the SlamMap, read only) into the
+        pose graph and the databases, and its loop search; an accepted loop closes the graph
+        and the result carries the correction for the caller to apply."""
+        self._keyframes = slam_map.keyframes
         self._add_to_graph(keyframe)
         self.pending.keyframes.append([keyframe, new_submap, None])
         self._describe_pending()
         if keyframe.id not in self.descriptors:
-            return []
+            return LoopSearch([])
         query = self.descriptors[keyframe.id]
-        submap_of = system.keyframe_submap
+        submap_of = slam_map.keyframe_submap
         active = submap_of[keyframe.id]
         found = []
         if new_submap and active >= 1 + self.config.exclude_recent_submaps:
@@ -183,13 +194,13 @@ class LoopCloser:
             )
             newest = active - self.config.exclude_recent_submaps
             recent = [k for k in self.all_db.ids if submap_of[k] >= newest]
-            found += self._search(system, keyframe, self.all_db, recent, threshold, "global")
+            found += self._search(slam_map, keyframe, self.all_db, recent, threshold, "global")
         elif not new_submap:
             neighbours = [
                 k for k in self.local_db.ids if abs(k - keyframe.id) <= self.config.temporal_gap
             ]
             found += self._search(
-                system, keyframe, self.local_db, neighbours, self.config.s_local, "local"
+                slam_map, keyframe, self.local_db, neighbours, self.config.s_local, "local"
             )
         if new_submap:
             self.local_db = KeyframeDatabase()
@@ -205,20 +216,18 @@ class LoopCloser:
                 loop.photometric_ncc,
             )
         self.loops.extend(found)
-        if accepted:
-            self._close(system)
-        return found
+        return LoopSearch(found, self._close(slam_map) if accepted else None)
 
-    def final_search(self, system) -> list[Loop]:
+    def final_search(self, slam_map) -> LoopSearch:
         """When the sequence ends: the keyframes of the last submap (newest first; the submap's
         first was searched when it began) against the older submaps, as the global search
         does it, so that a revisit at the very end is found although no new submap follows.
         Threshold: the query must be more similar to the match than to the least similar
         keyframe of its own submap. Stops at the first accepted loop; the graph is closed."""
         self._describe_pending()
-        submap_of = system.keyframe_submap
+        submap_of = slam_map.keyframe_submap
         if not submap_of:
-            return []
+            return LoopSearch([])
         active = max(submap_of.values())
         newest = active - self.config.exclude_recent_submaps
         own = sorted(
@@ -227,7 +236,7 @@ class LoopCloser:
         )
         older = [k for k in self.all_db.ids if submap_of[k] < newest]
         if not older or len(own) < 2:
-            return []
+            return LoopSearch([])
         recent = [k for k in self.all_db.ids if submap_of[k] >= newest]
         found = []
         for query_id in own[:-1]:  # the submap's first keyframe had its global search
@@ -235,34 +244,33 @@ class LoopCloser:
             threshold = min(
                 float(query @ self.descriptors[k].float()) for k in own if k != query_id
             )
-            keyframe = system.keyframes[query_id]
-            found += self._search(system, keyframe, self.all_db, recent, threshold, "final")
+            keyframe = slam_map.keyframes[query_id]
+            found += self._search(slam_map, keyframe, self.all_db, recent, threshold, "final")
             if any(loop.accepted for loop in found):
                 break
         self.loops.extend(found)
-        if any(loop.accepted for loop in found):
-            self._close(system)
-        return found
+        accepted = any(loop.accepted for loop in found)
+        return LoopSearch(found, self._close(slam_map) if accepted else None)
 
-    def _search(self, system, keyframe, database, exclude, threshold: float, kind: str):
+    def _search(self, slam_map, keyframe, database, exclude, threshold: float, kind: str):
         """The keyframe's most similar candidate in `database` (outside `exclude`) is verified
         when it reaches `threshold`; the next ranked ones go on record, unregistered."""
         query = self.descriptors[keyframe.id]
         ranked = database.ranked(query, exclude=exclude, count=self.config.candidates_recorded)
         if not ranked or ranked[0][1] < threshold:
             return []
-        found = [self._verify(system, keyframe, *ranked[0], kind)]
+        found = [self._verify(slam_map, keyframe, *ranked[0], kind)]
         for rank, (match_id, similarity) in enumerate(ranked[1:], start=2):
-            loop = _candidate(keyframe, system.keyframes[match_id], kind, similarity)
+            loop = _candidate(keyframe, slam_map.keyframes[match_id], kind, similarity)
             loop.rank, loop.registered = rank, False
             loop.reason = f"rank {rank} in place recognition: not registered (only rank 1 is)"
             found.append(loop)
         return found
 
-    def _verify(self, system, query, match_id: int, similarity: float, kind: str) -> Loop:
+    def _verify(self, slam_map, query, match_id: int, similarity: float, kind: str) -> Loop:
         cfg = self.config
-        match = system.keyframes[match_id]
-        submap = system.submaps[system.keyframe_submap[match_id]]
+        match = slam_map.keyframes[match_id]
+        submap = slam_map.submaps[slam_map.keyframe_submap[match_id]]
         loop = _candidate(query, match, kind, similarity)
         features = register_features(
             query, match, cfg.min_inliers, cfg.pnp_max_error_px, seed=cfg.seed
@@ -314,7 +322,7 @@ class LoopCloser:
             )
             return loop
         match_from_query = np.linalg.inv(match.world_from_cam) @ world_from_query
-        implausible = self._implausible_correction(system, query, match, world_from_query)
+        implausible = self._implausible_correction(slam_map, query, match, world_from_query)
         if implausible:
             loop.reason = implausible
             return loop
@@ -328,17 +336,17 @@ class LoopCloser:
         loop.accepted = True
         return loop
 
-    def _implausible_correction(self, system, query, match, world_from_query) -> str:
+    def _implausible_correction(self, slam_map, query, match, world_from_query) -> str:
         """Why moving the query keyframe to world_from_query is more than odometry can have
         drifted since the match ("" when it is not): a floor plus a share of the path the
         keyframes travelled from the match to the query."""
         cfg = self.config
-        ids = sorted(k for k in system.keyframes if match.id <= k <= query.id)
+        ids = sorted(k for k in slam_map.keyframes if match.id <= k <= query.id)
         path = sum(
             float(
                 np.linalg.norm(
-                    system.keyframes[b].world_from_cam[:3, 3]
-                    - system.keyframes[a].world_from_cam[:3, 3]
+                    slam_map.keyframes[b].world_from_cam[:3, 3]
+                    - slam_map.keyframes[a].world_from_cam[:3, 3]
                 )
             )
             for a, b in zip(ids, ids[1:], strict=False)
@@ -354,11 +362,12 @@ class LoopCloser:
             )
         return ""
 
-    def _close(self, system) -> None:
+    def _close(self, slam_map) -> Correction:
         """Optimises the pose graph; a loop edge still inconsistent afterwards (chi-square above
         max_loop_chi2) is switched off, worst first, and the graph re-solved from the poses
-        before; then every keyframe takes its optimised pose and the map follows."""
-        before = {k: kf.world_from_cam.copy() for k, kf in system.keyframes.items()}
+        before. -> the correction that takes every keyframe to its optimised pose (the caller
+        applies it: SlamMap.apply_correction)."""
+        before = {k: kf.world_from_cam.copy() for k, kf in slam_map.keyframes.items()}
         loops = {(lp.match_keyframe, lp.query_keyframe): lp for lp in self.loops if lp.accepted}
         while True:
             self.graph.optimize(
@@ -389,51 +398,7 @@ class LoopCloser:
                 moved_m, moved_deg = relative_motion(before[query_id], optimised[query_id])
                 loop.correction_cm, loop.correction_deg = 100 * moved_m, moved_deg
                 loop.edge_chi2 = chi2.get((match_id, query_id), float("nan"))
-        corrections = {}
-        for k, kf in system.keyframes.items():
-            kf.world_from_cam = optimised[k]
-            corrections[k] = optimised[k] @ np.linalg.inv(before[k])
-        for submap in system.submaps:
-            adjust_submap(submap, corrections)
-        optimiser = system.optimisers[system.active_submap.id]
-        optimiser.optimise(system.active_submap, self.config.refine_iterations, prune=False)
-        self._refine_frozen(system, corrections)
-
-    def _refine_frozen(self, system, corrections: dict) -> list[int]:
-        """A few mapping iterations on the frozen submaps whose keyframes the loop moved
-        (by > 5 mm or 0.25 deg), most-moved first, at most frozen_refine_submaps of them and,
-        with frozen_refine_seconds > 0, within that time (then the run is no longer
-        reproducible across machines; the default bound is the count). -> refined ids."""
-        cfg = self.config
-        if cfg.frozen_refine_iterations == 0 or cfg.frozen_refine_submaps == 0:
-            return []
-        moved = []
-        for submap in system.submaps[:-1]:
-            shifts = [  # each keyframe's camera: before the loop -> now
-                relative_motion(
-                    np.linalg.inv(corrections[kf.id]) @ kf.world_from_cam, kf.world_from_cam
-                )
-                for kf in submap.keyframes
-                if kf.id in corrections
-            ]
-            largest = max(shifts, default=(0.0, 0.0))
-            if largest[0] > 0.005 or largest[1] > 0.25:
-                moved.append((largest[0] + 0.01 * largest[1], submap))
-        moved.sort(key=lambda item: -item[0])
-        start, refined = time.perf_counter(), []
-        for _, submap in moved[: cfg.frozen_refine_submaps]:
-            if (
-                cfg.frozen_refine_seconds
-                and time.perf_counter() - start > cfg.frozen_refine_seconds
-            ):
-                log.info("loop: frozen submap refinement stopped at its time budget")
-                break
-            home = submap.device
-            submap.to(system.device)
-            system.optimisers[submap.id].optimise(submap, cfg.frozen_refine_iterations, prune=False)
-            submap.to(home)
-            refined.append(submap.id)
-        return refined
+        return Correction({k: optimised[k] @ np.linalg.inv(before[k]) for k in slam_map.keyframes})
 
 
 def photometric_agreement(tracker, submap, world_from_query: np.ndarray, query) -> float:
