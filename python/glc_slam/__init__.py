@@ -19,7 +19,7 @@ def build_info() -> dict:
 
 def has_cuda() -> bool:
     """True when the CUDA rasterizer is built and a CUDA device is visible."""
-    return "cuda" in render.available_backends() and _core.cuda_device_count() > 0
+    return render.cuda_usable()
 
 
 __all__ = [

@@ -14,7 +14,6 @@ import torch
 
 from glc_slam._ext import _core
 from glc_slam._tensor_ptr import current_stream, ptr
-from glc_slam.config import TrackingConfig
 
 
 class _TrackingLoss(torch.autograd.Function):
@@ -106,7 +105,10 @@ def tracking_loss(
     out,  # RenderOutput of the frame's render
     rgb: torch.Tensor,  # (H, W, 3) observed colour in [0, 1]
     depth: torch.Tensor,  # (H, W) observed depth, metres, 0 = invalid
-    config: TrackingConfig,
+    *,
+    color_weight: float = 0.6,  # lambda_c of Eq. 7
+    alpha_threshold: float = 0.95,  # M_alpha: rendered alpha above this
+    inlier_factor: float = 20.0,  # M_inlier: |depth error| < factor x median
 ) -> tuple[torch.Tensor, torch.Tensor]:
     """Returns (loss, median): the masked L1 colour + depth loss of Eq. 7 (differentiable
     w.r.t. the rendered colour and depth; alpha enters only through the masks) and the median
@@ -122,9 +124,5 @@ def tracking_loss(
         _checked_image("rgb", rgb, colour, device).detach(),
         _checked_image("depth", depth, plane, device).detach(),
     ]
-    params = (
-        float(config.color_weight),
-        float(config.alpha_threshold),
-        float(config.inlier_factor),
-    )
+    params = (float(color_weight), float(alpha_threshold), float(inlier_factor))
     return _TrackingLoss.apply(*tensors, params)

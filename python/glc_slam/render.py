@@ -31,6 +31,11 @@ def available_backends() -> list[str]:
     return backends
 
 
+def cuda_usable() -> bool:
+    """True when the CUDA rasterizer is built and a CUDA device is visible."""
+    return "cuda" in available_backends() and _core.cuda_device_count() > 0
+
+
 @dataclass
 class RenderOutput:
     color: torch.Tensor  # (H, W, 3) sum w c + T_final background

@@ -130,15 +130,20 @@ def _warn_if_depth_looks_misscaled(frame: Frame) -> None:
 
 def _resolve_device(name: str) -> torch.device:
     if name == "auto":
-        import glc_slam
+        from glc_slam.render import cuda_usable
 
-        name = "cuda" if glc_slam.has_cuda() else "cpu"
+        name = "cuda" if cuda_usable() else "cpu"
     if name == "cuda" and not torch.cuda.is_available():
         raise RuntimeError("device: cuda was asked for but torch sees no CUDA device")
     return torch.device(name)
 
 
 class System:
+    """The SLAM pipeline, one frame at a time (module docstring). Owns the SlamMap (submaps,
+    keyframes), the per-frame pose records, the tracker, one mapping optimiser per submap and
+    the loop closer; process(frame) runs tracking -> keyframe check -> seeding + mapping ->
+    loop search -> correction, finish() the final loop search and the outputs."""
+
     def __init__(self, config: SystemConfig | dict | str | Path | None = None, spill_dir=None):
         """spill_dir: where frozen submaps go when config.submaps.offload is on (default: a
         temporary folder)."""

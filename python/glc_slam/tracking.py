@@ -132,6 +132,13 @@ def alignment_failure(
 
 
 class Tracker:
+    """Estimates a frame's camera pose against the active submap: track() runs the configured
+    method (Gauss-Newton alignment to the rendered map, or the paper's render-loss Adam),
+    judges the result (inlier ratio, cost against its running median, conditioning, motion)
+    and retries from other starts when it fails; the TrackingResult says which attempt gave
+    the pose and why the first one failed. Keeps only its running cost history and the last
+    live view's pyramid; the map is read, never written."""
+
     def __init__(self, config: TrackingConfig):
         self.config = config
         self.history: list[float] = []
@@ -165,7 +172,14 @@ class Tracker:
             out = rasterize(
                 **gaussians, cam_from_world=cam_from_world, K=K, width=width, height=height
             )
-            loss, _ = tracking_loss(out, rgb, depth, cfg)
+            loss, _ = tracking_loss(
+                out,
+                rgb,
+                depth,
+                color_weight=cfg.color_weight,
+                alpha_threshold=cfg.alpha_threshold,
+                inlier_factor=cfg.inlier_factor,
+            )
             losses[step] = loss.detach()
             if step == iterations:
                 break

@@ -181,7 +181,12 @@ def _loss_on(device, out, rgb, depth, config):
         depth_sq=out.depth_sq.to(device),
         alpha=out.alpha.to(device),
     )
-    loss, median = tracking_loss(moved, rgb.to(device), depth.to(device), config)
+    settings = {
+        "color_weight": config.color_weight,
+        "alpha_threshold": config.alpha_threshold,
+        "inlier_factor": config.inlier_factor,
+    }
+    loss, median = tracking_loss(moved, rgb.to(device), depth.to(device), **settings)
     grads = torch.autograd.grad(loss, [moved.color, moved.depth])
     return loss.cpu(), median.cpu(), [g.cpu() for g in grads]
 

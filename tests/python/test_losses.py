@@ -14,8 +14,16 @@ from reference_losses import tracking_loss_reference
 from scenes_for_tests import synthetic_render
 
 
+def _loss_settings(config):  # the tracking loss's keyword arguments from a TrackingConfig
+    return {
+        "color_weight": config.color_weight,
+        "alpha_threshold": config.alpha_threshold,
+        "inlier_factor": config.inlier_factor,
+    }
+
+
 def _compare(out, rgb, depth, config):
-    fused, median = tracking_loss(out, rgb, depth, config)
+    fused, median = tracking_loss(out, rgb, depth, **_loss_settings(config))
     grads = torch.autograd.grad(fused, [out.color, out.depth])
     reference, reference_median = tracking_loss_reference(out, rgb, depth, config)
     reference_grads = torch.autograd.grad(reference, [out.color, out.depth])
@@ -43,7 +51,11 @@ def test_fused_tracking_loss_on_a_render_gives_the_reference_pose_gradient():
     moved = cam_from_world.clone()
     moved[:3, 3] += torch.tensor([0.02, -0.01, 0.015])
     gradients = []
-    for loss_fn in (tracking_loss, tracking_loss_reference):
+
+    def fused(out, rgb, depth, config):
+        return tracking_loss(out, rgb, depth, **_loss_settings(config))
+
+    for loss_fn in (fused, tracking_loss_reference):
         pose = moved.clone().requires_grad_()
         out = rasterize(**scene, cam_from_world=pose, K=K, width=96, height=72)
         loss, _ = loss_fn(out, rgb, depth, TrackingConfig())
@@ -80,7 +92,7 @@ def test_nan_outside_the_mask_stays_out_of_loss_and_gradient():
     with torch.no_grad():
         out.depth[:4] = float("nan")  # ... where the render is NaN
         out.color[:4] = float("nan")
-    loss, _ = tracking_loss(out, rgb, depth, TrackingConfig())
+    loss, _ = tracking_loss(out, rgb, depth, **_loss_settings(TrackingConfig()))
     grads = torch.autograd.grad(loss, [out.color, out.depth])
     assert torch.isfinite(loss)
     assert all(torch.isfinite(g).all() for g in grads)
@@ -89,8 +101,8 @@ def test_nan_outside_the_mask_stays_out_of_loss_and_gradient():
 def test_bad_arguments_name_themselves():
     out, rgb, depth = synthetic_render(16, 16, seed=8)
     with pytest.raises(ValueError, match="depth must have shape"):
-        tracking_loss(out, rgb, depth[:8], TrackingConfig())
+        tracking_loss(out, rgb, depth[:8], **_loss_settings(TrackingConfig()))
     with pytest.raises(ValueError, match="inlier_factor"):
-        tracking_loss(out, rgb, depth, TrackingConfig(inlier_factor=float("nan")))
+        tracking_loss(out, rgb, depth, **_loss_settings(TrackingConfig(inlier_factor=float("nan"))))
     with pytest.raises(TypeError, match="rgb must be a torch.Tensor"):
-        tracking_loss(out, rgb.numpy(), depth, TrackingConfig())
+        tracking_loss(out, rgb.numpy(), depth, **_loss_settings(TrackingConfig()))

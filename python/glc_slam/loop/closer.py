@@ -100,6 +100,11 @@ class _Pending:
 
 
 class LoopCloser:
+    """Loop detection and pose-graph optimisation beside the map (module docstring): its own
+    state is the place-recognition databases, the pose graph and the loop record. It reads
+    the SlamMap (keyframes, submaps) and never writes it: an accepted loop comes back as a
+    LoopSearch whose Correction the System applies."""
+
     def __init__(self, config, tracking_config, observed_weight: float, device: torch.device):
         self.config, self.observed_weight, self.device = config, observed_weight, device
         self.tracker = Tracker(tracking_config)
