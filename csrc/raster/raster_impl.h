@@ -279,6 +279,52 @@ GLC_HOST_DEVICE void PixelAlphaBackward(const Projected<T>& g, T px, T py, T alp
 }
 
 // ---------------------------------------------------------------------------------------------
+// Compositing: one step front to back (forward and statistics passes) and its inverse back
+// to front (backward pass). Every pass calls these, so they blend the same Gaussians.
+//
+// A pixel's Gaussians, in depth order, are blended front to back:
+//   out = sum_i w_i f_i + T_final (background, 0, 0, 0),   f_i = (color_i, Z_i, Z_i^2, 1),
+//   w_i = alpha_i T_i,   T_i = prod_{j<i} (1 - alpha_j),
+// and blending stops at the first Gaussian whose step would take the transmittance below
+// kTransmittanceMin: that Gaussian and every one behind it are left out (T_final is the
+// transmittance before it).
+template <typename T>
+struct BlendStep {
+  T weight;              // w_i = alpha_i T_i
+  T next_transmittance;  // T_{i+1} = T_i (1 - alpha_i)
+  bool stop;             // T_{i+1} < kTransmittanceMin: this Gaussian is not blended
+};
+
+template <typename T>
+GLC_HOST_DEVICE BlendStep<T> BlendFrontToBack(T transmittance, T alpha) {
+  const T next = transmittance * (T(1) - alpha);
+  return {alpha * transmittance, next, next < T(kTransmittanceMin)};
+}
+
+// Backward, per pixel with upstream gradient g = (g_color (3), g_depth, g_depth_sq, g_alpha):
+//   dL/dalpha_i = T_i (g . f_i) - S_i / (1 - alpha_i),
+//   S_i = sum_{j>i} w_j (g . f_j) + T_final (g_color . background)
+// because every later weight w_j and T_final carry the factor (1 - alpha_i). Walking the list
+// back to front from T_final, S is a running scalar ("later": S_i before the step, the caller
+// adds w_i (g . f_i) after it) and T_i = T_{i+1} / (1 - alpha_i) (alpha <= kAlphaMax keeps
+// the division finite). The other gradients follow from w_i:
+//   dL/dcolor_i = w_i g_color,  dL/dZ_i = w_i (g_depth + 2 Z_i g_depth_sq),
+//   dL/dbackground = sum over pixels of T_final g_color.
+template <typename T>
+struct UnblendStep {
+  T transmittance;  // T_i, in front of this Gaussian
+  T weight;         // w_i
+  T d_alpha;        // dL/dalpha_i
+};
+
+template <typename T>
+GLC_HOST_DEVICE UnblendStep<T> UnblendBackToFront(T transmittance_behind, T alpha, T g_dot_f,
+                                                  T later) {
+  const T transmittance = transmittance_behind / (T(1) - alpha);
+  return {transmittance, alpha * transmittance, transmittance * g_dot_f - later / (T(1) - alpha)};
+}
+
+// ---------------------------------------------------------------------------------------------
 // Backward of ProjectGaussian.
 //
 // Given G = dL/d(projected quantities), produces dL/d(mean, quat_wxyz, log_scale,

@@ -1,15 +1,6 @@
-// CPU reference backward pass.
-//
-// Blending backward, per pixel with upstream gradient g = (g_color (3), g_depth, g_depth_sq,
-// g_alpha) and per-Gaussian features f_i = (color_i, Z_i, Z_i^2, 1):
-//   out = sum_i w_i f_i + T_final (background, 0, 0, 0),  w_i = alpha_i T_i,
-//   T_i = prod_{j<i} (1 - alpha_j)
-//   dL/dalpha_i = T_i (g . f_i) - S_i / (1 - alpha_i),
-//   S_i = sum_{j>i} w_j (g . f_j) + T_final (g_color . background)
-// because every later weight w_j and T_final carry the factor (1 - alpha_i). Walking the list
-// back to front, S is a running scalar and T_i = T_{i+1} / (1 - alpha_i) (alpha <= 0.99).
-//   dL/dcolor_i = w_i g_color,  dL/dZ_i = w_i (g_depth + 2 Z_i g_depth_sq),
-//   dL/dbackground = sum over pixels of T_final g_color.
+// CPU reference backward pass. The blending backward (dL/dalpha, the running sum S, the
+// transmittance recovered back to front) is derived and written once in raster_impl.h
+// (UnblendBackToFront); the projection backward is ProjectGaussianBackward there too.
 #include <algorithm>
 #include <array>
 #include <vector>
@@ -61,12 +52,12 @@ void BackwardCpu(const ForwardState<T>& state, const GaussianParams<T>& gaussian
           bool clamped;
           const T alpha = PixelAlpha(g, T(px), T(py), &power, &clamped);
           if (alpha == T(0)) continue;
-          transmittance /= (T(1) - alpha);
-          const T w = alpha * transmittance;
           const T* color = gaussians.colors + 3 * id;
           const T g_dot_f = g_rgb[0] * color[0] + g_rgb[1] * color[1] + g_rgb[2] * color[2] +
                             g_depth * g.depth + g_depth_sq * g.depth * g.depth + g_alpha;
-          const T d_alpha = transmittance * g_dot_f - later / (T(1) - alpha);
+          const UnblendStep<T> step = UnblendBackToFront(transmittance, alpha, g_dot_f, later);
+          transmittance = step.transmittance;
+          const T w = step.weight, d_alpha = step.d_alpha;
           later += w * g_dot_f;
           for (int ch = 0; ch < 3; ++ch) cg[3 * id + ch] += w * g_rgb[ch];
           pg[id].depth += w * (g_depth + 2 * g.depth * g_depth_sq);

@@ -35,15 +35,15 @@ std::unique_ptr<ForwardState<T>> ForwardCpu(const GaussianParams<T>& gaussians,
           bool clamped;
           const T alpha = PixelAlpha(g, T(px), T(py), &power, &clamped);
           if (alpha == T(0)) continue;
-          const T next_transmittance = transmittance * (T(1) - alpha);
-          if (next_transmittance < T(kTransmittanceMin)) break;
-          const T w = alpha * transmittance;
+          const BlendStep<T> step = BlendFrontToBack(transmittance, alpha);
+          if (step.stop) break;
+          const T w = step.weight;
           const T* color = gaussians.colors + 3 * state->tile_gaussians[k];
           for (int ch = 0; ch < 3; ++ch) rgb[ch] += w * color[ch];
           depth += w * g.depth;
           depth_sq += w * g.depth * g.depth;
           weight_sum += w;
-          transmittance = next_transmittance;
+          transmittance = step.next_transmittance;
         }
         const int64_t pixel = static_cast<int64_t>(py) * camera.width + px;
         state->final_transmittance[pixel] = transmittance;

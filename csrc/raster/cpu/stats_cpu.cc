@@ -48,15 +48,15 @@ void StatsCpu(const GaussianParams<T>& gaussians, const Camera<T>& camera, const
           bool clamped;
           const T alpha = PixelAlpha(g, T(px), T(py), &power, &clamped);
           if (alpha == T(0)) continue;
-          const T next_transmittance = transmittance * (T(1) - alpha);
-          if (next_transmittance < T(kTransmittanceMin)) break;
-          const T w = alpha * transmittance;
+          const BlendStep<T> step = BlendFrontToBack(transmittance, alpha);
+          if (step.stop) break;
+          const T w = step.weight;
           a.weight[id] += w;
           if (w > best_weight) {
             best_weight = w;
             best = id;
           }
-          transmittance = next_transmittance;
+          transmittance = step.next_transmittance;
         }
         if (best < 0) continue;
         ++a.dominated[best];

@@ -1,4 +1,4 @@
-// CUDA backward pass (the derivation is above BackwardCpu in cpu/backward_cpu.cc).
+// CUDA backward pass (the blending derivation is above UnblendBackToFront in raster_impl.h).
 //
 // Blending backward: one 16x16 block per tile walks the tile's list back to front in
 // shared-memory batches. All threads of a warp visit the same Gaussian at the same step, so
@@ -90,12 +90,12 @@ __global__ void __launch_bounds__(kBlockPixels)
         const float alpha = PixelAlpha(p, float(px), float(py), &power, &clamped);
         contributes = alpha != 0.f;
         if (contributes) {
-          transmittance /= (1.f - alpha);
-          const float w = alpha * transmittance;
           const float3 c = batch_color[j];
           const float g_dot_f = g_rgb[0] * c.x + g_rgb[1] * c.y + g_rgb[2] * c.z +
                                 g_depth * p.depth + g_depth_sq * p.depth * p.depth + g_alpha;
-          const float d_alpha = transmittance * g_dot_f - later / (1.f - alpha);
+          const UnblendStep<float> step = UnblendBackToFront(transmittance, alpha, g_dot_f, later);
+          transmittance = step.transmittance;
+          const float w = step.weight, d_alpha = step.d_alpha;
           later += w * g_dot_f;
           grad[kRed] = w * g_rgb[0];
           grad[kGreen] = w * g_rgb[1];

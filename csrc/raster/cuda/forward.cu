@@ -39,20 +39,20 @@ __global__ void __launch_bounds__(kBlockPixels)
       const Projected<float>& p = batch[j];
       const float alpha = PixelAlpha(p, float(px), float(py), &power, &clamped);
       if (alpha == 0.f) continue;
-      const float next_transmittance = transmittance * (1.f - alpha);
-      if (next_transmittance < float(kTransmittanceMin)) {
+      const BlendStep<float> step = BlendFrontToBack(transmittance, alpha);
+      if (step.stop) {
         done = true;
         walked = start + j;
         break;
       }
-      const float w = alpha * transmittance;
+      const float w = step.weight;
       r += w * batch_color[j].x;
       g += w * batch_color[j].y;
       b += w * batch_color[j].z;
       depth += w * p.depth;
       depth_sq += w * p.depth * p.depth;
       weight += w;
-      transmittance = next_transmittance;
+      transmittance = step.next_transmittance;
     }
   }
   if (!inside) return;

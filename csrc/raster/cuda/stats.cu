@@ -40,12 +40,12 @@ __global__ void __launch_bounds__(kBlockPixels)
         bool clamped;
         const float alpha = PixelAlpha(batch[j], float(px), float(py), &power, &clamped);
         if (alpha != 0.f) {
-          const float next_transmittance = transmittance * (1.f - alpha);
-          if (next_transmittance < float(kTransmittanceMin)) {
+          const BlendStep<float> step = BlendFrontToBack(transmittance, alpha);
+          if (step.stop) {
             done = true;
           } else {
-            w = alpha * transmittance;
-            transmittance = next_transmittance;
+            w = step.weight;
+            transmittance = step.next_transmittance;
             if (w > best_weight) {
               best_weight = w;
               best = batch_id[j];
