@@ -16,6 +16,28 @@ SHARED_DATA = Path(
 )
 
 
+# The real-data clips the tests use.
+SEVEN = SHARED_DATA / "7scenes_redkitchen_150-199"
+
+# A short CPU run of the default (synthetic) config: the overrides most end-to-end tests use.
+FAST = [
+    "tracking.iterations=15",
+    "mapping.iterations=3",
+    "mapping.first_iterations=10",
+    "loop.enabled=false",
+    "device=cpu",
+]
+
+# Tests that run on every device: the CPU always, CUDA where it is built and a GPU is seen
+# (the `cuda` mark; skipped elsewhere by pytest_collection_modifyitems below).
+DEVICES = ["cpu", pytest.param("cuda", marks=pytest.mark.cuda)]
+
+
+def on_device(scene: dict, device: str) -> dict:
+    """A test scene's tensors on `device` (K stays on the host: the rasterizer reads it)."""
+    return {k: (v.to(device) if torch.is_tensor(v) and k != "K" else v) for k, v in scene.items()}
+
+
 def pytest_collection_modifyitems(config, items):
     cuda_ready = torch.cuda.is_available()
     if cuda_ready:

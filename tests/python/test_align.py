@@ -11,11 +11,9 @@ import pytest
 import torch
 from scipy.spatial.transform import Rotation
 
-from conftest import SHARED_DATA
+from conftest import SEVEN
 from glc_slam.align import AlignSettings, View, align, evaluate
 from glc_slam.datasets.synthetic import Synthetic
-
-SEVEN = SHARED_DATA / "7scenes_redkitchen_150-199"
 
 
 def offset(translation_m, rotation_deg, axis=(0.3, 1.0, 0.2)) -> np.ndarray:  # (4, 4)

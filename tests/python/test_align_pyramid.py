@@ -10,13 +10,12 @@ import pytest
 import torch
 
 import reference_pyramid
-from conftest import SHARED_DATA
+from conftest import SEVEN
 from glc_slam import datasets
 from glc_slam._ext import _core
 from glc_slam.align import View, pyramid
 from glc_slam.datasets.synthetic import Synthetic
 
-SEVEN = SHARED_DATA / "7scenes_redkitchen_150-199"
 PLANES = ("intensity", "depth", "alpha", "grad_x", "grad_y")
 
 

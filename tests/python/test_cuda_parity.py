@@ -116,19 +116,6 @@ def test_cuda_matches_cpu(case):
         assert error <= 1e-4, f"{name}: relative gradient error {error:.2e}"
 
 
-def test_pose_only_mode_gives_the_full_pose_gradient():
-    scene = _to(_room(50000, 320, 240, 10.0), "cuda", False)
-    pose = scene["cam_from_world"].clone().requires_grad_(True)
-    out = rasterize(**{**scene, "cam_from_world": pose})
-    (out.color.sum() + out.depth.sum()).backward()
-    pose_only = pose.grad.clone()
-    means = scene["means"].clone().requires_grad_(True)
-    pose.grad = None
-    out = rasterize(**{**scene, "cam_from_world": pose, "means": means})
-    (out.color.sum() + out.depth.sum()).backward()
-    assert torch.allclose(pose.grad, pose_only, rtol=1e-5, atol=1e-5)
-
-
 @pytest.mark.parametrize("case", ["random-5k-160x90", "room-30k-640x480"])
 def test_cuda_stats_match_cpu(case):
     scene = CASES[case]()
@@ -215,22 +202,3 @@ def test_fused_tracking_loss_cuda_empty_mask():
     loss, median, grads = _loss_on("cuda", out, rgb, torch.zeros_like(depth), TrackingConfig())
     assert loss.item() == 0.0 and median.item() == 0.0
     assert all((g == 0).all() for g in grads)
-
-
-def test_cuda_unused_images_read_as_zero():
-    """Images without an upstream gradient reach the CUDA backward pass as null pointers."""
-    scene = _to(_room(20000, 160, 120, 5.0), "cuda", False)
-    grads = []
-    for explicit_zeros in (False, True):
-        means = scene["means"].clone().requires_grad_(True)
-        out = rasterize(**{**scene, "means": means})
-        loss = (out.color * out.color).sum()
-        if explicit_zeros:
-            loss = loss + 0.0 * (out.depth.sum() + out.depth_sq.sum() + out.alpha.sum())
-        (grad,) = torch.autograd.grad(loss, [means])
-        grads.append(grad)
-    assert grads[0].abs().max() > 0
-    # Float atomics in the backward pass add in varying order (seen: 2 of 60 000 entries off
-    # by 3e-5 relative between two runs); a missing or garbage gradient would be O(1).
-    error = (grads[0] - grads[1]).norm() / grads[1].norm()
-    assert error <= 1e-5, f"relative difference {error:.2e}"

@@ -5,7 +5,7 @@ shows as a failed bound. Runs on a GPU machine (`pytest -m cuda`); skipped elsew
 import pytest
 import torch
 
-from conftest import SHARED_DATA
+from conftest import SEVEN
 from glc_slam import datasets
 from glc_slam.config import SystemConfig
 from glc_slam.evaluation import ate_rmse
@@ -13,8 +13,6 @@ from glc_slam.run import default_config_path
 from glc_slam.system import System
 
 pytestmark = pytest.mark.cuda
-
-SEVEN = SHARED_DATA / "7scenes_redkitchen_150-199"
 
 
 def _run(config, sequence):

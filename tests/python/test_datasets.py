@@ -7,12 +7,11 @@ import numpy as np
 import pytest
 from PIL import Image
 
-from conftest import SHARED_DATA
+from conftest import SEVEN, SHARED_DATA
 from glc_slam import datasets
 from glc_slam.datasets import DatasetError
 from glc_slam.io.tum import write_tum
 
-SEVEN = SHARED_DATA / "7scenes_redkitchen_150-199"
 REPLICA = SHARED_DATA / "replica_room0_first20"
 
 

@@ -7,12 +7,10 @@ import numpy as np
 import pytest
 import torch
 
-from conftest import SHARED_DATA
+from conftest import SEVEN
 from glc_slam import datasets
 from glc_slam.loop.feature_registration import orb_correspondences, register_features
 from glc_slam.se3 import relative_motion
-
-SEVEN = SHARED_DATA / "7scenes_redkitchen_150-199"
 
 
 def _keyframe(frame):

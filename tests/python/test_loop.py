@@ -4,15 +4,13 @@ import numpy as np
 import pytest
 import torch
 
-from conftest import SHARED_DATA
+from conftest import SEVEN
 from glc_slam import datasets
 from glc_slam.gaussians import Submap
 from glc_slam.geometry import rigid_from_quat_xyzw
 from glc_slam.loop.adjustment import adjust_submap
 from glc_slam.loop.descriptors import KeyframeDatabase, NetVLAD, PlaceRecognizer
 from glc_slam.loop.feature_registration import FeatureRegistration
-
-SEVEN = SHARED_DATA / "7scenes_redkitchen_150-199"
 
 
 def test_descriptor_prefers_the_neighbouring_frame_on_real_data():

@@ -1,8 +1,10 @@
-"""The extension's CPU forward and gradients against autograd through the dense reference."""
+"""The extension's forward and gradients against autograd through the dense reference, on
+every device (the CPU, and CUDA where present: `cuda`-marked parameters)."""
 
 import pytest
 import torch
 
+from conftest import DEVICES, on_device
 from glc_slam.render import rasterize
 
 from reference_renderer import render_reference
@@ -48,11 +50,14 @@ def _loss(outputs, weights):
     )
 
 
+@pytest.mark.parametrize("device", DEVICES)
 @pytest.mark.parametrize("seed,count,width,height", CASES)
-def test_forward_and_gradients_match_reference(seed, count, width, height):
+def test_forward_and_gradients_match_reference(seed, count, width, height, device):
     scene = random_scene(count, seed, width, height)
+    placed = on_device(scene, device)
     ours = {
-        k: (scene[k].clone().requires_grad_(True) if k in TENSOR_ARGS else scene[k]) for k in scene
+        k: (placed[k].clone().requires_grad_(True) if k in TENSOR_ARGS else placed[k])
+        for k in placed
     }
     theirs = {
         k: (scene[k].double().requires_grad_(True) if k in TENSOR_ARGS else scene[k]) for k in scene
@@ -60,6 +65,7 @@ def test_forward_and_gradients_match_reference(seed, count, width, height):
     theirs["K"] = scene["K"].double()
 
     out = rasterize(**ours)
+    out = type(out)(*(t.cpu() for t in (out.color, out.depth, out.depth_sq, out.alpha)))
     ref = render_reference(**theirs)
     assert ref["alpha"].max() > 0.05, "scene must cover part of the image"
     assert (out.color.double() - ref["color"]).abs().max() <= 1e-5
@@ -72,13 +78,16 @@ def test_forward_and_gradients_match_reference(seed, count, width, height):
     _loss(out, weights).backward()
     _loss(ref, weights).backward()
     for name in TENSOR_ARGS:
-        got, want = ours[name].grad.double(), theirs[name].grad
+        got, want = ours[name].grad.cpu().double(), theirs[name].grad
         error = (got - want).norm() / want.norm().clamp_min(1e-12)
         assert error <= 1e-4, f"{name}: relative gradient error {error:.2e}"
 
 
-def test_pose_only_backward_matches_full_backward():
-    scene = random_scene(200, 11, 64, 48)
+@pytest.mark.parametrize("device", DEVICES)
+def test_pose_only_backward_matches_full_backward(device):
+    """Tracking's pose-only mode computes no per-Gaussian gradient; the pose gradient must be
+    the full pass's (bitwise on the CPU; within float atomics' reordering on CUDA)."""
+    scene = on_device(random_scene(200, 11, 64, 48), device)
     pose = scene["cam_from_world"].clone().requires_grad_(True)
     out = rasterize(**{**scene, "cam_from_world": pose})
     (out.color.sum() + out.depth.sum()).backward()
@@ -88,7 +97,11 @@ def test_pose_only_backward_matches_full_backward():
     means = scene["means"].clone().requires_grad_(True)
     out = rasterize(**{**scene, "cam_from_world": pose, "means": means})
     (out.color.sum() + out.depth.sum()).backward()
-    assert torch.equal(pose.grad, pose_only)
+    assert pose_only.abs().max() > 0
+    if device == "cpu":
+        assert torch.equal(pose.grad, pose_only)
+    else:
+        assert torch.allclose(pose.grad, pose_only, rtol=1e-5, atol=1e-5)
     assert means.grad is not None and means.grad.abs().sum() > 0
 
 
@@ -110,16 +123,18 @@ def test_noncontiguous_inputs_are_accepted():
     assert torch.equal(rasterize(**strided).color, expected)
 
 
-def test_unused_images_get_no_gradient_buffer_and_the_same_gradients():
-    """The backward pass reads an image without upstream gradient (None from autograd) as
-    zero; the result must equal passing explicit zeros."""
+@pytest.mark.parametrize("device", DEVICES)
+def test_unused_images_get_no_gradient_buffer_and_the_same_gradients(device):
+    """The backward pass reads an image without upstream gradient (None from autograd, a null
+    pointer in the core) as zero; the result must equal passing explicit zeros."""
     from glc_slam.scenes import room_camera, room_scene
 
     cam_from_world, K = room_camera(64, 48, yaw_degrees=5.0)
     scene = room_scene(2000, seed=3, clear_of=cam_from_world)
+    cam_from_world = cam_from_world.to(device)
     grads = []
     for explicit_zeros in (False, True):
-        tensors = {k: v.clone().requires_grad_() for k, v in scene.items()}
+        tensors = {k: v.to(device).clone().requires_grad_() for k, v in scene.items()}
         out = rasterize(**tensors, cam_from_world=cam_from_world, K=K, width=64, height=48)
         loss = (out.color * out.color).sum()
         if explicit_zeros:
@@ -127,4 +142,9 @@ def test_unused_images_get_no_gradient_buffer_and_the_same_gradients():
         grads.append(torch.autograd.grad(loss, list(tensors.values())))
     assert grads[0][0].abs().max() > 0
     for got, want in zip(grads[0], grads[1], strict=True):
-        torch.testing.assert_close(got, want, rtol=0, atol=0)
+        if device == "cpu":
+            torch.testing.assert_close(got, want, rtol=0, atol=0)
+        else:
+            # Float atomics in the CUDA backward add in varying order (seen: 2 of 60 000
+            # entries off by 3e-5 relative between two runs); a garbage gradient is O(1).
+            assert (got - want).norm() <= 1e-5 * want.norm().clamp_min(1e-12)

@@ -9,19 +9,12 @@ import numpy as np
 import pytest
 import torch
 
+from conftest import FAST
 from glc_slam import datasets, pose_optim
 from glc_slam.config import SystemConfig
 from glc_slam.evaluation import ate_rmse
 from glc_slam.run import default_config_path, run
 from glc_slam.system import System
-
-FAST = [
-    "tracking.iterations=15",
-    "mapping.iterations=3",
-    "mapping.first_iterations=10",
-    "loop.enabled=false",
-    "device=cpu",
-]
 
 
 def _config(*extra):

@@ -2,14 +2,12 @@
 
 import pytest
 
-from conftest import SHARED_DATA
+from conftest import SEVEN
 from glc_slam import datasets
 from glc_slam.config import SystemConfig
 from glc_slam.evaluation import ate_rmse
 from glc_slam.run import default_config_path, run
 from glc_slam.system import System
-
-SEVEN = SHARED_DATA / "7scenes_redkitchen_150-199"
 
 
 def _run(config, sequence):
