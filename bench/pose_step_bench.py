@@ -17,7 +17,7 @@ from pathlib import Path
 import numpy as np
 import torch
 
-from glc_slam import pose_optim
+from glc_slam import pose_optim, se3
 
 sys.path.insert(0, str(Path(__file__).resolve().parents[1] / "tests" / "python"))
 from reference_se3 import se3_exp  # noqa: E402
@@ -42,7 +42,7 @@ def numpy_steps(init, grad_pose, repeats: int) -> float:
     xi = np.zeros(6)
     start = time.perf_counter()
     for _ in range(repeats):
-        pose = pose_optim.se3_exp(xi) @ init
+        pose = se3.se3_exp(xi) @ init
         xi = adam.step(xi, pose_optim.twist_gradient(xi, pose, grad_pose))
     return (time.perf_counter() - start) / repeats * 1e6
 
@@ -52,7 +52,7 @@ def main() -> None:
     parser.add_argument("--repeats", type=int, default=2000)
     args = parser.parse_args()
     rng = np.random.default_rng(0)
-    init = pose_optim.se3_exp(rng.normal(size=6))
+    init = se3.se3_exp(rng.normal(size=6))
     grad_pose = rng.normal(size=(4, 4)) * 1e-3
     torch.set_num_threads(1)
     old, new = (

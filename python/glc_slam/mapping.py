@@ -8,8 +8,8 @@ import torch
 from scipy.spatial import cKDTree
 
 from glc_slam.config import MappingConfig, SeedingConfig
-from glc_slam.geometry import quat_wxyz_from_rotations
 from glc_slam.render import depth_uncertainty, rasterize
+from glc_slam.se3 import quat_wxyz_from_rotations
 from glc_slam.ssim import ssim
 from glc_slam.uncertainty import KeyframeSelector, window_statistics
 

@@ -1,5 +1,5 @@
-"""Pose optimisation on six numbers without autograd: the exponential map, its left Jacobian,
-the gradient of a loss w.r.t. the twist, and Adam, in float64 NumPy.
+"""Pose optimisation on six numbers without autograd: the gradient of a loss w.r.t. the twist
+and Adam, in float64 NumPy (the exponential map and its left Jacobian: glc_slam.se3).
 
 Tracking optimises a twist xi = (rho, phi) (translation first, metres; rotation, radians)
 with cam_from_world(xi) = exp(xi^) T0. The rasterizer returns G = dL/dT for the 4x4 pose T.
@@ -28,60 +28,7 @@ from __future__ import annotations
 
 import numpy as np
 
-_SMALL_ANGLE = 1e-2
-
-
-def hat(v: np.ndarray) -> np.ndarray:  # (3,) -> (3, 3)
-    x, y, z = v
-    return np.array([[0.0, -z, y], [z, 0.0, -x], [-y, x, 0.0]])
-
-
-def _coefficients(theta: float) -> tuple[float, float, float, float, float]:
-    """a = sin t / t, b = (1 - cos t) / t^2, c = (t - sin t) / t^3,
-    d = (t^2 + 2 cos t - 2) / (2 t^4), e = (2 t - 3 sin t + t cos t) / (2 t^5)."""
-    t2 = theta * theta
-    if theta < _SMALL_ANGLE:
-        return (
-            1.0 - t2 / 6.0,
-            0.5 - t2 / 24.0,
-            1.0 / 6.0 - t2 / 120.0,
-            1.0 / 24.0 - t2 / 720.0,
-            1.0 / 120.0 - t2 / 2520.0,
-        )
-    s, c = np.sin(theta), np.cos(theta)
-    return (
-        s / theta,
-        (1.0 - c) / t2,
-        (theta - s) / (t2 * theta),
-        (t2 + 2.0 * c - 2.0) / (2.0 * t2 * t2),
-        (2.0 * theta - 3.0 * s + theta * c) / (2.0 * t2 * t2 * theta),
-    )
-
-
-def se3_exp(xi: np.ndarray) -> np.ndarray:  # (6,) -> (4, 4)
-    """exp(xi^) = [R V rho; 0 1], R = I + a K + b K^2, V = I + b K + c K^2, K = phi^."""
-    rho, phi = np.asarray(xi[:3], dtype=np.float64), np.asarray(xi[3:], dtype=np.float64)
-    a, b, c, _, _ = _coefficients(float(np.linalg.norm(phi)))
-    K = hat(phi)
-    K2 = K @ K
-    out = np.eye(4)
-    out[:3, :3] = np.eye(3) + a * K + b * K2
-    out[:3, 3] = (np.eye(3) + b * K + c * K2) @ rho
-    return out
-
-
-def se3_left_jacobian(xi: np.ndarray) -> np.ndarray:  # (6,) -> (6, 6)
-    rho, phi = np.asarray(xi[:3], dtype=np.float64), np.asarray(xi[3:], dtype=np.float64)
-    _, b, c, d, e = _coefficients(float(np.linalg.norm(phi)))
-    P, R = hat(phi), hat(rho)
-    PP = P @ P
-    PR, RP = P @ R, R @ P
-    PRP = PR @ P
-    Q = 0.5 * R + c * (PR + RP + PRP) + d * (PP @ R + R @ PP - 3.0 * PRP) + e * (PRP @ P + P @ PRP)
-    J = np.zeros((6, 6))
-    J[:3, :3] = J[3:, 3:] = np.eye(3) + b * P + c * PP
-    J[:3, 3:] = Q
-    return J
+from glc_slam.se3 import se3_left_jacobian
 
 
 def twist_gradient(

@@ -28,9 +28,9 @@ from glc_slam.gaussians import Keyframe, Submap
 from glc_slam.keyframes import observed_gaussians, overlap_ratio
 from glc_slam.mapping import SubmapOptimiser, seed_gaussians
 from glc_slam.render import rasterize
-from glc_slam.se3 import relative_motion
+from glc_slam.se3 import orthonormalised, relative_motion
 from glc_slam.slam_map import Correction, SlamMap
-from glc_slam.tracking import Tracker, orthonormalised
+from glc_slam.tracking import Tracker
 
 log = logging.getLogger("glc_slam")
 

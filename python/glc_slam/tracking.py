@@ -46,9 +46,9 @@ import torch
 from glc_slam.align import Alignment, AlignSettings, View, align
 from glc_slam.config import TrackingConfig
 from glc_slam.losses import tracking_loss
-from glc_slam.pose_optim import Adam, se3_exp, twist_gradient
+from glc_slam.pose_optim import Adam, twist_gradient
 from glc_slam.render import rasterize
-from glc_slam.se3 import relative_motion
+from glc_slam.se3 import orthonormalised, relative_motion, se3_exp
 
 
 @dataclass
@@ -345,12 +345,3 @@ def _as_numpy(K) -> np.ndarray:
     if isinstance(K, torch.Tensor):
         return K.detach().cpu().numpy().astype(np.float64)
     return np.asarray(K, dtype=np.float64)
-
-
-def orthonormalised(T: np.ndarray) -> np.ndarray:
-    """The nearest rigid transform: float32 products drift off SO(3) by ~1e-6 per frame."""
-    u, _, vt = np.linalg.svd(T[:3, :3])
-    out = T.copy()
-    out[:3, :3] = u @ np.diag([1.0, 1.0, np.linalg.det(u @ vt)]) @ vt
-    out[3] = [0.0, 0.0, 0.0, 1.0]
-    return out

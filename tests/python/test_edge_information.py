@@ -6,7 +6,7 @@ import numpy as np
 from scipy.spatial.transform import Rotation
 
 from glc_slam.loop.edge_information import edge_information, isotropic_information
-from glc_slam.pose_optim import se3_exp
+from glc_slam.se3 import se3_exp
 
 
 def _edge_error(i_from_j, measured):  # the pose graph's (e_t, e_r), pose_graph_error.h

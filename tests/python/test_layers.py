@@ -11,7 +11,7 @@ PACKAGE = Path(glc_slam.__file__).parent
 
 OPS = {
     "_core", "_ext", "_tensor_ptr", "render", "render_cuda", "render_checks", "losses", "ssim",
-    "align", "pose_optim", "se3", "geometry", "posegraph",
+    "align", "pose_optim", "se3", "posegraph",
 }  # fmt: skip
 SLAM = {
     "system", "slam_map", "tracking", "keyframes", "mapping", "uncertainty", "gaussians", "loop",

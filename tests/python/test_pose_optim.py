@@ -5,13 +5,13 @@ import numpy as np
 import pytest
 import torch
 
-from glc_slam import pose_optim
+from glc_slam import pose_optim, se3
 
 from reference_se3 import se3_exp as se3_exp_torch
 
 
 def _random_pose(rng):
-    return pose_optim.se3_exp(np.concatenate([rng.normal(size=3), rng.normal(size=3)]))
+    return se3.se3_exp(np.concatenate([rng.normal(size=3), rng.normal(size=3)]))
 
 
 @pytest.mark.parametrize("angle", [0.0, 1e-6, 3e-3, 0.009, 0.011, 0.3, 2.0])
@@ -20,7 +20,7 @@ def test_exp_matches_torch(angle):
     phi = rng.normal(size=3)
     xi = np.concatenate([rng.normal(size=3) * 0.1, phi / np.linalg.norm(phi) * angle])
     want = se3_exp_torch(torch.tensor(xi, dtype=torch.float64)).numpy()
-    np.testing.assert_allclose(pose_optim.se3_exp(xi), want, rtol=0, atol=1e-12)
+    np.testing.assert_allclose(se3.se3_exp(xi), want, rtol=0, atol=1e-12)
 
 
 @pytest.mark.parametrize("angle", [0.0, 1e-5, 2e-3, 0.0099, 0.0101, 0.2, 1.5])
@@ -34,7 +34,7 @@ def test_twist_gradient_matches_autograd(angle, seed):
     xi_t = torch.tensor(xi, dtype=torch.float64, requires_grad=True)
     loss = (torch.tensor(W) * (se3_exp_torch(xi_t) @ torch.tensor(T0))).sum()
     (want,) = torch.autograd.grad(loss, [xi_t])
-    pose = pose_optim.se3_exp(xi) @ T0
+    pose = se3.se3_exp(xi) @ T0
     got = pose_optim.twist_gradient(xi, pose, W)
     np.testing.assert_allclose(got, want.numpy(), rtol=1e-9, atol=1e-9)
 
