@@ -2,7 +2,7 @@
 uncertainty or at random -> ATE RMSE, depth L1 (the final map rendered at every keyframe's
 estimated pose against its input depth) and, where the dataset has a ground-truth mesh (the
 synthetic scene), the F1 of the TSDF mesh of the rendered depth. Each row is one
-`glc_slam.run.run` (its run folder is kept under --out). Not a test.
+`glc_slam.app.run.run` (its run folder is kept under --out). Not a test.
 
     .venv/bin/python bench/ablation.py [CONFIG] [--out DIR] [key=value ...]
 """
@@ -13,8 +13,8 @@ import argparse
 import tempfile
 from pathlib import Path
 
+from glc_slam.app.run import default_config_path, run
 from glc_slam.config import SystemConfig
-from glc_slam.run import default_config_path, run
 
 
 def main() -> None:

@@ -16,8 +16,8 @@ from pathlib import Path
 
 import numpy as np
 
-from glc_slam import run_folder as rf
-from glc_slam.se3 import relative_motion
+from glc_slam.app import run_folder as rf
+from glc_slam.ops.se3 import relative_motion
 
 
 def main() -> None:

@@ -1,9 +1,9 @@
 """Loss benchmark, each side by side with what it replaced, in the same process on identical
 inputs. Not a test.
 
-- Tracking: the fused core loss (glc_slam.losses.tracking_loss) against the same loss as
+- Tracking: the fused core loss (glc_slam.ops.losses.tracking_loss) against the same loss as
   plain torch operations (tests/python/reference_losses.py).
-- Mapping's SSIM: glc_slam.ssim against torchmetrics' structural_similarity_index_measure.
+- Mapping's SSIM: glc_slam.ops.ssim against torchmetrics' structural_similarity_index_measure.
 
 Each measurement is the wall time of --repeats back-to-back forward + backward calls with no
 synchronisation between them (as in the tracking loop), divided by --repeats, after --warmup
@@ -24,8 +24,8 @@ import torch
 from torchmetrics.functional.image import structural_similarity_index_measure
 
 from glc_slam.config import TrackingConfig
-from glc_slam.losses import tracking_loss
-from glc_slam.ssim import ssim
+from glc_slam.ops.losses import tracking_loss
+from glc_slam.ops.ssim import ssim
 
 sys.path.insert(0, str(Path(__file__).resolve().parents[1] / "tests" / "python"))
 from reference_losses import tracking_loss_reference  # noqa: E402
@@ -94,7 +94,9 @@ def main() -> None:
             f"| {width}x{height} | {times[0]:.3f} | {times[1]:.3f} | {times[1] / times[0]:.2f} |",
             flush=True,
         )
-    print("\n| image | torchmetrics SSIM ms/call | glc_slam.ssim ms/call | ours / torchmetrics |")
+    print(
+        "\n| image | torchmetrics SSIM ms/call | glc_slam.ops.ssim ms/call | ours / torchmetrics |"
+    )
     print("|---|---|---|---|")
     for height, width in SHAPES:
         gen = torch.Generator().manual_seed(0)

@@ -21,9 +21,9 @@ import numpy as np
 import torch
 
 from glc_slam import datasets
+from glc_slam.app.run import default_config_path
 from glc_slam.config import SystemConfig
-from glc_slam.run import default_config_path
-from glc_slam.system import System
+from glc_slam.slam.system import System
 
 PAGE = os.sysconf("SC_PAGE_SIZE")
 

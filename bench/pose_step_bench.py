@@ -1,6 +1,6 @@
 """Host cost of one tracking pose step, side by side in the same process: the previous torch
 formulation (twist tensors, autograd through the torch exponential map of
-tests/python/reference_se3.py, torch.optim.Adam) against glc_slam.pose_optim (closed-form
+tests/python/reference_se3.py, torch.optim.Adam) against glc_slam.ops.pose_optim (closed-form
 twist gradient and Adam in NumPy). The rasterizer is left out: dL/dpose is a fixed random
 4x4, as it would come back from the render. Not a test.
 
@@ -17,7 +17,7 @@ from pathlib import Path
 import numpy as np
 import torch
 
-from glc_slam import pose_optim, se3
+from glc_slam.ops import pose_optim, se3
 
 sys.path.insert(0, str(Path(__file__).resolve().parents[1] / "tests" / "python"))
 from reference_se3 import se3_exp  # noqa: E402
@@ -63,7 +63,7 @@ def main() -> None:
     print("| pose step | µs per iteration |")
     print("|---|---|")
     print(f"| torch autograd + torch.optim.Adam | {old:.1f} |")
-    print(f"| glc_slam.pose_optim (NumPy) | {new:.1f} |")
+    print(f"| glc_slam.ops.pose_optim (NumPy) | {new:.1f} |")
     print(f"| ratio | {new / old:.2f} |")
 
 

@@ -15,7 +15,7 @@ from pathlib import Path
 
 import numpy as np
 
-from glc_slam.posegraph import PoseGraph
+from glc_slam.ops.posegraph import PoseGraph
 
 GRAPHS = ("tinyGrid3D", "smallGrid3D", "parking-garage")
 

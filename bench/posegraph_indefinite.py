@@ -25,8 +25,8 @@ from pathlib import Path
 
 import numpy as np
 
-from glc_slam.posegraph import PoseGraph
-from glc_slam.se3 import quat_xyzw_from_rotation
+from glc_slam.ops.posegraph import PoseGraph
+from glc_slam.ops.se3 import quat_xyzw_from_rotation
 
 HERE = Path(__file__).parents[1] / "tests" / "python" / "data"
 

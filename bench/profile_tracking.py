@@ -22,11 +22,11 @@ import numpy as np
 import torch
 from torch.profiler import ProfilerActivity, profile
 
-import glc_slam.align as align_module
-import glc_slam.tracking as tracking_module
+import glc_slam.ops.align as align_module
+import glc_slam.slam.tracking as tracking_module
+from glc_slam.app.run import open_sequence
 from glc_slam.config import SystemConfig
-from glc_slam.run import open_sequence
-from glc_slam.system import System
+from glc_slam.slam.system import System
 
 PARTS: dict = defaultdict(float)  # part -> seconds, this frame
 COUNTS: dict = defaultdict(int)  # part -> calls, this frame

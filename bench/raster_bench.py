@@ -18,7 +18,7 @@ import statistics
 
 import torch
 
-from glc_slam.render import rasterize
+from glc_slam.ops.render import rasterize
 from glc_slam.scenes import room_camera, room_scene
 
 SIZES = [(640, 480), (1200, 680)]

@@ -14,7 +14,7 @@ import time
 
 import torch
 
-from glc_slam.render import rasterize
+from glc_slam.ops.render import rasterize
 from glc_slam.scenes import room_camera, room_scene
 
 

@@ -1,4 +1,4 @@
-"""SLAM per-frame cost: runs glc_slam.run on a config and prints per-stage milliseconds per
+"""SLAM per-frame cost: runs glc_slam.app.run on a config and prints per-stage milliseconds per
 frame, frames per second, peak memory and the ATE as one Markdown row. Not a test.
 
 Stage times are wall-clock with the CUDA queue drained at each stage boundary (System._clock),
@@ -21,9 +21,9 @@ from pathlib import Path
 
 import torch
 
+from glc_slam.app.run import run
+from glc_slam.app.run_folder import read_timings
 from glc_slam.config import SystemConfig
-from glc_slam.run import run
-from glc_slam.run_folder import read_timings
 
 STAGES = ("tracking", "keyframe_check", "seeding", "mapping", "loop_closure", "total")
 

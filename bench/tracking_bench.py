@@ -30,9 +30,9 @@ from pathlib import Path
 import numpy as np
 import torch
 
+from glc_slam.app.run import open_sequence
 from glc_slam.config import SystemConfig
-from glc_slam.run import open_sequence
-from glc_slam.system import System
+from glc_slam.slam.system import System
 
 CONFIGS = Path(__file__).resolve().parent.parent / "configs"
 SHARED = Path(__file__).resolve().parent.parent.parent / "shared" / "data"

@@ -1,9 +1,9 @@
 """glc_slam: RGB-D Gaussian-Splatting SLAM with global and local loop closure."""
 
-from glc_slam import render
 from glc_slam._ext import _core
 from glc_slam.camera import Intrinsics
 from glc_slam.frame import Frame
+from glc_slam.ops import render
 
 __version__ = _core.build_info()["version"]
 
@@ -38,7 +38,7 @@ def __getattr__(name: str):
     # System and SystemConfig pull in the SLAM stack (YAML, SciPy, ...); load them on first
     # use so that the rasterizer alone imports with torch and numpy only.
     if name == "System":
-        from glc_slam.system import System
+        from glc_slam.slam.system import System
 
         return System
     if name == "SystemConfig":

@@ -1,5 +1,5 @@
 import sys
 
-from glc_slam.cli import main
+from glc_slam.app.cli import main
 
 sys.exit(main())

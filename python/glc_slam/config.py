@@ -53,7 +53,7 @@ class TrackingConfig:
     method: str = _f(
         "gauss_newton",
         choices=("gauss_newton", "render"),
-        doc="gauss_newton: dense RGB-D alignment to the rendered map (glc_slam.align); "
+        doc="gauss_newton: dense RGB-D alignment to the rendered map (glc_slam.ops.align); "
         "render: the paper's Adam on the render loss of Eq. 7",
     )
     # --- gauss_newton ---
@@ -175,7 +175,7 @@ class LoopConfig:
         "isotropic",
         choices=("isotropic", "hessian"),
         doc="pose-graph edge weights: the sigmas in every direction, or shaped by the dense "
-        "alignment's Gauss-Newton Hessian (glc_slam.loop.edge_information; BENCHMARKS.md)",
+        "alignment's Gauss-Newton Hessian (glc_slam.slam.loop.edge_information; BENCHMARKS.md)",
     )
     loop_sigma_m: float = _f(0.02, low=1e-6, doc="loop edge sigma at 100 PnP inliers")
     loop_sigma_deg: float = _f(1.0, low=1e-6)

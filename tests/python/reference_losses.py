@@ -1,4 +1,4 @@
-"""Plain-torch formulations of the fused losses in glc_slam.losses, for the tests."""
+"""Plain-torch formulations of the fused losses in glc_slam.ops.losses, for the tests."""
 
 import torch
 

@@ -1,5 +1,5 @@
 """The SE(3) exponential map in torch, differentiable everywhere: the autograd reference
-that glc_slam.pose_optim's closed-form twist gradient is tested against (tracking used it
+that glc_slam.ops.pose_optim's closed-form twist gradient is tested against (tracking used it
 until the pose step moved to NumPy). xi = (rho, phi): translation part first, metres;
 rotation part, radians.
 

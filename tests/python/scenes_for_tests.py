@@ -6,7 +6,7 @@ import math
 
 import torch
 
-from glc_slam.render import RenderOutput
+from glc_slam.ops.render import RenderOutput
 
 
 def random_rotation(gen: torch.Generator) -> torch.Tensor:  # (3, 3)

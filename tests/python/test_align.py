@@ -1,4 +1,4 @@
-"""The dense RGB-D aligner (glc_slam.align over csrc/align/): recovery of known motions on the
+"""The dense RGB-D aligner (glc_slam.ops.align over csrc/align/): recovery of known motions on the
 synthetic scene and on a real 7-Scenes frame warped by a known pose, convergence from
 5 cm / 5 degrees off, the second reference where the map has no data, the information
 matrix, determinism, bad input. The Jacobians are checked against central differences in
@@ -12,8 +12,8 @@ import torch
 from scipy.spatial.transform import Rotation
 
 from conftest import SEVEN
-from glc_slam.align import AlignSettings, View, align, evaluate
 from glc_slam.datasets.synthetic import Synthetic
+from glc_slam.ops.align import AlignSettings, View, align, evaluate
 
 
 def offset(translation_m, rotation_deg, axis=(0.3, 1.0, 0.2)) -> np.ndarray:  # (4, 4)

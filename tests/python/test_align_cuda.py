@@ -8,8 +8,8 @@ import numpy as np
 import pytest
 import torch
 
-from glc_slam.align import AlignSettings, View, align, evaluate
 from glc_slam.datasets.synthetic import Synthetic
+from glc_slam.ops.align import AlignSettings, View, align, evaluate
 from test_align import offset, pose_error
 
 pytestmark = pytest.mark.cuda
@@ -97,7 +97,7 @@ def test_cuda_geometry_only(pair):
 
 @pytest.mark.parametrize("premultiplied", [False, True])
 def test_pyramid_matches_the_cpu(pair, premultiplied):
-    from glc_slam.align import pyramid
+    from glc_slam.ops.align import pyramid
 
     _, _, _, (rgb, depth), _ = pair
     rgb, depth = torch.from_numpy(rgb)[:239, :317], torch.from_numpy(depth)[:239, :317]

@@ -13,8 +13,8 @@ import reference_pyramid
 from conftest import SEVEN
 from glc_slam import datasets
 from glc_slam._ext import _core
-from glc_slam.align import View, pyramid
 from glc_slam.datasets.synthetic import Synthetic
+from glc_slam.ops.align import View, pyramid
 
 PLANES = ("intensity", "depth", "alpha", "grad_x", "grad_y")
 

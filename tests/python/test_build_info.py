@@ -18,7 +18,7 @@ def test_build_info_reports_the_build():
 
 
 def test_demo_writes_images(tmp_path):
-    from glc_slam.cli import main
+    from glc_slam.app.cli import main
 
     assert (
         main(

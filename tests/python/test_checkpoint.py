@@ -12,10 +12,10 @@ import numpy as np
 import pytest
 import torch
 
-from glc_slam import cli
+from glc_slam.app import cli
+from glc_slam.app.run import default_config_path, run
 from glc_slam.config import SystemConfig
 from glc_slam.io.tum import read_tum
-from glc_slam.run import default_config_path, run
 
 OVERRIDES = [
     "data.max_frames=12",
@@ -35,7 +35,7 @@ def _kill_after_first_checkpoint(out_dir) -> int:
     checkpoint = out_dir / "checkpoint.pt"
     env = dict(os.environ, OMP_NUM_THREADS=str(torch.get_num_threads()))
     process = subprocess.Popen(
-        [sys.executable, "-m", "glc_slam.cli", "run", *OVERRIDES, "--out", str(out_dir)],
+        [sys.executable, "-m", "glc_slam.app.cli", "run", *OVERRIDES, "--out", str(out_dir)],
         env=env,
         stdout=subprocess.DEVNULL,
         stderr=subprocess.DEVNULL,
@@ -97,7 +97,7 @@ class _Payload:
 
 
 def test_a_crafted_or_damaged_checkpoint_is_refused_without_running_code(tmp_path):
-    from glc_slam.run import load_checkpoint
+    from glc_slam.app.run import load_checkpoint
 
     marker = tmp_path / "ran.txt"
     (tmp_path / "evil").mkdir()
@@ -152,7 +152,7 @@ def test_resume_refuses_an_edited_config_naming_the_key(tmp_path):
 
 
 def test_a_checkpoint_of_another_format_is_refused(tmp_path):
-    from glc_slam.run import load_checkpoint
+    from glc_slam.app.run import load_checkpoint
 
     folder = _checkpointed(tmp_path)
     state = torch.load(folder / "checkpoint.pt", weights_only=False)

@@ -6,9 +6,10 @@ import json
 
 import pytest
 
-from glc_slam import cli, datasets
+from glc_slam import datasets
+from glc_slam.app import cli
+from glc_slam.app.run import default_config_path, run
 from glc_slam.config import SystemConfig
-from glc_slam.run import default_config_path, run
 
 FAST = [
     "data.max_frames=4",
@@ -135,7 +136,7 @@ def test_verbosity_flags_anywhere_and_one_channel_for_warnings(capsys):
     import logging
     import warnings
 
-    from glc_slam.cli import _verbosity, configure_logging
+    from glc_slam.app.cli import _verbosity, configure_logging
 
     assert _verbosity(["run", "-v", "x=1"]) == (1, ["run", "x=1"])
     assert _verbosity(["-vv", "run"]) == (2, ["run"])

@@ -4,7 +4,7 @@ Runs on a GPU machine (`pytest -m cuda`); skipped elsewhere."""
 import pytest
 import torch
 
-from glc_slam.render import RenderOutput, gaussian_stats, rasterize
+from glc_slam.ops.render import RenderOutput, gaussian_stats, rasterize
 from glc_slam.scenes import room_camera, room_scene
 
 from scenes_for_tests import random_scene, synthetic_render
@@ -160,7 +160,7 @@ def test_memory_goes_through_torch_allocator():
 
 
 def _loss_on(device, out, rgb, depth, config):
-    from glc_slam.losses import tracking_loss
+    from glc_slam.ops.losses import tracking_loss
 
     moved = RenderOutput(
         color=out.color.detach().to(device).requires_grad_(),

@@ -7,10 +7,10 @@ import torch
 
 from conftest import SEVEN
 from glc_slam import datasets
+from glc_slam.app.run import default_config_path
 from glc_slam.config import SystemConfig
 from glc_slam.evaluation import ate_rmse
-from glc_slam.run import default_config_path
-from glc_slam.system import System
+from glc_slam.slam.system import System
 
 pytestmark = pytest.mark.cuda
 

@@ -1,12 +1,12 @@
-"""Pose-graph edge information from an alignment's Hessian (glc_slam.loop.edge_information):
+"""Pose-graph edge information from an alignment's Hessian (glc_slam.slam.loop.edge_information):
 the change of frame against the pose graph's own error, the level set by the sigmas, the
 Hessian's shape kept, and the isotropic fallback."""
 
 import numpy as np
 from scipy.spatial.transform import Rotation
 
-from glc_slam.loop.edge_information import edge_information, isotropic_information
-from glc_slam.se3 import se3_exp
+from glc_slam.ops.se3 import se3_exp
+from glc_slam.slam.loop.edge_information import edge_information, isotropic_information
 
 
 def _edge_error(i_from_j, measured):  # the pose graph's (e_t, e_r), pose_graph_error.h

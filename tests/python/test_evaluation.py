@@ -21,7 +21,7 @@ from glc_slam.evaluation import (
 )
 from glc_slam.io.ply import FIELDS, read_gaussians_ply, write_gaussians_ply
 from glc_slam.io.tum import read_tum, write_tum
-from glc_slam.se3 import rigid_from_quat_xyzw
+from glc_slam.ops.se3 import rigid_from_quat_xyzw
 
 
 def _trajectory(n=60, seed=0):

@@ -3,7 +3,7 @@
 import pytest
 import torch
 
-from glc_slam.render import gaussian_stats
+from glc_slam.ops.render import gaussian_stats
 
 from reference_renderer import render_reference
 from scenes_for_tests import random_scene

@@ -9,23 +9,24 @@ import glc_slam
 
 PACKAGE = Path(glc_slam.__file__).parent
 
-OPS = {
-    "_core", "_ext", "_tensor_ptr", "render", "render_cuda", "render_checks", "losses", "ssim",
-    "align", "pose_optim", "se3", "posegraph",
-}  # fmt: skip
-SLAM = {
-    "system", "slam_map", "tracking", "keyframes", "mapping", "uncertainty", "gaussians", "loop",
-}  # fmt: skip
-APP = {"run", "run_folder", "report", "cli", "viz", "demo", "__main__"}
 SHARED = {"config", "camera", "frame", "scenes", "datasets", "io", "evaluation"}
 
 
 def _layer(module: str) -> str:
-    top = module.split(".")[1] if module.count(".") else ""
-    for name, members in (("ops", OPS), ("slam", SLAM), ("app", APP), ("shared", SHARED)):
-        if top in members:
-            return name
-    return "package" if module == "glc_slam" else "unknown"
+    """glc_slam.<layer>.x -> layer: the folders ops/, slam/, app/; the core (glc_slam._core,
+    reached through glc_slam._ext) counts as ops; data types, datasets, I/O and evaluation are
+    shared by all layers."""
+    parts = module.split(".")
+    if module == "glc_slam":
+        return "package"
+    top = parts[1]
+    if top in ("ops", "slam", "app"):
+        return top
+    if top in ("_core", "_ext"):
+        return "ops"
+    if top in SHARED or top == "__main__":
+        return "app" if top == "__main__" else "shared"
+    return "unknown"
 
 
 def _imports(path: Path) -> set[str]:

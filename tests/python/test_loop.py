@@ -6,11 +6,11 @@ import torch
 
 from conftest import SEVEN
 from glc_slam import datasets
-from glc_slam.gaussians import Submap
-from glc_slam.loop.adjustment import adjust_submap
-from glc_slam.loop.descriptors import KeyframeDatabase, NetVLAD, PlaceRecognizer
-from glc_slam.loop.feature_registration import FeatureRegistration
-from glc_slam.se3 import rigid_from_quat_xyzw
+from glc_slam.ops.se3 import rigid_from_quat_xyzw
+from glc_slam.slam.gaussians import Submap
+from glc_slam.slam.loop.adjustment import adjust_submap
+from glc_slam.slam.loop.descriptors import KeyframeDatabase, NetVLAD, PlaceRecognizer
+from glc_slam.slam.loop.feature_registration import FeatureRegistration
 
 
 def test_descriptor_prefers_the_neighbouring_frame_on_real_data():
@@ -101,9 +101,9 @@ def test_map_adjustment_moves_each_gaussian_by_its_keyframe_correction():
 
 
 def _short_run(frames=14, extra=(), seed=0):
+    from glc_slam.app.run import default_config_path
     from glc_slam.config import SystemConfig
-    from glc_slam.run import default_config_path
-    from glc_slam.system import System
+    from glc_slam.slam.system import System
 
     config = SystemConfig.from_yaml(
         default_config_path(),
@@ -147,7 +147,7 @@ def test_official_netvlad_checkpoint_loader(tmp_path):
     """A checkpoint in the public PyTorch port's layout, written here with random weights
     (the real one cannot be downloaded): every tensor lands where it belongs and the model
     produces unit descriptors."""
-    from glc_slam.loop.netvlad_vgg16 import OfficialNetVLAD, OfficialRecognizer, vgg16_encoder
+    from glc_slam.slam.loop.netvlad_vgg16 import OfficialNetVLAD, OfficialRecognizer, vgg16_encoder
 
     gen = torch.Generator().manual_seed(0)
     encoder = vgg16_encoder()
@@ -181,7 +181,7 @@ class _Payload:
 
 
 def test_netvlad_checkpoint_never_runs_code(tmp_path):
-    from glc_slam.loop.netvlad_vgg16 import OfficialNetVLAD
+    from glc_slam.slam.loop.netvlad_vgg16 import OfficialNetVLAD
 
     marker = tmp_path / "ran.txt"
     path = tmp_path / "evil.pth.tar"
@@ -197,7 +197,7 @@ def test_netvlad_checkpoint_never_runs_code(tmp_path):
 
 def test_netvlad_checkpoint_with_numpy_scalars_loads(tmp_path):
     """The public port stores its best score as a numpy scalar next to the state_dict."""
-    from glc_slam.loop.netvlad_vgg16 import OfficialNetVLAD, vgg16_encoder
+    from glc_slam.slam.loop.netvlad_vgg16 import OfficialNetVLAD, vgg16_encoder
 
     state = {f"encoder.{k}": v for k, v in vgg16_encoder().state_dict().items()}
     state["pool.conv.weight"] = torch.zeros(4, 512, 1, 1)
@@ -211,7 +211,7 @@ def test_netvlad_checkpoint_with_numpy_scalars_loads(tmp_path):
 def test_a_pair_without_enough_features_is_registered_densely_and_correctly(monkeypatch):
     """PnP made to fail (what low texture or small images do): the dense aligner registers two
     keyframes that do see the same place, and the loop edge agrees with the ground truth."""
-    import glc_slam.loop.closer as closer_module
+    import glc_slam.slam.loop.closer as closer_module
 
     system = _short_run()
     closer = system.loop_closer
@@ -247,7 +247,7 @@ def test_a_correction_beyond_plausible_drift_is_refused():
 
 
 def test_an_inconsistent_loop_edge_is_switched_off_and_the_graph_re_solved():
-    from glc_slam.loop.closer import Loop
+    from glc_slam.slam.loop.closer import Loop
 
     system = _short_run()
     closer = system.loop_closer
@@ -274,7 +274,7 @@ def test_the_final_search_queries_the_last_submap_against_the_older_ones(monkeyp
     """Which keyframes the search at the end queries, and against which: every keyframe of the
     last submap but its first (searched when the submap began), the recent submaps excluded.
     Place recognition is replaced by a stub that always offers the oldest keyframe."""
-    from glc_slam.loop.closer import Loop
+    from glc_slam.slam.loop.closer import Loop
 
     system = _short_run(extra=["submaps.translation_threshold=0.1"])
     closer = system.loop_closer
@@ -355,8 +355,8 @@ def test_a_room_shaped_like_the_mapped_one_but_looking_different_is_refused():
 @pytest.mark.parametrize("mode", ["isotropic", "hessian"])
 def test_sequential_edges_take_their_weights_from_the_configured_source(mode):
     """isotropic: the odometry sigmas in every direction; hessian: the keyframe's tracking
-    Hessian moved into the edge's frame at the same level (glc_slam.loop.edge_information)."""
-    from glc_slam.loop.edge_information import edge_information, isotropic_information
+    Hessian moved into the edge's frame at the same level (glc_slam.slam.loop.edge_information)."""
+    from glc_slam.slam.loop.edge_information import edge_information, isotropic_information
 
     system = _short_run(frames=8, extra=[f"loop.edge_information={mode}"])
     cfg = system.config.loop

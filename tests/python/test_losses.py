@@ -1,4 +1,4 @@
-"""The fused tracking loss (glc_slam.losses, csrc/loss/) against its plain-torch formulation
+"""The fused tracking loss (glc_slam.ops.losses, csrc/loss/) against its plain-torch formulation
 (reference_losses.py): value, median and gradients, on the CPU backend; the CUDA backend is
 compared with the CPU one in test_cuda_parity.py."""
 
@@ -6,8 +6,8 @@ import pytest
 import torch
 
 from glc_slam.config import TrackingConfig
-from glc_slam.losses import tracking_loss
-from glc_slam.render import rasterize
+from glc_slam.ops.losses import tracking_loss
+from glc_slam.ops.render import rasterize
 from glc_slam.scenes import room_camera, room_scene
 
 from reference_losses import tracking_loss_reference

@@ -1,11 +1,11 @@
-"""The closed-form twist gradient and the NumPy Adam of glc_slam.pose_optim against autograd
+"""The closed-form twist gradient and the NumPy Adam of glc_slam.ops.pose_optim against autograd
 through the torch exponential map (reference_se3.py) and torch.optim.Adam."""
 
 import numpy as np
 import pytest
 import torch
 
-from glc_slam import pose_optim, se3
+from glc_slam.ops import pose_optim, se3
 
 from reference_se3 import se3_exp as se3_exp_torch
 

@@ -8,8 +8,8 @@ import numpy as np
 import pytest
 
 from conftest import SHARED_DATA
-from glc_slam.posegraph import PoseGraph
-from glc_slam.se3 import quat_xyzw_from_rotation, rigid_from_quat_xyzw, rotation_from_quat_xyzw
+from glc_slam.ops.posegraph import PoseGraph
+from glc_slam.ops.se3 import quat_xyzw_from_rotation, rigid_from_quat_xyzw, rotation_from_quat_xyzw
 
 GRAPHS = SHARED_DATA / "posegraph"
 REFERENCE = json.loads(

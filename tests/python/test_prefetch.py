@@ -8,8 +8,8 @@ import time
 import numpy as np
 import pytest
 
+from glc_slam.app.run import run
 from glc_slam.datasets.prefetch import read_ahead
-from glc_slam.run import run
 from test_robustness import _config
 
 

@@ -5,7 +5,7 @@ import pytest
 import torch
 
 from conftest import DEVICES, on_device
-from glc_slam.render import rasterize
+from glc_slam.ops.render import rasterize
 
 from reference_renderer import render_reference
 from scenes_for_tests import random_scene

@@ -3,7 +3,7 @@
 import pytest
 import torch
 
-from glc_slam.render import depth_uncertainty, gaussian_stats, rasterize
+from glc_slam.ops.render import depth_uncertainty, gaussian_stats, rasterize
 
 from scenes_for_tests import random_scene
 
@@ -74,7 +74,7 @@ def test_camera_problems_are_named(scene):
 def test_cuda_backend_needs_a_cuda_build_and_cuda_tensors(scene):
     import glc_slam
 
-    if "cuda" in glc_slam.render.available_backends():
+    if "cuda" in glc_slam.ops.render.available_backends():
         with pytest.raises(ValueError, match="backend='cuda' needs CUDA tensors"):
             rasterize(**scene, backend="cuda")
     else:

@@ -10,11 +10,12 @@ import pytest
 import torch
 
 from conftest import FAST
-from glc_slam import datasets, pose_optim
+from glc_slam import datasets
+from glc_slam.app.run import default_config_path, run
 from glc_slam.config import SystemConfig
 from glc_slam.evaluation import ate_rmse
-from glc_slam.run import default_config_path, run
-from glc_slam.system import System
+from glc_slam.ops import pose_optim
+from glc_slam.slam.system import System
 
 
 def _config(*extra):

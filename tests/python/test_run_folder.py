@@ -1,4 +1,4 @@
-"""The run folder of `glc-slam run` (layout in glc_slam.run_folder), `glc-slam eval`,
+"""The run folder of `glc-slam run` (layout in glc_slam.app.run_folder), `glc-slam eval`,
 `glc-slam export` and the rerun viewer, on a short synthetic run."""
 
 import json
@@ -7,12 +7,12 @@ import shutil
 import numpy as np
 import pytest
 
-from glc_slam import cli
-from glc_slam import run_folder as rf
+from glc_slam.app import cli
+from glc_slam.app import run_folder as rf
+from glc_slam.app.run import default_config_path, run
 from glc_slam.config import SystemConfig
 from glc_slam.io.ply import read_gaussians_ply
 from glc_slam.io.tum import read_tum
-from glc_slam.run import default_config_path, run
 
 SHORT = [
     "data.max_frames=8",
@@ -120,7 +120,7 @@ def test_export_merges_the_submaps(run_dir, tmp_path):
 
 def test_rerun_viewer_writes_a_recording(tmp_path):
     pytest.importorskip("rerun", reason="the viz extra (rerun-sdk) is not installed")
-    from glc_slam.viz import RerunViewer
+    from glc_slam.app.viz import RerunViewer
 
     rrd = tmp_path / "run.rrd"
     config = SystemConfig.from_yaml(

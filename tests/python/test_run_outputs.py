@@ -9,10 +9,11 @@ import numpy as np
 import pytest
 
 from conftest import FAST as ROBUSTNESS_FAST
-from glc_slam import datasets, run_folder
+from glc_slam import datasets
+from glc_slam.app import run_folder
+from glc_slam.app.run import default_config_path, evaluate_run, run
 from glc_slam.config import SystemConfig
 from glc_slam.datasets.synthetic import Synthetic
-from glc_slam.run import default_config_path, evaluate_run, run
 
 FAST = [*ROBUSTNESS_FAST, "outputs.renders=0"]
 

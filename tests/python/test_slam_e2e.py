@@ -4,10 +4,10 @@ import pytest
 
 from conftest import SEVEN
 from glc_slam import datasets
+from glc_slam.app.run import default_config_path, run
 from glc_slam.config import SystemConfig
 from glc_slam.evaluation import ate_rmse
-from glc_slam.run import default_config_path, run
-from glc_slam.system import System
+from glc_slam.slam.system import System
 
 
 def _run(config, sequence):

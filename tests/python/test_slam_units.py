@@ -5,10 +5,10 @@ import pytest
 import torch
 
 from glc_slam.config import SystemConfig
-from glc_slam.gaussians import WIDTHS, Submap
-from glc_slam.keyframes import overlap_ratio
-from glc_slam.mapping import seed_gaussians
-from glc_slam.uncertainty import KeyframeSelector, informative_scores
+from glc_slam.slam.gaussians import WIDTHS, Submap
+from glc_slam.slam.keyframes import overlap_ratio
+from glc_slam.slam.mapping import seed_gaussians
+from glc_slam.slam.uncertainty import KeyframeSelector, informative_scores
 
 from reference_se3 import se3_exp
 
@@ -83,7 +83,7 @@ def test_se3_exp_matches_rodrigues_and_is_differentiable_at_zero():
 
 def test_non_keyframe_poses_follow_their_keyframe():
     from glc_slam import datasets
-    from glc_slam.system import System
+    from glc_slam.slam.system import System
 
     config = SystemConfig().with_overrides(
         [
@@ -130,7 +130,7 @@ def test_config_validation_names_the_key(tmp_path):
 
 
 def test_a_spilled_submap_reads_back_exactly_on_first_access(tmp_path):
-    from glc_slam.gaussians import Keyframe
+    from glc_slam.slam.gaussians import Keyframe
 
     submap = Submap(3, 0, torch.device("cpu"))
     gen = torch.Generator().manual_seed(0)

@@ -1,10 +1,10 @@
-"""glc_slam.ssim against torchmetrics' SSIM (the definition it follows): value and gradient."""
+"""glc_slam.ops.ssim against torchmetrics' SSIM (the definition it follows): value and gradient."""
 
 import pytest
 import torch
 from torchmetrics.functional.image import structural_similarity_index_measure
 
-from glc_slam.ssim import ssim
+from glc_slam.ops.ssim import ssim
 
 
 def _pair(height, width, seed):

@@ -4,7 +4,7 @@ import numpy as np
 import pytest
 
 from glc_slam import datasets
-from glc_slam.cli import main
+from glc_slam.app.cli import main
 from glc_slam.io.mesh import read_mesh_ply, sample_surface
 
 

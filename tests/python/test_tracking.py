@@ -1,4 +1,4 @@
-"""Tracking on top of the aligner (glc_slam.tracking): the Gauss-Newton tracker and the
+"""Tracking on top of the aligner (glc_slam.slam.tracking): the Gauss-Newton tracker and the
 paper's render tracker through System, the quality signal and the fallback on a frame that
 cannot be tracked, and its record in metrics.json."""
 
@@ -9,10 +9,10 @@ import json
 import numpy as np
 
 from glc_slam import datasets
+from glc_slam.app.run import default_config_path, run
 from glc_slam.config import SystemConfig
 from glc_slam.frame import Frame
-from glc_slam.run import default_config_path, run
-from glc_slam.system import System
+from glc_slam.slam.system import System
 
 
 def _config(*overrides):
@@ -99,7 +99,7 @@ def test_tracking_issues_are_in_metrics_json(tmp_path, monkeypatch):
 
 
 def test_small_images_get_fewer_pyramid_levels():
-    from glc_slam.tracking import align_settings
+    from glc_slam.slam.tracking import align_settings
 
     cfg = _config().tracking
     assert len(align_settings(cfg, (480, 640)).iterations) == cfg.align_levels == 3
@@ -111,7 +111,7 @@ def test_small_images_get_fewer_pyramid_levels():
 def test_the_render_tracker_reports_a_pose_where_the_map_renders_nothing_as_lost():
     """The camera placed far outside the room looking away: no Gaussian is in view, the
     render loss is exactly 0, and that is reported as lost, not as a perfect fit."""
-    from glc_slam.tracking import Tracker
+    from glc_slam.slam.tracking import Tracker
 
     sequence = datasets.Synthetic(width=64, height=48, num_frames=100, max_frames=2)
     system = System(_config("tracking.method=render", "tracking.iterations=3"))

@@ -13,7 +13,7 @@ from PIL import Image, UnidentifiedImageError
 
 from glc_slam.camera import Intrinsics
 from glc_slam.frame import Frame
-from glc_slam.se3 import rigidity_problem
+from glc_slam.ops.se3 import rigidity_problem
 
 
 class DatasetError(ValueError):

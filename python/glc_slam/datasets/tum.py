@@ -21,7 +21,7 @@ from glc_slam.datasets.base import (
     read_depth_png,
 )
 from glc_slam.frame import Frame
-from glc_slam.se3 import rigid_from_quat_xyzw
+from glc_slam.ops.se3 import rigid_from_quat_xyzw
 
 # fx, fy, cx, cy and OpenCV distortion (k1, k2, p1, p2, k3) of the three TUM cameras.
 CAMERAS = {

@@ -9,7 +9,7 @@ import math
 
 import numpy as np
 
-from glc_slam.se3 import rigidity_problem
+from glc_slam.ops.se3 import rigidity_problem
 
 log = logging.getLogger("glc_slam")
 

@@ -8,7 +8,7 @@ from pathlib import Path
 
 import numpy as np
 
-from glc_slam.se3 import quat_xyzw_from_rotation, rigid_from_quat_xyzw
+from glc_slam.ops.se3 import quat_xyzw_from_rotation, rigid_from_quat_xyzw
 
 
 def write_tum(path, timestamps: np.ndarray, world_from_cam: np.ndarray) -> None:

@@ -24,13 +24,13 @@ import torch
 
 from glc_slam.config import SystemConfig
 from glc_slam.frame import Frame
-from glc_slam.gaussians import Keyframe, Submap
-from glc_slam.keyframes import observed_gaussians, overlap_ratio
-from glc_slam.mapping import SubmapOptimiser, seed_gaussians
-from glc_slam.render import rasterize
-from glc_slam.se3 import orthonormalised, relative_motion
-from glc_slam.slam_map import Correction, SlamMap
-from glc_slam.tracking import Tracker
+from glc_slam.ops.render import rasterize
+from glc_slam.ops.se3 import orthonormalised, relative_motion
+from glc_slam.slam.gaussians import Keyframe, Submap
+from glc_slam.slam.keyframes import observed_gaussians, overlap_ratio
+from glc_slam.slam.mapping import SubmapOptimiser, seed_gaussians
+from glc_slam.slam.slam_map import Correction, SlamMap
+from glc_slam.slam.tracking import Tracker
 
 log = logging.getLogger("glc_slam")
 
@@ -58,7 +58,7 @@ class SlamOutput:
     timestamps: np.ndarray  # (N,)
     keyframe_frames: list  # frame index of every keyframe
     submaps: list  # Submap (on the CPU)
-    loops: list = field(default_factory=list)  # loop candidates (glc_slam.loop.closer.Loop)
+    loops: list = field(default_factory=list)  # loop candidates (glc_slam.slam.loop.closer.Loop)
     keyframes: list = field(default_factory=list)  # Keyframe (id, frame_index, pose, images)
     keyframe_submap: dict = field(default_factory=dict)  # keyframe id -> submap id
 
@@ -130,7 +130,7 @@ def _warn_if_depth_looks_misscaled(frame: Frame) -> None:
 
 def _resolve_device(name: str) -> torch.device:
     if name == "auto":
-        from glc_slam.render import cuda_usable
+        from glc_slam.ops.render import cuda_usable
 
         name = "cuda" if cuda_usable() else "cpu"
     if name == "cuda" and not torch.cuda.is_available():
@@ -173,7 +173,7 @@ class System:
         self.loop_closer = None
         self._final_search_done = False  # finish() searches for loops once
         if config.loop.enabled:
-            from glc_slam.loop.closer import LoopCloser
+            from glc_slam.slam.loop.closer import LoopCloser
 
             self.loop_closer = LoopCloser(
                 config.loop, config.tracking, config.keyframes.observed_weight, self.device

@@ -6,7 +6,7 @@ Both start from the constant-velocity prediction, cam_from_world_i = (cam_from_w
 world_from_cam_{i-2}) cam_from_world_{i-1} (Eq. 6 on SE(3)).
 
 gauss_newton: the active submap is rendered once at the prediction (colour, depth, alpha) and
-the live frame is aligned to that view coarse to fine (glc_slam.align: point-to-plane ICP +
+the live frame is aligned to that view coarse to fine (glc_slam.ops.align: point-to-plane ICP +
 photometric term, Huber IRLS, pyramid). Pixels where the map has no data (rendered alpha
 below map_min_alpha) are matched against the previous frame instead. With `rerender` the map
 is rendered again at the result and the finer levels are aligned once more (the map seen from
@@ -27,7 +27,7 @@ optimised with Adam (separate steps for rotation and translation) on
     L = sum M_inlier M_alpha (lambda_c |C_hat - C|_1 + (1 - lambda_c) |D_hat - D|_1) / (H W)
 
 against the active submap, where D_hat = depth / alpha, M_alpha = [alpha > alpha_threshold]
-and M_inlier = [|D_hat - D| < inlier_factor x median]: glc_slam.losses.tracking_loss, one
+and M_inlier = [|D_hat - D| < inlier_factor x median]: glc_slam.ops.losses.tracking_loss, one
 fused core call (csrc/loss/). The lowest-loss pose of the run is returned. Its failure
 fallback: when the loss at the initial pose exceeds failure_ratio x the running median of
 past initial losses, tracking also starts from the previous pose (zero velocity), both runs
@@ -43,12 +43,12 @@ from dataclasses import dataclass, field
 import numpy as np
 import torch
 
-from glc_slam.align import Alignment, AlignSettings, View, align
 from glc_slam.config import TrackingConfig
-from glc_slam.losses import tracking_loss
-from glc_slam.pose_optim import Adam, twist_gradient
-from glc_slam.render import rasterize
-from glc_slam.se3 import orthonormalised, relative_motion, se3_exp
+from glc_slam.ops.align import Alignment, AlignSettings, View, align
+from glc_slam.ops.losses import tracking_loss
+from glc_slam.ops.pose_optim import Adam, twist_gradient
+from glc_slam.ops.render import rasterize
+from glc_slam.ops.se3 import orthonormalised, relative_motion, se3_exp
 
 
 @dataclass
@@ -152,7 +152,7 @@ class Tracker:
     # --- the paper's render-loss tracker --------------------------------------------------
     def _optimise(self, submap, rgb, depth, K, init: np.ndarray, iterations: int):
         """init (4, 4) float64 cam_from_world. The twist, its exponential map, the gradient
-        w.r.t. the twist and Adam are float64 NumPy on the host (glc_slam.pose_optim, closed
+        w.r.t. the twist and Adam are float64 NumPy on the host (glc_slam.ops.pose_optim, closed
         forms checked against autograd): on a GPU they were ~50 small torch operations per
         iteration, more host time than the rasterizer's GPU time (BENCHMARKS.md). Only the
         4x4 pose crosses to the device and its 4x4 gradient back."""

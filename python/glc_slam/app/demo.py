@@ -12,7 +12,7 @@ import torch
 from PIL import Image
 
 from glc_slam import build_info
-from glc_slam.render import rasterize
+from glc_slam.ops.render import rasterize
 from glc_slam.scenes import room_camera, room_scene
 
 

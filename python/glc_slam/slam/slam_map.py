@@ -6,10 +6,10 @@ Its mutators are the only ways the map's structure and poses change:
 - add_keyframe: a keyframe into the active submap;
 - apply_correction: a loop closure's world_after_from_world_before per keyframe — each
   keyframe takes its corrected pose and every Gaussian follows the keyframe that created it
-  (the paper's Eq. 15, glc_slam.loop.adjustment); COLMAP's Reconstruction.Transform, per
+  (the paper's Eq. 15, glc_slam.slam.loop.adjustment); COLMAP's Reconstruction.Transform, per
   keyframe.
 A submap's Gaussians are appended and pruned by Submap.append / Submap.keep (seeding and the
-mapping's pruning) and their parameters optimised in place by the mapping (glc_slam.mapping);
+mapping's pruning) and their parameters optimised in place by the mapping (glc_slam.slam.mapping);
 everything else (tracking, the loop closer, the outputs) reads.
 """
 
@@ -19,8 +19,8 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from glc_slam.gaussians import Keyframe, Submap
-from glc_slam.loop.adjustment import adjust_submap
+from glc_slam.slam.gaussians import Keyframe, Submap
+from glc_slam.slam.loop.adjustment import adjust_submap
 
 
 @dataclass

@@ -5,7 +5,7 @@ from __future__ import annotations
 import numpy as np
 import torch
 
-from glc_slam.render import gaussian_stats
+from glc_slam.ops.render import gaussian_stats
 
 
 def observed_gaussians(submap, world_from_cam, K, shape, weight: float) -> torch.Tensor:

@@ -11,7 +11,7 @@ from pathlib import Path
 import numpy as np
 
 from glc_slam._ext import _core
-from glc_slam.se3 import check_rigid, quat_xyzw_from_rotation, rigid_from_quat_xyzw
+from glc_slam.ops.se3 import check_rigid, quat_xyzw_from_rotation, rigid_from_quat_xyzw
 
 RobustLoss = _core.RobustLoss
 log = logging.getLogger("glc_slam")

@@ -112,7 +112,7 @@ class OfficialRecognizer:
 
     @torch.no_grad()
     def describe(self, rgb) -> torch.Tensor:
-        from glc_slam.loop.descriptors import imagenet_input
+        from glc_slam.slam.loop.descriptors import imagenet_input
 
         image = imagenet_input(rgb, self.device, self.input_width, multiple=16)
         return self.model(image)[0]

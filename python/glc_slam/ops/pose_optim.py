@@ -1,5 +1,5 @@
 """Pose optimisation on six numbers without autograd: the gradient of a loss w.r.t. the twist
-and Adam, in float64 NumPy (the exponential map and its left Jacobian: glc_slam.se3).
+and Adam, in float64 NumPy (the exponential map and its left Jacobian: glc_slam.ops.se3).
 
 Tracking optimises a twist xi = (rho, phi) (translation first, metres; rotation, radians)
 with cam_from_world(xi) = exp(xi^) T0. The rasterizer returns G = dL/dT for the 4x4 pose T.
@@ -28,7 +28,7 @@ from __future__ import annotations
 
 import numpy as np
 
-from glc_slam.se3 import se3_left_jacobian
+from glc_slam.ops.se3 import se3_left_jacobian
 
 
 def twist_gradient(

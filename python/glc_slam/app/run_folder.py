@@ -227,7 +227,7 @@ def export_point_cloud(run_dir, out_path=None) -> tuple[Path, int]:
 @torch.no_grad()
 def render_view(gaussians: dict, view: KeyframeView):
     """-> rendered colour (H, W, 3), depth (H, W) (0 where alpha < 0.5), alpha (H, W)."""
-    from glc_slam.render import rasterize
+    from glc_slam.ops.render import rasterize
 
     height, width = view.depth.shape
     cam_from_world = torch.as_tensor(np.linalg.inv(view.world_from_cam), dtype=torch.float32)

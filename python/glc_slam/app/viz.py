@@ -53,7 +53,7 @@ class RerunViewer:
             self._log_keyframe(system, world_from_cam, frame)
 
     def _log_keyframe(self, system, world_from_cam, frame) -> None:
-        from glc_slam.render import rasterize
+        from glc_slam.ops.render import rasterize
 
         rr, submap = self.rr, system.active_submap
         if submap is None or submap.count == 0:

@@ -6,7 +6,7 @@ projective point-to-plane ICP on depth (divided by the Kinect depth noise sigma(
 photometric term on intensity with image gradients, Huber IRLS weights on both. The pose
 update is a twist (translation, rotation) on the left of cam_from_world, so the returned
 information matrix (the Gauss-Newton Hessian at the result) is in the coordinates of
-glc_slam.pose_optim and of the pose graph.
+glc_slam.ops.pose_optim and of the pose graph.
 
 A reference's pixels with alpha below `min_alpha` count as "not covered" (the map has nothing
 there yet); a live pixel that lands there is matched against the next reference instead (the
@@ -27,7 +27,7 @@ import numpy as np
 import torch
 
 from glc_slam._ext import _core
-from glc_slam._tensor_ptr import current_stream, ptr
+from glc_slam.ops._tensor_ptr import current_stream, ptr
 
 
 @dataclass
@@ -51,7 +51,7 @@ class View:
 
 @dataclass
 class AlignSettings:
-    """Plain settings (glc_slam.tracking fills them from TrackingConfig)."""
+    """Plain settings (glc_slam.slam.tracking fills them from TrackingConfig)."""
 
     iterations: tuple = (6, 8, 10)  # Gauss-Newton steps per level, finest first
     photometric_weight: float = 0.3

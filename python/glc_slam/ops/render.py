@@ -12,8 +12,8 @@ from dataclasses import dataclass
 import torch
 
 from glc_slam._ext import _core
-from glc_slam._tensor_ptr import ptr
-from glc_slam.render_checks import (
+from glc_slam.ops._tensor_ptr import ptr
+from glc_slam.ops.render_checks import (
     check_background,
     check_camera,
     check_gaussians,
@@ -170,7 +170,7 @@ def rasterize(
     args = [t.contiguous() for t in tensors.values()]
     args += [cam_from_world.contiguous(), background.contiguous()]
     if backend == "cuda":
-        from glc_slam.render_cuda import RasterizeCuda
+        from glc_slam.ops.render_cuda import RasterizeCuda
 
         function = RasterizeCuda
     else:
@@ -211,7 +211,7 @@ def gaussian_stats(
     ]
     cam_from_world = cam_from_world.contiguous()
     if backend == "cuda":
-        from glc_slam import render_cuda
+        from glc_slam.ops import render_cuda
 
         return GaussianStats(
             *render_cuda.gaussian_stats(

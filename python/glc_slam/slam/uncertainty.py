@@ -1,6 +1,6 @@
 """Uncertainty-minimised keyframe selection (the paper's Eq. 4, 5 and 9).
 
-- U (Eq. 4) is glc_slam.render.depth_uncertainty of a render.
+- U (Eq. 4) is glc_slam.ops.render.depth_uncertainty of a render.
 - nu_g (Eq. 5): over a window of keyframes, the weighted squared depth error on the pixels
   Gaussian g dominates, divided by their number: sum_k depth_error_sum_k / sum_k
   dominated_valid_k (from the statistics pass); 0 for a Gaussian that dominates no pixel.
@@ -15,7 +15,7 @@ from __future__ import annotations
 
 import torch
 
-from glc_slam.render import gaussian_stats
+from glc_slam.ops.render import gaussian_stats
 
 
 def window_statistics(submap, keyframes, observed_weight: float):

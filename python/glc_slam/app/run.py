@@ -1,5 +1,5 @@
 """`glc-slam run` and `glc-slam eval`: a whole sequence through System, with progress,
-checkpoints, and the run folder described in glc_slam.run_folder.
+checkpoints, and the run folder described in glc_slam.app.run_folder.
 
 A frame that cannot be read (a corrupt or missing image) is skipped and logged with its
 index, as are the frames System.process refuses (duplicate or decreasing timestamps); the
@@ -25,7 +25,7 @@ from pathlib import Path
 import numpy as np
 import torch
 
-from glc_slam import run_folder as rf
+from glc_slam.app import run_folder as rf
 from glc_slam.config import SystemConfig
 from glc_slam.datasets.prefetch import read_ahead
 from glc_slam.evaluation.guarded import (
@@ -39,13 +39,13 @@ from glc_slam.evaluation.guarded import (
 log = logging.getLogger("glc_slam")
 SPILL_DIR = rf.SPILL
 
-CONFIG_DIR = Path(__file__).parent / "configs"
+CONFIG_DIR = Path(__file__).parents[1] / "configs"  # installed inside the package
 
 
 def default_config_path() -> Path:
     for candidate in (
         CONFIG_DIR / "synthetic.yaml",
-        Path(__file__).parents[2] / "configs" / "synthetic.yaml",
+        Path(__file__).parents[3] / "configs" / "synthetic.yaml",  # a source checkout
     ):
         if candidate.is_file():
             return candidate
@@ -99,7 +99,7 @@ class _Progress:
 
 
 # Bumped whenever what a checkpoint holds changes shape; another format is refused on resume.
-CHECKPOINT_FORMAT = 3
+CHECKPOINT_FORMAT = 4
 
 
 def save_checkpoint(out_dir: Path, system, progress: _Progress) -> Path:
@@ -184,16 +184,16 @@ def _checkpoint_classes() -> list:
             "SystemConfig",
             "TrackingConfig",
         ],
-        "glc_slam.gaussians": ["Keyframe", "Submap"],
-        "glc_slam.loop.closer": ["LoopCloser", "_Pending", "Loop"],
-        "glc_slam.slam_map": ["SlamMap"],
-        "glc_slam.loop.descriptors": ["KeyframeDatabase", "NetVLAD", "PlaceRecognizer"],
-        "glc_slam.mapping": ["SubmapOptimiser"],
-        "glc_slam.posegraph": ["PoseGraph"],
-        "glc_slam.run": ["_Progress"],
-        "glc_slam.system": ["System", "_PoseRecord"],
-        "glc_slam.tracking": ["Tracker"],
-        "glc_slam.uncertainty": ["KeyframeSelector"],
+        "glc_slam.slam.gaussians": ["Keyframe", "Submap"],
+        "glc_slam.slam.loop.closer": ["LoopCloser", "_Pending", "Loop"],
+        "glc_slam.slam.slam_map": ["SlamMap"],
+        "glc_slam.slam.loop.descriptors": ["KeyframeDatabase", "NetVLAD", "PlaceRecognizer"],
+        "glc_slam.slam.mapping": ["SubmapOptimiser"],
+        "glc_slam.ops.posegraph": ["PoseGraph"],
+        "glc_slam.app.run": ["_Progress"],
+        "glc_slam.slam.system": ["System", "_PoseRecord"],
+        "glc_slam.slam.tracking": ["Tracker"],
+        "glc_slam.slam.uncertainty": ["KeyframeSelector"],
     }
     classes = [
         getattr(importlib.import_module(module), name)
@@ -248,10 +248,10 @@ def run(
 ) -> dict:
     """Runs the sequence of `config` and writes the run folder `out_dir`; returns the metrics.
     resume: continue from out_dir/checkpoint.pt (config must be the run's). viewer: an object
-    with log_frame(frame, result, system) (glc_slam.viz). stop_after: return after this many
+    with log_frame(frame, result, system) (glc_slam.app.viz). stop_after: return after this many
     frames without writing outputs (what a kill does; for tests). out_dir must be new or empty,
     or a run folder to resume or (overwrite) to replace (run_folder.prepare_run_folder)."""
-    from glc_slam.system import System
+    from glc_slam.slam.system import System
 
     out_dir = rf.prepare_run_folder(out_dir, config.data.path, resume, overwrite)
     if not resume and config.data.path and Path(config.data.path).exists():
@@ -442,8 +442,8 @@ def _evaluate(out_dir, config, trajectory, gt, views, gaussians, sequence) -> di
 
 
 def _plots_and_report(out_dir, metrics, trajectory, gt, keyframe_frames, rows) -> None:
+    from glc_slam.app.report import plot_error, plot_timing, write_report
     from glc_slam.evaluation import ate_statistics, plot_trajectory
-    from glc_slam.report import plot_error, plot_timing, write_report
 
     plots = out_dir / rf.PLOTS
     plots.mkdir(exist_ok=True)

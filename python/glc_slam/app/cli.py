@@ -10,7 +10,7 @@ from pathlib import Path
 
 
 def _demo(args: argparse.Namespace) -> int:
-    from glc_slam.demo import run_demo
+    from glc_slam.app.demo import run_demo
 
     report = run_demo(Path(args.out), args.width, args.height, args.gaussians, args.repeats)
     print(
@@ -38,8 +38,8 @@ def _synth(args: argparse.Namespace) -> int:
 
 
 def _run(args: argparse.Namespace) -> int:
+    from glc_slam.app.run import default_config_path, run
     from glc_slam.config import SystemConfig
-    from glc_slam.run import default_config_path, run
 
     overrides = list(args.overrides)
     if args.config and "=" in args.config and not args.config.endswith((".yaml", ".yml")):
@@ -66,12 +66,12 @@ def _run(args: argparse.Namespace) -> int:
     elif args.out:
         out = Path(args.out)
     else:  # the default place never replaces an earlier run: out, out-2, out-3, ...
-        from glc_slam.run_folder import next_free_folder
+        from glc_slam.app.run_folder import next_free_folder
 
         out = next_free_folder(config.output)
     viewer = None
     if args.viz == "rerun":
-        from glc_slam.viz import RerunViewer
+        from glc_slam.app.viz import RerunViewer
 
         viewer = RerunViewer(out / "run.rrd", spawn=args.viz_spawn)
     from tqdm.contrib.logging import logging_redirect_tqdm
@@ -92,7 +92,7 @@ def _run(args: argparse.Namespace) -> int:
 
 
 def _eval(args: argparse.Namespace) -> int:
-    from glc_slam.run import evaluate_run
+    from glc_slam.app.run import evaluate_run
 
     metrics = evaluate_run(args.run_dir, render=not args.no_render)
     shown = {k: metrics.get(k) for k in ("frames", "ate_rmse_m", "psnr_db", "depth_l1_m")}
@@ -121,7 +121,7 @@ def _eval(args: argparse.Namespace) -> int:
 
 
 def _export(args: argparse.Namespace) -> int:
-    from glc_slam.run_folder import export_point_cloud
+    from glc_slam.app.run_folder import export_point_cloud
 
     path, count = export_point_cloud(args.run_dir, args.out)
     print(f"wrote {count} Gaussians to {path}")

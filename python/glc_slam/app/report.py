@@ -1,4 +1,4 @@
-"""Plots and the Markdown report of a run folder (see glc_slam.run_folder for the layout)."""
+"""Plots and the Markdown report of a run folder (see glc_slam.app.run_folder for the layout)."""
 
 from __future__ import annotations
 
@@ -6,7 +6,7 @@ from pathlib import Path
 
 import numpy as np
 
-from glc_slam import run_folder as rf
+from glc_slam.app import run_folder as rf
 
 
 def _pyplot():

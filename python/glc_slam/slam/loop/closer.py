@@ -17,7 +17,7 @@ Detection:
   first among all keyframes, but no global keyframe scored above false ones), so the search
   covers every keyframe of the older submaps; the global database keeps the global ones.
 Registration: ORB matches (OpenCV) lifted to 3D with the candidate's depth give an absolute
-pose by LO-RANSAC + refinement (pycolmap, glc_slam.loop.feature_registration); it is refined
+pose by LO-RANSAC + refinement (pycolmap, glc_slam.slam.loop.feature_registration); it is refined
 by tracking the keyframe against the candidate's submap (the tracker: Gauss-Newton RGB-D
 alignment by default). With too few PnP inliers (low texture, small images) the tracker
 alone registers, started from the keyframe's own estimate and from the candidate's pose; an
@@ -30,7 +30,7 @@ after registration must exceed min_overlap. Accepted loops become robust edges (
 with the information of loop_sigma_* scaled by the number of PnP inliers (a dense-only
 registration counts as min_inliers), sequential edges that of odometry_sigma_*; with
 edge_information: hessian each is shaped by its Gauss-Newton Hessian (the dense
-registration's, the keyframe's tracking) at that level (glc_slam.loop.edge_information). The
+registration's, the keyframe's tracking) at that level (glc_slam.slam.loop.edge_information). The
 graph is optimised (Ceres LM), every keyframe takes its optimised pose, and every submap's
 Gaussians follow their keyframes (Eq. 15); non-keyframe poses follow through their reference
 keyframes.
@@ -44,15 +44,15 @@ from dataclasses import dataclass, field
 import numpy as np
 import torch
 
-from glc_slam.align import View, pyramid
-from glc_slam.keyframes import observed_gaussians, overlap_ratio
-from glc_slam.loop.descriptors import KeyframeDatabase, PlaceRecognizer
-from glc_slam.loop.edge_information import edge_information
-from glc_slam.loop.feature_registration import register_features
-from glc_slam.posegraph import PoseGraph
-from glc_slam.se3 import relative_motion
-from glc_slam.slam_map import Correction
-from glc_slam.tracking import Tracker
+from glc_slam.ops.align import View, pyramid
+from glc_slam.ops.posegraph import PoseGraph
+from glc_slam.ops.se3 import relative_motion
+from glc_slam.slam.keyframes import observed_gaussians, overlap_ratio
+from glc_slam.slam.loop.descriptors import KeyframeDatabase, PlaceRecognizer
+from glc_slam.slam.loop.edge_information import edge_information
+from glc_slam.slam.loop.feature_registration import register_features
+from glc_slam.slam.slam_map import Correction
+from glc_slam.slam.tracking import Tracker
 
 log = logging.getLogger("glc_slam")
 
@@ -123,7 +123,7 @@ class LoopCloser:
     def _load_recognizer(self):
         cfg = self.config
         if cfg.netvlad_checkpoint:
-            from glc_slam.loop.netvlad_vgg16 import OfficialRecognizer
+            from glc_slam.slam.loop.netvlad_vgg16 import OfficialRecognizer
 
             return OfficialRecognizer(cfg.netvlad_checkpoint, self.device)
         return PlaceRecognizer(cfg.clusters, self.device)

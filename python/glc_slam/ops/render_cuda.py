@@ -1,4 +1,4 @@
-"""The CUDA backend of glc_slam.render (arguments already checked by render.py).
+"""The CUDA backend of glc_slam.ops.render (arguments already checked by render.py).
 
 Buffers whose size the core only learns while it runs (tile lists, sort scratch) come from
 torch's caching allocator through `_DeviceBuffers`, so torch.cuda.max_memory_allocated
@@ -10,7 +10,7 @@ from __future__ import annotations
 import torch
 
 from glc_slam._ext import _core
-from glc_slam._tensor_ptr import current_stream, ptr
+from glc_slam.ops._tensor_ptr import current_stream, ptr
 
 
 class _DeviceBuffers:

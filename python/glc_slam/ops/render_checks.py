@@ -1,4 +1,4 @@
-"""Argument checks for glc_slam.render: every problem is reported with the argument's name
+"""Argument checks for glc_slam.ops.render: every problem is reported with the argument's name
 before any kernel runs."""
 
 from __future__ import annotations

@@ -7,7 +7,7 @@ X = z K^-1 [u, v, 1]); the query camera's pose with respect to those points come
 absolute-pose estimator through pycolmap: LO-RANSAC over P3P minimal samples (each better
 model locally optimised on its inliers), then a non-linear refinement of the reprojection
 error on the inliers (`estimate_and_refine_absolute_pose`). The result is
-query_cam_from_match_cam; the dense RGB-D aligner refines it after (glc_slam.loop.closer).
+query_cam_from_match_cam; the dense RGB-D aligner refines it after (glc_slam.slam.loop.closer).
 RANSAC's random seed is fixed, so a run is reproducible.
 """
 

@@ -1,6 +1,6 @@
 """A pose-graph edge's information matrix from the Gauss-Newton Hessian of a dense alignment.
 
-The aligner's Hessian H (glc_slam.align) is for a twist xi = (v, w) on the left of the
+The aligner's Hessian H (glc_slam.ops.align) is for a twist xi = (v, w) on the left of the
 aligned camera's cam_from_world: cam_from_world' = exp(xi) cam_from_world, so
 world_from_cam' = world_from_cam exp(-xi). An edge i -> j (i_from_j = (R, t), the aligned
 camera is j) then changes as i_from_j' = i_from_j exp(-xi) = (R (I - [w]x), t - R v) to first

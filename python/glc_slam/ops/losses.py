@@ -13,7 +13,7 @@ from __future__ import annotations
 import torch
 
 from glc_slam._ext import _core
-from glc_slam._tensor_ptr import current_stream, ptr
+from glc_slam.ops._tensor_ptr import current_stream, ptr
 
 
 class _TrackingLoss(torch.autograd.Function):

@@ -8,10 +8,10 @@ import torch
 from scipy.spatial import cKDTree
 
 from glc_slam.config import MappingConfig, SeedingConfig
-from glc_slam.render import depth_uncertainty, rasterize
-from glc_slam.se3 import quat_wxyz_from_rotations
-from glc_slam.ssim import ssim
-from glc_slam.uncertainty import KeyframeSelector, window_statistics
+from glc_slam.ops.render import depth_uncertainty, rasterize
+from glc_slam.ops.se3 import quat_wxyz_from_rotations
+from glc_slam.ops.ssim import ssim
+from glc_slam.slam.uncertainty import KeyframeSelector, window_statistics
 
 
 def densification_mask(out, depth: torch.Tensor, config: SeedingConfig) -> torch.Tensor:
@@ -97,7 +97,7 @@ def mapping_loss(out, rgb, depth, log_scales, config: MappingConfig) -> torch.Te
     """Eq. 13: lambda_color L_color + lambda_depth L_depth + lambda_reg L_reg with
     L_depth = mean over valid pixels of |D - D_hat| / max(U, floor), the weights normalised
     to mean 1 (so that the loss scale does not depend on how well the map already fits);
-    L_color = (1 - lambda) L1 + lambda (1 - SSIM) (glc_slam.ssim: torchmetrics' definition,
+    L_color = (1 - lambda) L1 + lambda (1 - SSIM) (glc_slam.ops.ssim: torchmetrics' definition,
     separable and with a cached window); L_reg = mean |s - mean_axes(s)|."""
     valid = depth > 0
     uncertainty = depth_uncertainty(out, depth).detach().clamp_min(config.uncertainty_floor)

@@ -10,7 +10,7 @@ from __future__ import annotations
 import numpy as np
 import torch
 
-from glc_slam.se3 import quat_wxyz_from_rotations
+from glc_slam.ops.se3 import quat_wxyz_from_rotations
 
 
 def _quat_multiply_wxyz(a: torch.Tensor, b: torch.Tensor) -> torch.Tensor:  # (..., 4)
