@@ -161,3 +161,28 @@ def test_overrides_read_exponent_numbers_as_numbers():
     assert config.mapping.lr_means == 1e-4
     assert config.tracking.converged_step == 5e-6
     assert SystemConfig().with_overrides(["data.path=1e-4x"]).data.path == "1e-4x"
+
+
+def test_a_submap_takes_new_parameters_only_of_its_own_shape():
+    submap = Submap(0, 0, torch.device("cpu"))
+    n = 5
+    submap.append(
+        {
+            "means": torch.zeros(n, 3),
+            "quats_wxyz": torch.tensor([[1.0, 0, 0, 0]]).repeat(n, 1),
+            "log_scales": torch.full((n, 3), -4.0),
+            "opacity_logits": torch.zeros(n, 1),
+            "colors": torch.full((n, 3), 0.5),
+        },
+        keyframe_id=0,
+    )
+    moved = torch.arange(3 * n, dtype=torch.float64).reshape(n, 3).requires_grad_()
+    submap.set_parameters({"means": moved})
+    assert submap.tensors["means"].dtype == torch.float32
+    assert not submap.tensors["means"].requires_grad
+    assert torch.equal(submap.tensors["means"], moved.detach().float())
+    assert torch.equal(submap.tensors["colors"], torch.full((n, 3), 0.5))  # untouched
+    with pytest.raises(ValueError, match=r"means must be \(5, 3\)"):
+        submap.set_parameters({"means": torch.zeros(4, 3)})
+    with pytest.raises(KeyError, match="unknown parameter"):
+        submap.set_parameters({"normals": torch.zeros(n, 3)})

@@ -137,6 +137,18 @@ class Submap:
         ids = torch.full((n,), keyframe_id, dtype=torch.int64, device=self.device)
         self.keyframe_ids = torch.cat([self.keyframe_ids, ids])
 
+    def set_parameters(self, params: dict) -> None:
+        """Replaces some or all of the Gaussians' parameters (name -> (N, width), N unchanged):
+        the mapping's optimised values, a loop correction's moved means and rotations."""
+        n = self.count
+        for k, value in params.items():
+            if k not in WIDTHS:
+                raise KeyError(f"set_parameters: unknown parameter {k!r} (one of {PARAMS})")
+            if tuple(value.shape) != (n, WIDTHS[k]):
+                raise ValueError(f"{k} must be ({n}, {WIDTHS[k]}), got {tuple(value.shape)}")
+        for k, value in params.items():
+            self.tensors[k] = value.detach().to(device=self.device, dtype=torch.float32)
+
     def keep(self, mask: torch.Tensor) -> None:
         for k in PARAMS:
             self.tensors[k] = self.tensors[k].detach()[mask]

@@ -185,8 +185,7 @@ class SubmapOptimiser:
                 if p.grad is not None:
                     p.grad.nan_to_num_(nan=0.0, posinf=0.0, neginf=0.0)
             optimiser.step()
-        for k, v in params.items():
-            submap.tensors[k] = v.detach()
+        submap.set_parameters(params)
         keep = torch.sigmoid(submap.tensors["opacity_logits"][:, 0]) >= cfg.pruning_opacity
         if not prune:
             keep[:] = True

@@ -49,5 +49,5 @@ def adjust_submap(submap, corrections: dict[int, np.ndarray]) -> int:
         )
         quats[mask] = _quat_multiply_wxyz(q_correction.expand(count, 4), quats[mask])
         moved += count
-    submap.tensors["means"], submap.tensors["quats_wxyz"] = means, quats
+    submap.set_parameters({"means": means, "quats_wxyz": quats})
     return moved
