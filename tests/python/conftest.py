@@ -18,6 +18,7 @@ SHARED_DATA = Path(
 
 # The real-data clips the tests use.
 SEVEN = SHARED_DATA / "7scenes_redkitchen_150-199"
+TEDDY = SHARED_DATA / "tum_fr3_teddy_0-199" / "rgbd_dataset_freiburg3_teddy"
 
 # A short CPU run of the default (synthetic) config: the overrides most end-to-end tests use.
 FAST = [

@@ -84,3 +84,36 @@ def test_loop_closure_on_the_synthetic_loop_closes_the_revisit_and_lowers_the_at
             assert all(lp["overlap"] >= config.loop.min_overlap for lp in accepted)
     print(f"ATE without loop closure {ates[False] * 100:.2f} cm, with {ates[True] * 100:.2f} cm")
     assert ates[True] < 0.75 * ates[False]
+
+
+def test_loop_closure_on_the_real_teddy_clip_closes_its_loop_and_does_not_hurt(tmp_path):
+    """TUM fr3/teddy, the first 140 frames at 160x120 (the camera comes back to where it was
+    ~60 frames before). With loop closure the loop 131 -> 72 is accepted and the ATE must not
+    rise above the run without (measured 1.12 against 1.35 cm; CPU runs are deterministic,
+    so there is no run-to-run noise to allow for)."""
+    from conftest import TEDDY
+
+    if not TEDDY.exists():
+        pytest.skip(f"{TEDDY} not present")
+    config_path = default_config_path().parent / "tum" / "fr1_desk.yaml"
+    common = [
+        f"data.path={TEDDY}",
+        "data.width=160",
+        "data.height=120",
+        "data.max_frames=140",
+        "mapping.iterations=10",
+        "mapping.first_iterations=40",
+        "outputs.renders=0",
+        "outputs.mesh_voxel_size=0",
+        "device=cpu",
+    ]
+    metrics = {}
+    for enabled in (True, False):
+        config = SystemConfig.from_yaml(config_path, [*common, f"loop.enabled={enabled}"])
+        metrics[enabled] = run(config, tmp_path / f"loop_{enabled}", progress=None)
+    print({k: m["ate_rmse_m"] for k, m in metrics.items()})
+    loops = metrics[True]["loops"]
+    accepted = [(lp["query_frame"], lp["match_frame"]) for lp in loops if lp["accepted"]]
+    assert accepted, "the revisit was not closed"
+    assert all(query - match > 30 for query, match in accepted)  # a real revisit, not a neighbour
+    assert metrics[True]["ate_rmse_m"] <= metrics[False]["ate_rmse_m"]
