@@ -174,6 +174,23 @@ def main() -> None:
     out = HERE / "smallGrid3D_indefinite_gtsam.json"
     out.write_text(json.dumps(reference))
     print(f"wrote {out}")
+    # The same two solvers on the unmodified graph: how far apart their error definitions
+    # alone put the optimum.
+    original = Path(args.data) / "smallGrid3D.g2o"
+    plain = PoseGraph.read_g2o(original)
+    plain.optimize(max_iterations=200, function_tolerance=1e-14)
+    dt, dr = max_difference(solve_gtsam(PoseGraph.read_g2o(original), None), plain.poses())
+    print(f"unmodified smallGrid3D: GTSAM vs glc_slam at most {100 * dt:.4f} cm / {dr:.4f} deg")
+    # What GTSAM's Gaussian.Information makes of an indefinite matrix.
+    import gtsam
+
+    M = np.diag([100.0, 100, 100, 50, 50, 50])
+    M[0, 1] = M[1, 0] = 150  # the first 2x2 block has eigenvalues 250 and -50
+    R = gtsam.noiseModel.Gaussian.Information(M).R()
+    print(
+        f"GTSAM Information(M) with M[:2, :2] = [[100, 150], [150, 100]]: R^T R[:2, :2] = "
+        f"{np.round((R.T @ R)[:2, :2], 3).tolist()}"
+    )
 
 
 if __name__ == "__main__":

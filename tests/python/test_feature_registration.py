@@ -34,8 +34,9 @@ def test_two_real_frames_apart_are_registered_close_to_the_ground_truth(
 ):
     """Measured: 0.9 cm / 0.35 deg (5 frames apart, 3.6 deg of motion) and 1.4 cm / 1.7 deg
     (10 frames, 7 deg). OpenCV's solvePnPRansac on the same correspondences lands within
-    0.1 deg of these: what remains is the data (7-Scenes' depth is not registered to its
-    colour camera; the KinectFusion ground truth), not the estimator."""
+    0.1 deg of these (bench/registration_bench.py prints both): what remains is the data
+    (7-Scenes' depth is not registered to its colour camera; the KinectFusion ground truth),
+    not the estimator."""
     query, match = clip[query_index], clip[match_index]
     found = register_features(_keyframe(query), _keyframe(match), min_inliers=15, seed=0)
     assert found.query_from_match is not None, found
