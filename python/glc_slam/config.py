@@ -192,6 +192,13 @@ class LoopConfig:
     min_photometric_ncc: float = _f(
         0.6, low=-1.0, high=1.0, doc="appearance check: intensity NCC at the registered pose"
     )
+    final_search_keyframes: int = _f(
+        5, low=0, doc="when the sequence ends, the newest keyframes searched for loops, 0 = none"
+    )
+    final_max_loops: int = _f(3, low=1, doc="loops the search at the end may accept")
+    candidates_registered: int = _f(
+        2, low=1, doc="place-recognition candidates registered, best first, until one is accepted"
+    )
     candidates_recorded: int = _f(3, low=1, doc="place-recognition candidates kept on record")
     max_loop_chi2: float = _f(22.5, low=0.0, doc="loop edge consistency test after optimising")
     # A loop whose correction of the query keyframe exceeds what odometry can have drifted

@@ -270,38 +270,91 @@ def test_an_inconsistent_loop_edge_is_switched_off_and_the_graph_re_solved():
     assert shift < 0.01  # without the bad edge the odometry chain is left as it was
 
 
-def test_the_final_search_queries_the_last_submap_against_the_older_ones(monkeypatch):
-    """Which keyframes the search at the end queries, and against which: every keyframe of the
-    last submap but its first (searched when the submap began), the recent submaps excluded.
-    Place recognition is replaced by a stub that always offers the oldest keyframe."""
+def test_the_final_search_queries_the_newest_keyframes_against_the_older_submaps(monkeypatch):
+    """Which keyframes the search at the end queries, and against which: the newest
+    final_search_keyframes keyframes but a submap's first (searched when the submap began),
+    newest first, each against the submaps older than its own minus the recent ones; it stops
+    after final_max_loops accepted loops. Place recognition is replaced by a stub that always
+    offers the oldest keyframe."""
     from glc_slam.slam.loop.closer import Loop
 
-    system = _short_run(extra=["submaps.translation_threshold=0.1"])
+    system = _short_run(frames=20, extra=["submaps.translation_threshold=0.3"])
     closer = system.loop_closer
+    closer.config.final_search_keyframes = 6
+    closer.config.candidates_registered = 1
     submap_of = system.keyframe_submap
-    active = max(submap_of.values())
-    newest = active - closer.config.exclude_recent_submaps
-    assert min(submap_of.values()) < newest, "the run needs submaps older than the recent ones"
+    first_of = {s: min(k for k, t in submap_of.items() if t == s) for s in submap_of.values()}
+    expected = [k for k in sorted(submap_of, reverse=True)[:6] if first_of[submap_of[k]] != k]
+    expected = [
+        k
+        for k in expected
+        if min(submap_of.values()) < submap_of[k] - closer.config.exclude_recent_submaps
+    ]
+    assert len(expected) >= 2, "the run needs older submaps and submaps of several keyframes"
     excluded, queried = [], []
 
     def ranked(query, exclude=(), count=3):
         excluded.append(set(exclude))
         return [(min(submap_of), 1.0)]
 
-    def verify(system_, query, match_id, similarity, kind):
+    def verify(system_, query, match_id, similarity, kind, accept=False):
         queried.append((query.id, match_id, kind))
         return Loop(query.id, match_id, query.frame_index, 0, kind, similarity, 0.0, 0, 0.0,
-                    False, "stub")  # fmt: skip
+                    accept, "stub")  # fmt: skip
 
     monkeypatch.setattr(closer.all_db, "ranked", ranked)
     monkeypatch.setattr(closer, "_verify", verify)
     found = closer.final_search(system.map).loops
-    own = sorted(k for k, s in submap_of.items() if s == active)
-    assert sorted(q for q, _, _ in queried) == own[1:]  # all but the submap's first, newest first
+    assert [q for q, _, _ in queried] == expected  # newest first
     assert all(kind == "final" for _, _, kind in queried)
-    for exclude in excluded:
+    for (query_id, _, _), exclude in zip(queried, excluded, strict=True):
+        newest = submap_of[query_id] - closer.config.exclude_recent_submaps
         assert exclude == {k for k, s in submap_of.items() if s >= newest}
     assert len(found) == len(queried)
+
+    # Accepted loops: the search stops after final_max_loops of them and closes the graph.
+    queried.clear()
+    closer.config.final_max_loops = 1
+    monkeypatch.setattr(closer, "_close", lambda slam_map: "closed")
+    monkeypatch.setattr(closer, "_verify", lambda *a: verify(*a, accept=True))
+    search = closer.final_search(system.map)
+    assert [q for q, _, _ in queried] == expected[:1] and search.correction == "closed"
+
+
+def test_lower_ranked_candidates_are_registered_until_one_is_accepted(monkeypatch):
+    """candidates_registered: rank 2 is verified when rank 1 is refused, and not when rank 1
+    is accepted; the others go on record unregistered, with their rank."""
+    from glc_slam.slam.loop.closer import Loop
+
+    system = _short_run()
+    closer = system.loop_closer
+    keyframe = system.keyframes[max(system.keyframes)]
+    ids = sorted(system.keyframes)[:3]
+    verified = []
+
+    def run(accept_rank):
+        verified.clear()
+
+        def verify(slam_map, query, match_id, similarity, kind):
+            verified.append(match_id)
+            accept = ids.index(match_id) + 1 == accept_rank
+            return Loop(query.id, match_id, query.frame_index, 0, kind, similarity, 0.0, 0, 0.0,
+                        accept, "")  # fmt: skip
+
+        monkeypatch.setattr(closer, "_verify", verify)
+        monkeypatch.setattr(
+            closer.all_db, "ranked", lambda q, exclude=(), count=3: [(k, 0.9) for k in ids]
+        )
+        return closer._search(system.map, keyframe, closer.all_db, [], 0.5, "global")
+
+    closer.config.candidates_registered = 2
+    found = run(accept_rank=1)
+    assert verified == ids[:1] and [lp.rank for lp in found] == [1, 2, 3]
+    assert [lp.registered for lp in found] == [True, False, False]
+    found = run(accept_rank=2)
+    assert verified == ids[:2] and [lp.accepted for lp in found] == [False, True, False]
+    found = run(accept_rank=0)
+    assert verified == ids[:2] and "only the first 2" in found[2].reason
 
 
 def test_frozen_submaps_the_loop_moved_are_refined_not_only_moved():

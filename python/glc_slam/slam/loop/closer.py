@@ -16,6 +16,10 @@ Detection:
   revisited view's nearest keyframe was never a submap's first one (the true match ranked
   first among all keyframes, but no global keyframe scored above false ones), so the search
   covers every keyframe of the older submaps; the global database keeps the global ones.
+The `candidates_registered` best-ranked candidates above the threshold are verified in rank
+order until one is accepted (the true revisit is not always ranked first); the rest of the
+ranking goes on record. When the sequence ends, the newest keyframes that had no global
+search are searched once more (`final_search`).
 Registration: ORB matches (OpenCV) lifted to 3D with the candidate's depth give an absolute
 pose by LO-RANSAC + refinement (pycolmap, glc_slam.slam.loop.feature_registration); it is refined
 by tracking the keyframe against the candidate's submap (the tracker: Gauss-Newton RGB-D
@@ -78,8 +82,8 @@ class Loop:
     # Normalised cross-correlation of the query's intensity with the match's submap rendered
     # at the registered pose (covered pixels with depth): does the place look the same?
     photometric_ncc: float = float("nan")
-    rank: int = 1  # place recognition's rank of the match (only rank 1 is registered)
-    registered: bool = True  # False: ranked below the best, on record only
+    rank: int = 1  # place recognition's rank of the match
+    registered: bool = True  # False: on record only (see LoopCloser._search)
     correction_cm: float = float("nan")
     correction_deg: float = float("nan")
     edge_chi2: float = float("nan")
@@ -224,51 +228,83 @@ class LoopCloser:
         return LoopSearch(found, self._close(slam_map) if accepted else None)
 
     def final_search(self, slam_map) -> LoopSearch:
-        """When the sequence ends: the keyframes of the last submap (newest first; the submap's
-        first was searched when it began) against the older submaps, as the global search
-        does it, so that a revisit at the very end is found although no new submap follows.
-        Threshold: the query must be more similar to the match than to the least similar
-        keyframe of its own submap. Stops at the first accepted loop; the graph is closed."""
+        """When the sequence ends: the newest `final_search_keyframes` keyframes that had no
+        global search (a submap's first had it when the submap began), newest first, against
+        the submaps older than their own minus the recent ones, as the global search does it,
+        so that a revisit at the very end is found although no new submap follows. Threshold:
+        the query must be more similar to the match than to the least similar keyframe of its
+        own submap (of the one before when it is its submap's only keyframe). Up to
+        `final_max_loops` loops are accepted (several edges pin the end of the trajectory
+        better than one); the graph is closed once."""
+        cfg = self.config
         self._describe_pending()
         submap_of = slam_map.keyframe_submap
-        if not submap_of:
+        if not submap_of or cfg.final_search_keyframes == 0:
             return LoopSearch([])
-        active = max(submap_of.values())
-        newest = active - self.config.exclude_recent_submaps
-        own = sorted(
-            (k for k, s in submap_of.items() if s == active and k in self.descriptors),
-            reverse=True,
-        )
-        older = [k for k in self.all_db.ids if submap_of[k] < newest]
-        if not older or len(own) < 2:
-            return LoopSearch([])
-        recent = [k for k in self.all_db.ids if submap_of[k] >= newest]
-        found = []
-        for query_id in own[:-1]:  # the submap's first keyframe had its global search
-            query = self.descriptors[query_id].float()
-            threshold = min(
-                float(query @ self.descriptors[k].float()) for k in own if k != query_id
-            )
+        first_of_submap = {}
+        for k, s in sorted(submap_of.items()):
+            first_of_submap.setdefault(s, k)
+        newest_first = sorted((k for k in submap_of if k in self.descriptors), reverse=True)
+        queries = newest_first[: cfg.final_search_keyframes]
+        queries = [k for k in queries if first_of_submap[submap_of[k]] != k]
+        found, accepted = [], 0
+        for query_id in queries:
+            own_submap = submap_of[query_id]
+            newest = own_submap - cfg.exclude_recent_submaps
+            if not any(submap_of[k] < newest for k in self.all_db.ids):
+                continue
+            threshold = self._own_submap_threshold(submap_of, query_id)
+            if threshold is None:
+                continue
+            recent = [k for k in self.all_db.ids if submap_of[k] >= newest]
             keyframe = slam_map.keyframes[query_id]
             found += self._search(slam_map, keyframe, self.all_db, recent, threshold, "final")
-            if any(loop.accepted for loop in found):
+            accepted = sum(loop.accepted for loop in found)
+            if accepted >= cfg.final_max_loops:
                 break
         self.loops.extend(found)
-        accepted = any(loop.accepted for loop in found)
         return LoopSearch(found, self._close(slam_map) if accepted else None)
 
+    def _own_submap_threshold(self, submap_of, query_id: int) -> float | None:
+        """The least similarity between the query and the other keyframes of its submap (of the
+        previous submap when it has no other); None when there is none to compare with."""
+        query = self.descriptors[query_id].float()
+        for submap in (submap_of[query_id], submap_of[query_id] - 1):
+            others = [
+                k
+                for k, s in submap_of.items()
+                if s == submap and k != query_id and k in self.descriptors
+            ]
+            if others:
+                return min(float(query @ self.descriptors[k].float()) for k in others)
+        return None
+
     def _search(self, slam_map, keyframe, database, exclude, threshold: float, kind: str):
-        """The keyframe's most similar candidate in `database` (outside `exclude`) is verified
-        when it reaches `threshold`; the next ranked ones go on record, unregistered."""
+        """The keyframe's `candidates_registered` most similar candidates in `database`
+        (outside `exclude`) that reach `threshold` are verified, best first, until one is
+        accepted; the rest of the `candidates_recorded` ranked go on record, unregistered."""
+        cfg = self.config
         query = self.descriptors[keyframe.id]
-        ranked = database.ranked(query, exclude=exclude, count=self.config.candidates_recorded)
+        count = max(cfg.candidates_recorded, cfg.candidates_registered)
+        ranked = database.ranked(query, exclude=exclude, count=count)
         if not ranked or ranked[0][1] < threshold:
             return []
-        found = [self._verify(slam_map, keyframe, *ranked[0], kind)]
-        for rank, (match_id, similarity) in enumerate(ranked[1:], start=2):
-            loop = _candidate(keyframe, slam_map.keyframes[match_id], kind, similarity)
-            loop.rank, loop.registered = rank, False
-            loop.reason = f"rank {rank} in place recognition: not registered (only rank 1 is)"
+        found = []
+        for rank, (match_id, similarity) in enumerate(ranked, start=1):
+            accepted = any(lp.accepted for lp in found)
+            if rank <= cfg.candidates_registered and similarity >= threshold and not accepted:
+                loop = self._verify(slam_map, keyframe, match_id, similarity, kind)
+            else:
+                loop = _candidate(keyframe, slam_map.keyframes[match_id], kind, similarity)
+                loop.registered = False
+                if accepted:
+                    why = "a better-ranked candidate was accepted"
+                elif similarity < threshold:
+                    why = f"similarity below the threshold {threshold:.2f}"
+                else:
+                    why = f"only the first {cfg.candidates_registered} are"
+                loop.reason = f"rank {rank} in place recognition: not registered ({why})"
+            loop.rank = rank
             found.append(loop)
         return found
 
