@@ -94,6 +94,11 @@ endif()
 if(SKBUILD)
   pybind11_add_module(_core
     csrc/bindings/module.cc
+    csrc/bindings/tensor_arg.cc
+    csrc/bindings/raster_args.cc
+    csrc/bindings/loss_args.cc
+    csrc/bindings/align_args.cc
+    csrc/bindings/bind_tensor_arg.cc
     csrc/bindings/bind_build_info.cc
     csrc/bindings/bind_raster.cc
     csrc/bindings/bind_posegraph.cc

@@ -1,87 +1,24 @@
-// Aligner bindings: settings and results as classes; images cross as raw data pointers that
-// glc_slam/align.py has checked for shape, dtype, device and contiguity. The GIL is released
-// while the core runs.
+// Aligner bindings (CPU backend): settings and results as classes; images cross as TensorArgs
+// (tensor_arg.h) in the groups of align_args.h, the same for the CUDA backend
+// (bind_align_cuda.cc) but for the last arguments. The GIL is released while the core runs.
 #include <pybind11/pybind11.h>
 #include <pybind11/stl.h>
 
 #include <array>
-#include <cstdint>
 #include <tuple>
 #include <vector>
 
 #include "align/align.h"
+#include "bindings/align_args.h"
 #include "bindings/bind.h"
+#include "common/check.h"
 
 namespace py = pybind11;
 
 namespace glc::bindings {
 
 namespace {
-
-align::AlignImage Image(const uintptr_t* p) {
-  align::AlignImage image;
-  image.intensity = reinterpret_cast<const float*>(p[0]);
-  image.depth = reinterpret_cast<const float*>(p[1]);
-  image.alpha = reinterpret_cast<const float*>(p[2]);
-  image.grad_x = reinterpret_cast<const float*>(p[3]);
-  image.grad_y = reinterpret_cast<const float*>(p[4]);
-  return image;
-}
-
-}  // namespace
-
-align::AlignProblem AlignProblemFrom(const std::vector<AlignLevelSpec>& levels,
-                                     const std::vector<std::array<double, 16>>& references,
-                                     const std::array<double, 16>& init,
-                                     const align::AlignParams& params,
-                                     const align::SolverSettings& solver) {
-  align::AlignProblem problem;
-  problem.num_references = static_cast<int>(references.size());
-  for (size_t r = 0; r < references.size() && r < align::kMaxReferences; ++r)
-    problem.reference_cam_from_world[r] = references[r];
-  problem.init_cam_from_world = init;
-  problem.params = params;
-  problem.solver = solver;
-  for (const auto& [camera, iterations, ptrs] : levels) {
-    align::AlignLevel level;
-    level.camera.width = static_cast<int>(camera[0]);
-    level.camera.height = static_cast<int>(camera[1]);
-    level.camera.fx = static_cast<float>(camera[2]);
-    level.camera.fy = static_cast<float>(camera[3]);
-    level.camera.cx = static_cast<float>(camera[4]);
-    level.camera.cy = static_cast<float>(camera[5]);
-    level.iterations = iterations;
-    level.live = Image(ptrs.data());
-    for (int r = 0; r < align::kMaxReferences; ++r)
-      level.references[r] = Image(ptrs.data() + 5 * (r + 1));
-    problem.levels.push_back(level);
-  }
-  return problem;
-}
-
-std::vector<align::PyramidPlanes> PyramidLevelsFrom(const std::vector<PyramidLevelSpec>& levels) {
-  std::vector<align::PyramidPlanes> out;
-  for (const auto& [width, height, p] : levels) {
-    align::PyramidPlanes planes;
-    planes.width = width;
-    planes.height = height;
-    planes.intensity = reinterpret_cast<float*>(p[0]);
-    planes.depth = reinterpret_cast<float*>(p[1]);
-    planes.alpha = reinterpret_cast<float*>(p[2]);
-    planes.grad_x = reinterpret_cast<float*>(p[3]);
-    planes.grad_y = reinterpret_cast<float*>(p[4]);
-    out.push_back(planes);
-  }
-  return out;
-}
-
-align::PyramidSource PyramidSourceFrom(const std::array<uintptr_t, 3>& source, bool premultiplied) {
-  align::PyramidSource out;
-  out.color = reinterpret_cast<const float*>(source[0]);
-  out.depth = reinterpret_cast<const float*>(source[1]);
-  out.alpha = reinterpret_cast<const float*>(source[2]);
-  out.premultiplied = premultiplied;
-  return out;
+constexpr auto kCpu = TensorChecker::Backend::kCpu;
 }
 
 void BindAlign(py::module_& m) {
@@ -130,11 +67,12 @@ void BindAlign(py::module_& m) {
       [](const std::vector<AlignLevelSpec>& levels,
          const std::vector<std::array<double, 16>>& references, const std::array<double, 16>& init,
          const align::AlignParams& params, const align::SolverSettings& solver, int num_threads) {
-        return align::AlignCpu(AlignProblemFrom(levels, references, init, params, solver),
+        TensorChecker check(kCpu);
+        return align::AlignCpu(AlignProblemFrom(check, levels, references, init, params, solver),
                                num_threads);
       },
-      "levels: finest first, each ((width, height, fx, fy, cx, cy), iterations, 15 pointers: "
-      "live (intensity, depth, alpha, grad_x, grad_y), then the same per reference); "
+      "levels: finest first, each ((width, height, fx, fy, cx, cy), iterations, 15 TensorArgs "
+      "or None: live (intensity, depth, alpha, grad_x, grad_y), then the same per reference); "
       "references: cam_from_world (row-major 16) per reference; init: the live "
       "cam_from_world.",
       py::call_guard<py::gil_scoped_release>());
@@ -144,8 +82,9 @@ void BindAlign(py::module_& m) {
       [](const std::vector<AlignLevelSpec>& levels,
          const std::vector<std::array<double, 16>>& references, const std::array<double, 16>& x,
          const align::AlignParams& params, int level, int num_threads) {
+        TensorChecker check(kCpu);
         const align::AlignProblem problem =
-            AlignProblemFrom(levels, references, x, params, align::SolverSettings{});
+            AlignProblemFrom(check, levels, references, x, params, align::SolverSettings{});
         align::ValidateAlignProblem(problem);
         std::array<double, align::kSumCount> sums{};
         align::EvaluateCpu(problem, level, x, sums.data(), num_threads);
@@ -156,13 +95,16 @@ void BindAlign(py::module_& m) {
 
   m.def(
       "align_pyramid_cpu",
-      [](const std::vector<PyramidLevelSpec>& levels, const std::array<uintptr_t, 3>& source,
+      [](const std::vector<PyramidLevelSpec>& levels, const std::array<MaybeTensor, 3>& source,
          bool premultiplied, float depth_jump, int num_threads) {
-        align::BuildPyramidCpu(PyramidSourceFrom(source, premultiplied), PyramidLevelsFrom(levels),
-                               depth_jump, num_threads);
+        GLC_CHECK_ARG(!levels.empty(), "align_pyramid: no levels");
+        TensorChecker check(kCpu);
+        const auto& [width, height, planes] = levels.front();
+        align::BuildPyramidCpu(PyramidSourceFrom(check, source, width, height, premultiplied),
+                               PyramidLevelsFrom(check, levels), depth_jump, num_threads);
       },
       "levels: finest first, each (width, height, (intensity, depth, alpha, grad_x, grad_y) "
-      "pointers); source: (colour (H, W, 3), depth, alpha) pointers; see pyramid_impl.h.",
+      "TensorArgs or None); source: (colour (H, W, 3), depth, alpha); see pyramid_impl.h.",
       py::call_guard<py::gil_scoped_release>());
 }
 

@@ -1,5 +1,5 @@
-// CUDA loss bindings (built only with the CUDA backend): device pointers checked by
-// glc_slam/losses.py; the workspace comes from torch's caching allocator.
+// CUDA loss bindings (built only with the CUDA backend): the arguments of bind_loss.cc,
+// checked the same way, then the workspace (torch's caching allocator) and the stream.
 #include <pybind11/pybind11.h>
 #include <pybind11/stl.h>
 
@@ -7,11 +7,15 @@
 #include <cstdint>
 
 #include "bindings/bind.h"
-#include "loss/tracking_loss.h"
+#include "bindings/loss_args.h"
 
 namespace py = pybind11;
 
 namespace glc::bindings {
+
+namespace {
+constexpr auto kCuda = TensorChecker::Backend::kCuda;
+}
 
 void BindLossCuda(py::module_& m) {
   m.def("tracking_loss_workspace_bytes", &loss::cuda::TrackingLossWorkspaceBytes,
@@ -19,24 +23,29 @@ void BindLossCuda(py::module_& m) {
 
   m.def(
       "tracking_loss_cuda",
-      [](std::array<uintptr_t, 5> inputs, int64_t pixels, std::array<float, 3> params,
-         uintptr_t loss, uintptr_t median, uintptr_t workspace, uintptr_t stream) {
-        loss::cuda::TrackingLossCuda(
-            TrackingInputs(inputs, pixels), TrackingParams(params), reinterpret_cast<float*>(loss),
-            reinterpret_cast<float*>(median), reinterpret_cast<void*>(workspace), stream);
+      [](const LossInputArgs& inputs, const std::array<float, 3>& params, const MaybeTensor& loss,
+         const MaybeTensor& median, const MaybeTensor& workspace, uintptr_t stream) {
+        TensorChecker check(kCuda);
+        const loss::TrackingLossInputs in = TrackingInputsFrom(check, inputs);
+        float* loss_out = check.Required<float>(loss, "loss", {});
+        float* median_out = check.Required<float>(median, "median", {});
+        void* scratch = check.Workspace(workspace, "workspace",
+                                        loss::cuda::TrackingLossWorkspaceBytes(in.pixels));
+        loss::cuda::TrackingLossCuda(in, TrackingParams(params), loss_out, median_out, scratch,
+                                     stream);
       },
       py::call_guard<py::gil_scoped_release>());
 
   m.def(
       "tracking_loss_backward_cuda",
-      [](std::array<uintptr_t, 5> inputs, int64_t pixels, std::array<float, 3> params,
-         uintptr_t median, uintptr_t grad_loss, std::array<uintptr_t, 2> grads, uintptr_t stream) {
-        loss::TrackingLossGrads g;
-        g.rendered_color = reinterpret_cast<float*>(grads[0]);
-        g.rendered_depth = reinterpret_cast<float*>(grads[1]);
-        loss::cuda::TrackingLossBackwardCuda(TrackingInputs(inputs, pixels), TrackingParams(params),
-                                             reinterpret_cast<const float*>(median),
-                                             reinterpret_cast<const float*>(grad_loss), g, stream);
+      [](const LossInputArgs& inputs, const std::array<float, 3>& params, const MaybeTensor& median,
+         const MaybeTensor& grad_loss, const LossGradArgs& grads, uintptr_t stream) {
+        TensorChecker check(kCuda);
+        const loss::TrackingLossInputs in = TrackingInputsFrom(check, inputs);
+        const float* m = check.Required<const float>(median, "median", {});
+        const float* g = check.Required<const float>(grad_loss, "grad_loss", {});
+        loss::cuda::TrackingLossBackwardCuda(in, TrackingParams(params), m, g,
+                                             TrackingGradsFrom(check, grads, inputs), stream);
       },
       py::call_guard<py::gil_scoped_release>());
 }

@@ -6,6 +6,7 @@
 PYBIND11_MODULE(_core, m) {
   m.doc() = "glc_slam C++/CUDA core (private; use the glc_slam package)";
   glc::bindings::BindBuildInfo(m);
+  glc::bindings::BindTensorArg(m);
   glc::bindings::BindRaster(m);
   glc::bindings::BindPoseGraph(m);
   glc::bindings::BindLoss(m);

@@ -96,17 +96,29 @@ def test_a_pyramid_with_gradients_serves_a_use_without():
 
 
 def test_bad_input_is_refused_with_a_sentence():
+    from glc_slam.ops._tensor_arg import tensor_arg as arg
+
     rgb, depth = torch.zeros(8, 8, 3), torch.ones(8, 8)
     plane = lambda h, w: torch.zeros(h, w)  # noqa: E731
     keep = [plane(8, 8), plane(8, 8), plane(3, 3), plane(3, 3)]
     levels = [
-        (8, 8, [keep[0].data_ptr(), keep[1].data_ptr(), 0, 0, 0]),
-        (3, 3, [keep[2].data_ptr(), keep[3].data_ptr(), 0, 0, 0]),
+        (8, 8, [arg(keep[0]), arg(keep[1]), None, None, None]),
+        (3, 3, [arg(keep[2]), arg(keep[3]), None, None, None]),
     ]
-    source = [rgb.data_ptr(), depth.data_ptr(), 0]
+    source = [arg(rgb), arg(depth), None]
     with pytest.raises(ValueError, match="level 1 must be half the size of level 0"):
         _core.align_pyramid_cpu(levels, source, False, 0.1, 1)
     with pytest.raises(ValueError, match="depth_jump"):
         _core.align_pyramid_cpu(levels[:1], source, False, 0.0, 1)
     with pytest.raises(ValueError, match="premultiplied"):
         _core.align_pyramid_cpu(levels[:1], source, True, 0.1, 1)
+    # The binding's own checks (csrc/bindings/tensor_arg.h): shape, dtype, contiguity.
+    wrong = [(8, 8, [arg(plane(8, 7)), arg(keep[1]), None, None, None])]
+    with pytest.raises(ValueError, match=r"intensity must have shape \(8, 8\), got \(8, 7\)"):
+        _core.align_pyramid_cpu(wrong, source, False, 0.1, 1)
+    with pytest.raises(ValueError, match="source depth must be float32, got float64"):
+        _core.align_pyramid_cpu(levels[:1], [arg(rgb), arg(depth.double()), None], False, 0.1, 1)
+    with pytest.raises(ValueError, match="source color must be contiguous"):
+        _core.align_pyramid_cpu(
+            levels[:1], [arg(rgb.transpose(0, 1)), arg(depth), None], False, 0.1, 1
+        )

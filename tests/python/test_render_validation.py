@@ -110,3 +110,53 @@ def test_depth_uncertainty_is_eq4(scene):
     U = depth_uncertainty(out, D)
     assert torch.allclose(U, out.depth_sq - 2 * D * out.depth + D**2 * out.alpha)
     assert (U >= -1e-4).all()  # a sum of weighted squares, up to float rounding
+
+
+def test_the_core_bindings_check_their_tensors_themselves(scene):
+    """Called directly (past the Python checks), every binding still refuses a wrong tensor
+    with its name, through the one helper of csrc/bindings/tensor_arg.h, and nothing runs."""
+    from glc_slam._ext import _core
+    from glc_slam.ops._tensor_arg import tensor_arg as arg
+
+    width, height = scene["width"], scene["height"]
+    names = ("means", "quats_wxyz", "log_scales", "opacity_logits", "colors")
+    gaussians = [scene[k].contiguous() for k in names]
+    pose = scene["cam_from_world"].contiguous()
+    K = scene["K"]
+    intrinsics = (float(K[0, 0]), float(K[1, 1]), float(K[0, 2]), float(K[1, 2]))
+    images = [torch.zeros(height, width, 3)] + [torch.zeros(height, width) for _ in range(3)]
+    black = torch.zeros(3)
+
+    def forward(gaussians=gaussians, pose=pose, background=black, images=images):
+        return _core.raster_forward_cpu(
+            [arg(t) for t in gaussians], arg(pose), intrinsics, width, height, arg(background),
+            [arg(t) for t in images], 1,
+        )  # fmt: skip
+
+    assert forward().instances >= 0
+    bad_scales = [*gaussians[:2], torch.zeros(len(gaussians[0]), 2), *gaussians[3:]]
+    with pytest.raises(ValueError, match=r"log_scales must have shape \(10, 3\), got \(10, 2\)"):
+        forward(gaussians=bad_scales)
+    with pytest.raises(ValueError, match="cam_from_world must be float32, got float64"):
+        forward(pose=pose.double())
+    with pytest.raises(ValueError, match="colors is required"):
+        forward(gaussians=[*gaussians[:4], None])
+    with pytest.raises(ValueError, match=r"depth must have shape \(24, 32\), got \(32, 24\)"):
+        forward(images=[images[0], torch.zeros(width, height), *images[2:]])
+    with pytest.raises(ValueError, match="color must be contiguous"):
+        forward(images=[torch.zeros(width, height, 3).transpose(0, 1), *images[1:]])
+    with pytest.raises(ValueError, match="background must be float32, got int32"):
+        forward(background=torch.zeros(3, dtype=torch.int32))
+    # The CUDA binding's camera check now lives in the core: nothing to test here without a
+    # device; the CPU one refuses a zero focal length the same way.
+    with pytest.raises(ValueError, match="focal lengths"):
+        _core.raster_forward_cpu(
+            [arg(t) for t in gaussians], arg(pose), (0.0, 1.0, 1.0, 1.0), width, height,
+            arg(torch.zeros(3)), [arg(t) for t in images], 1,
+        )  # fmt: skip
+    plane = torch.zeros(height, width)
+    loss_inputs = [arg(images[0]), arg(plane), arg(plane), arg(images[0]), arg(plane[:, :-1])]
+    with pytest.raises(ValueError, match=r"depth must have shape \(24, 32\), got \(24, 31\)"):
+        _core.tracking_loss_cpu(
+            loss_inputs, (0.5, 0.9, 20.0), arg(torch.zeros(())), arg(torch.zeros(())), 1
+        )

@@ -73,6 +73,7 @@ ForwardStateCuda ForwardCuda(const GaussianParams<float>& gaussians, const Camer
                              const float* cam_from_world, const float* background,
                              const Images<float>& out, const DeviceAllocator& allocate,
                              uintptr_t stream_handle) {
+  ValidateCamera(camera);  // image size and intrinsics (the pose is on the device)
   cudaStream_t stream = reinterpret_cast<cudaStream_t>(stream_handle);
   const Binning bins = ProjectAndBinCuda(gaussians, camera, cam_from_world, allocate, stream);
   ForwardStateCuda state;

@@ -73,6 +73,7 @@ __global__ void __launch_bounds__(kBlockPixels)
 void StatsCuda(const GaussianParams<float>& gaussians, const Camera<float>& camera,
                const float* cam_from_world, const float* observed_depth, const Stats<float>& out,
                const DeviceAllocator& allocate, uintptr_t stream_handle) {
+  ValidateCamera(camera);  // image size and intrinsics (the pose is on the device)
   cudaStream_t stream = reinterpret_cast<cudaStream_t>(stream_handle);
   const size_t n = static_cast<size_t>(gaussians.count);
   if (out.total_weight) CheckCuda(cudaMemsetAsync(out.total_weight, 0, n * 4, stream), "memset");

@@ -27,7 +27,7 @@ import numpy as np
 import torch
 
 from glc_slam._ext import _core
-from glc_slam.ops._tensor_ptr import current_stream, ptr
+from glc_slam.ops._tensor_arg import current_stream, tensor_arg
 
 
 @dataclass
@@ -151,9 +151,9 @@ def _build_pyramid(view: View, levels: int, depth_jump: float, gradients: bool) 
             "grad_y": plane() if gradients else None,
         }
         out.append(planes)
-        specs.append((width, height, [ptr(planes[name]) for name in _PLANES]))
+        specs.append((width, height, [tensor_arg(planes[name]) for name in _PLANES]))
         width, height = width // 2, height // 2
-    source = [ptr(color), ptr(depth), ptr(alpha)]
+    source = [tensor_arg(color), tensor_arg(depth), tensor_arg(alpha)]
     if depth.device.type == "cuda":
         _core.align_pyramid_cuda(
             specs, source, view.premultiplied, depth_jump, current_stream(depth.device)
@@ -251,7 +251,7 @@ def prepare(live: View, references: list[View], K: np.ndarray, settings: AlignSe
     for level in range(levels):
         planes = [live_levels[level]] + [r[level] for r in ref_levels]
         planes += [dict.fromkeys(_PLANES)] * (3 - len(planes))
-        pointers = [ptr(p[name]) for p in planes for name in _PLANES]
+        pointers = [tensor_arg(p[name]) for p in planes for name in _PLANES]
         keep.append(planes)
         specs.append((cameras[level], int(settings.iterations[level]), pointers))
     poses = [_pose_list(r.cam_from_world) for r in references]
@@ -275,7 +275,7 @@ def align(
     if device.type == "cuda":
         workspace = torch.empty(_core.align_workspace_bytes(), dtype=torch.uint8, device=device)
         raw = _core.align_cuda(
-            specs, poses, init, params, solver, ptr(workspace), current_stream(device)
+            specs, poses, init, params, solver, tensor_arg(workspace), current_stream(device)
         )
     else:
         raw = _core.align_cpu(specs, poses, init, params, solver, torch.get_num_threads())
@@ -314,7 +314,7 @@ def evaluate(
     if device.type == "cuda":
         workspace = torch.empty(_core.align_workspace_bytes(), dtype=torch.uint8, device=device)
         sums = _core.align_evaluate_cuda(
-            specs, poses, x, params, level, ptr(workspace), current_stream(device)
+            specs, poses, x, params, level, tensor_arg(workspace), current_stream(device)
         )
     else:
         sums = _core.align_evaluate_cpu(specs, poses, x, params, level, torch.get_num_threads())

@@ -13,7 +13,7 @@ from __future__ import annotations
 import torch
 
 from glc_slam._ext import _core
-from glc_slam.ops._tensor_ptr import current_stream, ptr
+from glc_slam.ops._tensor_arg import current_stream, tensor_arg
 
 
 class _TrackingLoss(torch.autograd.Function):
@@ -30,27 +30,25 @@ class _TrackingLoss(torch.autograd.Function):
         inputs = (rendered_color, rendered_depth, rendered_alpha, observed_color, observed_depth)
         pixels = rendered_depth.numel()
         device = rendered_depth.device
+        args = [tensor_arg(t) for t in inputs]
+        loss = torch.empty((), dtype=torch.float32, device=device)
+        median = torch.empty((), dtype=torch.float32, device=device)
         if device.type == "cuda":
-            loss = torch.empty((), dtype=torch.float32, device=device)
-            median = torch.empty((), dtype=torch.float32, device=device)
             workspace = torch.empty(
                 _core.tracking_loss_workspace_bytes(pixels), dtype=torch.uint8, device=device
             )
             _core.tracking_loss_cuda(
-                [ptr(t) for t in inputs],
-                pixels,
+                args,
                 params,
-                ptr(loss),
-                ptr(median),
-                ptr(workspace),
+                tensor_arg(loss),
+                tensor_arg(median),
+                tensor_arg(workspace),
                 current_stream(device),
             )
         else:
-            value, median_value, _ = _core.tracking_loss_cpu(
-                [ptr(t) for t in inputs], pixels, params, torch.get_num_threads()
+            _core.tracking_loss_cpu(
+                args, params, tensor_arg(loss), tensor_arg(median), torch.get_num_threads()
             )
-            loss = torch.tensor(value, dtype=torch.float32)
-            median = torch.tensor(median_value, dtype=torch.float32)
         ctx.params = params
         ctx.save_for_backward(*inputs, median)
         ctx.mark_non_differentiable(median)
@@ -61,28 +59,26 @@ class _TrackingLoss(torch.autograd.Function):
     def backward(ctx, grad_loss, _grad_median):
         *inputs, median = ctx.saved_tensors
         rendered_color, rendered_depth = inputs[0], inputs[1]
-        pixels = rendered_depth.numel()
         grad_color = torch.empty_like(rendered_color)
         grad_depth = torch.empty_like(rendered_depth)
-        grads = [ptr(grad_color), ptr(grad_depth)]
+        grads = [tensor_arg(grad_color), tensor_arg(grad_depth)]
+        grad_loss = grad_loss.float().contiguous()
+        args = [tensor_arg(t) for t in inputs]
         if rendered_depth.device.type == "cuda":
-            grad_loss = grad_loss.float().contiguous()
             _core.tracking_loss_backward_cuda(
-                [ptr(t) for t in inputs],
-                pixels,
+                args,
                 ctx.params,
-                ptr(median),
-                ptr(grad_loss),
+                tensor_arg(median),
+                tensor_arg(grad_loss),
                 grads,
                 current_stream(rendered_depth.device),
             )
         else:
             _core.tracking_loss_backward_cpu(
-                [ptr(t) for t in inputs],
-                pixels,
+                args,
                 ctx.params,
-                float(median),
-                float(grad_loss),
+                tensor_arg(median),
+                tensor_arg(grad_loss),
                 grads,
                 torch.get_num_threads(),
             )

@@ -12,7 +12,7 @@ from dataclasses import dataclass
 import torch
 
 from glc_slam._ext import _core
-from glc_slam.ops._tensor_ptr import ptr
+from glc_slam.ops._tensor_arg import tensor_arg
 from glc_slam.ops.render_checks import (
     check_background,
     check_camera,
@@ -89,22 +89,15 @@ class _RasterizeCpu(torch.autograd.Function):
         depth = torch.empty(height, width, **options)
         depth_sq = torch.empty(height, width, **options)
         alpha = torch.empty(height, width, **options)
+        gaussians = (means, quats_wxyz, log_scales, opacity_logits, colors)
         state = _core.raster_forward_cpu(
-            ptr(means),
-            ptr(quats_wxyz),
-            ptr(log_scales),
-            ptr(opacity_logits),
-            ptr(colors),
-            means.shape[0],
-            ptr(cam_from_world),
+            [tensor_arg(t) for t in gaussians],
+            tensor_arg(cam_from_world),
             intrinsics,
             width,
             height,
-            background.tolist(),
-            ptr(color),
-            ptr(depth),
-            ptr(depth_sq),
-            ptr(alpha),
+            tensor_arg(background),
+            [tensor_arg(t) for t in (color, depth, depth_sq, alpha)],
             torch.get_num_threads(),
         )
         ctx.state = state
@@ -125,13 +118,10 @@ class _RasterizeCpu(torch.autograd.Function):
         grad_background = torch.zeros(3, dtype=torch.float32) if wanted[6] else None
         _core.raster_backward_cpu(
             ctx.state,
-            *(ptr(t) for t in inputs),
-            means.shape[0],
-            background.tolist(),
-            *(ptr(g) for g in upstream),
-            *(ptr(g) for g in grads),
-            ptr(grad_pose),
-            ptr(grad_background),
+            [tensor_arg(t) for t in inputs],
+            tensor_arg(background),
+            [tensor_arg(g) for g in upstream],
+            [tensor_arg(g) for g in (*grads, grad_pose, grad_background)],
             torch.get_num_threads(),
         )
         return (*grads, grad_pose, grad_background, None, None, None)
@@ -222,20 +212,16 @@ def gaussian_stats(
     depth_error_sum = torch.zeros(count, dtype=torch.float32)
     dominated = torch.zeros(count, dtype=torch.int32)
     dominated_valid = torch.zeros(count, dtype=torch.int32)
-    # `gaussians` and `cam_from_world` stay referenced until the core returns: it reads raw
-    # pointers.
+    # `gaussians` and `cam_from_world` stay referenced until the core returns: it reads their
+    # memory.
     _core.raster_stats_cpu(
-        *(ptr(t) for t in gaussians),
-        count,
-        ptr(cam_from_world),
+        [*(tensor_arg(t) for t in gaussians), None],
+        tensor_arg(cam_from_world),
         intrinsics,
         width,
         height,
-        ptr(observed_depth),
-        ptr(total_weight),
-        ptr(dominated),
-        ptr(depth_error_sum),
-        ptr(dominated_valid),
+        tensor_arg(observed_depth),
+        [tensor_arg(t) for t in (total_weight, dominated, depth_error_sum, dominated_valid)],
         torch.get_num_threads(),
     )
     return GaussianStats(total_weight, dominated, depth_error_sum, dominated_valid)

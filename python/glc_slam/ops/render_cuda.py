@@ -10,7 +10,7 @@ from __future__ import annotations
 import torch
 
 from glc_slam._ext import _core
-from glc_slam.ops._tensor_ptr import current_stream, ptr
+from glc_slam.ops._tensor_arg import current_stream, tensor_arg
 
 
 class _DeviceBuffers:
@@ -51,14 +51,13 @@ class RasterizeCuda(torch.autograd.Function):
         buffers = _DeviceBuffers(device)
         gaussians = (means, quats_wxyz, log_scales, opacity_logits, colors)
         state = _core.raster_forward_cuda(
-            [ptr(t) for t in gaussians],
-            means.shape[0],
-            ptr(cam_from_world),
+            [tensor_arg(t) for t in gaussians],
+            tensor_arg(cam_from_world),
             intrinsics,
             width,
             height,
-            ptr(background),
-            [ptr(color), ptr(depth), ptr(depth_sq), ptr(alpha)],
+            tensor_arg(background),
+            [tensor_arg(t) for t in (color, depth, depth_sq, alpha)],
             buffers,
             current_stream(device),
         )
@@ -79,10 +78,10 @@ class RasterizeCuda(torch.autograd.Function):
         grad_background = torch.empty(3, dtype=torch.float32, device=device) if wanted[6] else None
         _core.raster_backward_cuda(
             ctx.state,
-            [ptr(t) for t in gaussians],
-            ptr(background),
-            [ptr(g) for g in upstream],
-            [*(ptr(g) for g in grads), ptr(grad_pose), ptr(grad_background)],
+            [tensor_arg(t) for t in gaussians],
+            tensor_arg(background),
+            [tensor_arg(g) for g in upstream],
+            [tensor_arg(g) for g in (*grads, grad_pose, grad_background)],
             _DeviceBuffers(device),
             current_stream(device),
         )
@@ -98,14 +97,13 @@ def gaussian_stats(gaussians, cam_from_world, intrinsics, width, height, observe
     dominated = torch.empty(count, dtype=torch.int32, device=device)
     dominated_valid = torch.empty(count, dtype=torch.int32, device=device)
     _core.raster_stats_cuda(
-        [*(ptr(t) for t in gaussians), 0],
-        count,
-        ptr(cam_from_world),
+        [*(tensor_arg(t) for t in gaussians), None],
+        tensor_arg(cam_from_world),
         intrinsics,
         width,
         height,
-        ptr(observed_depth),
-        [ptr(total_weight), ptr(dominated), ptr(depth_error_sum), ptr(dominated_valid)],
+        tensor_arg(observed_depth),
+        [tensor_arg(t) for t in (total_weight, dominated, depth_error_sum, dominated_valid)],
         _DeviceBuffers(device),
         current_stream(device),
     )
