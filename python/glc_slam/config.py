@@ -129,6 +129,11 @@ class MappingConfig:
     ssim_weight: float = _f(0.2, low=0.0, high=1.0, doc="lambda of Eq. 11")
     uncertainty_floor: float = _f(1e-4, low=1e-12, doc="U floor of Eq. 10, m^2")
     pruning_opacity: float = _f(0.1, low=0.0, high=1.0)
+    concurrent: bool = _f(
+        False,
+        doc="mapping iterations beside tracking on a background thread (and CUDA stream); "
+        "false: in sequence, reproducible (glc_slam.slam.mapping_worker)",
+    )
     # Adam steps; the upper bounds are ~100x the defaults (beyond, the map runs away within a
     # few iterations: Gaussians leave the view and the map empties).
     lr_means: float = _f(1e-4, low=0.0, high=0.01, doc="Adam step, metres")

@@ -138,10 +138,19 @@ class SubmapOptimiser:
         return chosen
 
     def optimise(self, submap, iterations: int, prune: bool = True) -> dict:
+        """`iterations` mapping iterations on `submap`, then its low-opacity Gaussians pruned
+        (unless prune is False): run() followed by apply()."""
+        return self.apply(submap, self.run(submap, iterations), prune)
+
+    def run(self, submap, iterations: int) -> dict | None:
+        """The mapping iterations, on copies: the submap itself is not written (so that
+        tracking may read it meanwhile, glc_slam.slam.mapping_worker). -> the optimised
+        parameters (name -> tensor) and the iteration count, None when there is nothing to
+        do; apply() puts them into the submap."""
         cfg = self.config
         if iterations == 0 or submap.count == 0:
-            return {"iterations": 0, "pruned": 0}
-        keyframes = submap.keyframes
+            return None
+        keyframes = list(submap.keyframes)
         nu = visibility = None
         if cfg.selection == "uncertainty":
             nu, visibility = window_statistics(submap, keyframes, self.observed_weight)
@@ -185,11 +194,17 @@ class SubmapOptimiser:
                 if p.grad is not None:
                     p.grad.nan_to_num_(nan=0.0, posinf=0.0, neginf=0.0)
             optimiser.step()
-        submap.set_parameters(params)
-        keep = torch.sigmoid(submap.tensors["opacity_logits"][:, 0]) >= cfg.pruning_opacity
+        return {"params": {k: v.detach() for k, v in params.items()}, "iterations": iterations}
+
+    def apply(self, submap, result: dict | None, prune: bool = True) -> dict:
+        """run()'s parameters into the submap, then the pruning. -> what was done."""
+        if result is None:
+            return {"iterations": 0, "pruned": 0}
+        submap.set_parameters(result["params"])
+        keep = torch.sigmoid(submap.tensors["opacity_logits"][:, 0]) >= self.config.pruning_opacity
         if not prune:
             keep[:] = True
         pruned = int((~keep).sum())
         if pruned:
             submap.keep(keep)
-        return {"iterations": iterations, "pruned": pruned}
+        return {"iterations": result["iterations"], "pruned": pruned}

@@ -29,6 +29,7 @@ from glc_slam.ops.se3 import orthonormalised, relative_motion
 from glc_slam.slam.gaussians import Keyframe, Submap
 from glc_slam.slam.keyframes import observed_gaussians, overlap_ratio
 from glc_slam.slam.mapping import SubmapOptimiser, seed_gaussians
+from glc_slam.slam.mapping_worker import MappingWorker
 from glc_slam.slam.slam_map import Correction, SlamMap
 from glc_slam.slam.tracking import Tracker
 
@@ -170,6 +171,7 @@ class System:
         self.last_keyframe: int | None = None
         self.frames_since_keyframe = 0
         self.optimisers: dict[int, SubmapOptimiser] = {}
+        self.mapping_worker = MappingWorker(self.device) if config.mapping.concurrent else None
         self.loop_closer = None
         self._final_search_done = False  # finish() searches for loops once
         if config.loop.enabled:
@@ -244,6 +246,8 @@ class System:
             return self._skipped(
                 index, f"frame {frame.index}: only {usable:.1%} of the first frame has depth"
             )
+        if self.mapping_worker is not None and self.mapping_worker.ready():
+            self._complete_mapping(timings)  # the last keyframe's mapping finished meanwhile
         rgb = torch.from_numpy(rgb_np).to(self.device)
         depth = torch.from_numpy(depth_np).to(self.device)
         K = frame.intrinsics.K
@@ -335,6 +339,7 @@ class System:
     def finish(self) -> SlamOutput:
         """The result. With loop closure, a last loop search first (the sequence may end
         during a revisit, before any new submap would have triggered the global search)."""
+        self.sync()
         if self.loop_closer is not None and not self._final_search_done:
             self._final_search_done = True
             search = self.loop_closer.final_search(self.map)
@@ -462,8 +467,9 @@ class System:
     def _clock(self) -> float:
         # CUDA work is asynchronous: a stage's time is only its own once the queue is drained.
         # One synchronisation per stage boundary (a handful per frame), never inside a loop.
+        # Only this thread's stream: with mapping.concurrent the worker's stays busy meanwhile.
         if self.device.type == "cuda":
-            torch.cuda.synchronize(self.device)
+            torch.cuda.current_stream(self.device).synchronize()
         return time.perf_counter()
 
     def _world_from_cam(self, record: _PoseRecord) -> np.ndarray:
@@ -492,6 +498,9 @@ class System:
     def _insert_keyframe(
         self, index, world_from_cam, rgb, depth, K, new_submap, timings, information=None
     ):
+        # One keyframe's mapping at a time: the previous one is applied (and its loop search
+        # run) before this keyframe changes the map.
+        self._complete_mapping(timings)
         if new_submap:
             submap = self.map.add_submap(self.device)
             self.optimisers[submap.id] = SubmapOptimiser(
@@ -523,17 +532,56 @@ class System:
             submap, rgb, depth, K, world_from_cam, out, seeding, budget, keyframe_id, self.generator
         )
         timings["seeding"] = self._clock() - t
-        t = self._clock()
         mapping = self.config.mapping
         iterations = mapping.first_iterations if first else mapping.iterations
-        self.optimisers[submap.id].optimise(submap, iterations)
+        optimiser = self.optimisers[submap.id]
+        if self.mapping_worker is not None:
+            self.mapping_worker.submit(optimiser, submap, iterations, keyframe, new_submap)
+            return
+        t = self._clock()
+        optimiser.optimise(submap, iterations)
         timings["mapping"] = self._clock() - t
-        if self.loop_closer is not None:
-            t = self._clock()
-            search = self.loop_closer.add_keyframe(self.map, keyframe, new_submap)
-            if search.correction is not None:
-                self.apply_correction(search.correction)
-            timings["loop_closure"] = self._clock() - t
+        self._loop_search(keyframe, new_submap, timings)
+
+    def _loop_search(self, keyframe, new_submap: bool, timings: dict) -> None:
+        if self.loop_closer is None:
+            return
+        t = self._clock()
+        search = self.loop_closer.add_keyframe(self.map, keyframe, new_submap)
+        if search.correction is not None:
+            self.apply_correction(search.correction)
+        timings["loop_closure"] = timings.get("loop_closure", 0.0) + self._clock() - t
+
+    def _complete_mapping(self, timings: dict) -> None:
+        """Concurrent mapping: waits for the keyframe's mapping in flight (if any), puts its
+        result into the submap and runs the keyframe's loop search (mapping_worker's rule).
+        The wait is this frame's `mapping` time."""
+        worker = self.mapping_worker
+        if worker is None or not worker.pending:
+            return
+        t = self._clock()
+        job, result = worker.take()
+        job.optimiser.apply(job.submap, result)
+        timings["mapping"] = timings.get("mapping", 0.0) + self._clock() - t
+        self._loop_search(job.keyframe, job.new_submap, timings)
+
+    def sync(self) -> None:
+        """Finishes the mapping running beside tracking (mapping.concurrent), so that the map
+        is complete: before reading it from outside, e.g. for a checkpoint. A no-op otherwise."""
+        self._complete_mapping({})
+
+    def __getstate__(self) -> dict:
+        # A checkpoint holds the map, not the background thread: a pending mapping is
+        # finished first.
+        self.sync()
+        state = dict(self.__dict__)
+        state["mapping_worker"] = None
+        return state
+
+    def __setstate__(self, state: dict) -> None:
+        self.__dict__.update(state)
+        if self.config.mapping.concurrent:
+            self.mapping_worker = MappingWorker(self.device)
 
     def apply_correction(self, correction: Correction) -> list[int]:
         """A loop closure's correction: the map moves (keyframes, and the Gaussians with their
@@ -541,6 +589,14 @@ class System:
         iterations and the frozen submaps the loop moved a few of their own
         (_refine_frozen). -> the frozen submaps refined."""
         self.map.apply_correction(correction)
+        if self._previous_frame is not None and self.last_keyframe is not None:
+            # The last tracked frame (the next frame's second reference) moves with the
+            # newest keyframe, as the pose records do: its pose must not stay where the loop
+            # moved the map away from.
+            rgb, depth, cam_from_world = self._previous_frame
+            moved = correction.world_after_from_world_before.get(self.last_keyframe)
+            if moved is not None:
+                self._previous_frame = (rgb, depth, cam_from_world @ np.linalg.inv(moved))
         active = self.active_submap
         self.optimisers[active.id].optimise(active, self.config.loop.refine_iterations, prune=False)
         return self._refine_frozen(correction.world_after_from_world_before)

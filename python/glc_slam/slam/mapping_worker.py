@@ -1,0 +1,92 @@
+"""Mapping beside tracking (`mapping.concurrent: true`): one keyframe's mapping iterations
+run on a background thread — on their own CUDA stream on a GPU — while the main thread
+tracks the next frames.
+
+The rule for what each side sees:
+- The worker only computes (SubmapOptimiser.run works on copies); the submap, the keyframes
+  and the pose graph are written by the main thread only.
+- Until a keyframe's mapping has been applied, tracking and the keyframe check see the
+  submap as it was when that mapping started: with the keyframe's new Gaussians seeded, not
+  yet optimised.
+- A keyframe's mapping is applied — and its loop search run — by the main thread at the
+  first frame that finds the worker done, at the latest before the next keyframe is seeded,
+  before System.finish() and before a checkpoint. So at most one keyframe's mapping is in
+  flight, and the loop search of keyframe k sees the same mapped submap as in sequential mode,
+  only a few frames later.
+Sequential mode (the default, and the reproducible one: results depend on when the worker
+finishes) runs the same two steps back to back in process().
+"""
+
+from __future__ import annotations
+
+from concurrent.futures import Future, ThreadPoolExecutor
+from dataclasses import dataclass, field
+
+import torch
+
+
+@dataclass
+class MappingJob:
+    """One keyframe's mapping in flight and what the main thread does when it completes."""
+
+    future: Future
+    optimiser: object  # the submap's SubmapOptimiser
+    submap: object
+    keyframe: object
+    new_submap: bool
+    done_event: object = None  # torch.cuda.Event recorded on the worker's stream
+    extra: dict = field(default_factory=dict)
+
+
+class MappingWorker:
+    """A single background thread that runs SubmapOptimiser.run; one job at a time."""
+
+    def __init__(self, device: torch.device):
+        self.device = device
+        self.executor = ThreadPoolExecutor(max_workers=1, thread_name_prefix="glc-mapping")
+        self.stream = torch.cuda.Stream(device) if device.type == "cuda" else None
+        self.job: MappingJob | None = None
+
+    def submit(self, optimiser, submap, iterations: int, keyframe, new_submap: bool) -> None:
+        if self.job is not None:
+            raise RuntimeError("MappingWorker.submit: the previous keyframe's mapping is pending")
+        if self.stream is None:
+            future = self.executor.submit(optimiser.run, submap, iterations)
+            self.job = MappingJob(future, optimiser, submap, keyframe, new_submap)
+            return
+        # The worker's stream starts after what the main stream queued so far (the seeding).
+        self.stream.wait_stream(torch.cuda.current_stream(self.device))
+        done = torch.cuda.Event()
+
+        def on_stream():
+            with torch.cuda.stream(self.stream):
+                result = optimiser.run(submap, iterations)
+                done.record(self.stream)
+            return result
+
+        future = self.executor.submit(on_stream)
+        self.job = MappingJob(future, optimiser, submap, keyframe, new_submap, done)
+
+    @property
+    def pending(self) -> bool:
+        return self.job is not None
+
+    def ready(self) -> bool:
+        """The pending job's thread has finished (its kernels may still be queued)."""
+        return self.job is not None and self.job.future.done()
+
+    def take(self) -> tuple[MappingJob, dict | None]:
+        """Waits for the pending job; -> (job, SubmapOptimiser.run's result). The main stream
+        waits for the worker's kernels before it reads the result."""
+        job, self.job = self.job, None
+        result = job.future.result()  # re-raises an exception of the worker here
+        if job.done_event is not None:
+            main = torch.cuda.current_stream(self.device)
+            main.wait_event(job.done_event)
+            if result is not None:  # allocated on the worker's stream, used on the main one
+                for tensor in result["params"].values():
+                    tensor.record_stream(main)
+        return job, result
+
+    def close(self) -> None:
+        self.executor.shutdown(wait=True)

@@ -1,0 +1,117 @@
+"""mapping.concurrent: mapping iterations on a background thread (and CUDA stream) beside
+tracking, with the rule of glc_slam.slam.mapping_worker; the sequential mode stays the
+default."""
+
+import io
+import threading
+
+import numpy as np
+import pytest
+import torch
+
+from conftest import DEVICES, FAST
+from glc_slam import datasets
+from glc_slam.app.run import default_config_path
+from glc_slam.config import SystemConfig
+from glc_slam.evaluation.trajectory import ate_rmse
+from glc_slam.slam.system import System
+
+
+def _system(device: str, concurrent: bool, extra=()) -> System:
+    overrides = [o for o in FAST if not o.startswith("device=")]
+    config = SystemConfig.from_yaml(
+        default_config_path(),
+        [*overrides, f"device={device}", f"mapping.concurrent={str(concurrent).lower()}", *extra],
+    )
+    return System(config)
+
+
+def _run(system: System, frames: int):
+    sequence = datasets.Synthetic(seed=0, width=96, height=72, num_frames=60, max_frames=frames)
+    gt = []
+    for frame in sequence:
+        system.process(frame)
+        gt.append(frame.world_from_cam)
+    return system.finish(), np.stack(gt)
+
+
+@pytest.mark.parametrize("device", DEVICES)
+def test_concurrent_mapping_tracks_as_well_as_sequential_mapping(device):
+    """Same sequence, both modes: the concurrent run maps every keyframe (the same keyframes
+    and submaps here), its trajectory stays within 3 cm RMSE of the sequential one's and its
+    ATE within 1 cm of it (tracking sees each keyframe's map a frame or two later, and when
+    depends on the machine's timing, so the runs are not identical; measured on the 2-core
+    CPU: 1.3 cm apart, ATE 2.51 cm sequential, 2.62 concurrent)."""
+    sequential, gt = _run(_system(device, False), 24)
+    concurrent, _ = _run(_system(device, True), 24)
+    assert concurrent.keyframe_frames == sequential.keyframe_frames
+    assert len(concurrent.submaps) == len(sequential.submaps)
+    for a, b in zip(concurrent.submaps, sequential.submaps, strict=True):
+        assert a.count > 0 and abs(a.count - b.count) <= 0.1 * b.count
+    difference = np.linalg.norm(
+        concurrent.trajectory[:, :3, 3] - sequential.trajectory[:, :3, 3], axis=1
+    )
+    assert np.sqrt((difference**2).mean()) < 0.03
+    ate_sequential = ate_rmse(sequential.trajectory, gt)
+    ate_concurrent = ate_rmse(concurrent.trajectory, gt)
+    assert ate_concurrent < ate_sequential + 0.01, (ate_concurrent, ate_sequential)
+
+
+def test_the_mapping_runs_on_another_thread_and_is_applied_before_the_next_keyframe(
+    monkeypatch,
+):
+    """Each keyframe's iterations run off the main thread, at most one keyframe's at a time,
+    and every one is applied (the submap written on the main thread) before the next
+    keyframe is seeded and before finish() returns."""
+    from glc_slam.slam.mapping import SubmapOptimiser
+
+    system = _system("cpu", True)
+    main = threading.get_ident()
+    events = []
+    run, apply = SubmapOptimiser.run, SubmapOptimiser.apply
+
+    def spy_run(self, submap, iterations):
+        events.append(("run", threading.get_ident() != main))
+        return run(self, submap, iterations)
+
+    def spy_apply(self, submap, result, prune=True):
+        events.append(("apply", threading.get_ident() == main))
+        return apply(self, submap, result, prune)
+
+    monkeypatch.setattr(SubmapOptimiser, "run", spy_run)
+    monkeypatch.setattr(SubmapOptimiser, "apply", spy_apply)
+    output, _ = _run(system, 12)
+    kinds = [kind for kind, _ in events]
+    assert kinds == ["run", "apply"] * len(output.keyframe_frames)
+    assert all(ok for _, ok in events)  # run: a worker thread; apply: the main thread
+    assert not system.mapping_worker.pending
+
+
+def test_an_error_in_the_mapping_thread_reaches_the_caller(monkeypatch):
+    from glc_slam.slam.mapping import SubmapOptimiser
+
+    def broken(self, submap, iterations):
+        raise RuntimeError("mapping broke")
+
+    monkeypatch.setattr(SubmapOptimiser, "run", broken)
+    with pytest.raises(RuntimeError, match="mapping broke"):
+        _run(_system("cpu", True), 6)
+
+
+def test_a_checkpoint_taken_while_mapping_is_pending_holds_the_finished_map():
+    """Pickling the System (what a checkpoint does) first finishes the pending keyframe's
+    mapping; the loaded System has a worker of its own and goes on."""
+    system = _system("cpu", True)
+    sequence = datasets.Synthetic(seed=0, width=96, height=72, num_frames=60, max_frames=8)
+    frames = list(sequence)
+    for frame in frames[:5]:
+        system.process(frame)
+    buffer = io.BytesIO()
+    torch.save(system, buffer)
+    assert not system.mapping_worker.pending
+    buffer.seek(0)
+    restored = torch.load(buffer, weights_only=False)
+    assert restored.mapping_worker is not None and not restored.mapping_worker.pending
+    for frame in frames[5:]:
+        restored.process(frame)
+    assert len(restored.finish().trajectory) == len(frames)
