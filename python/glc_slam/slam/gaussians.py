@@ -46,6 +46,10 @@ class Keyframe:
     def depth(self, value: torch.Tensor) -> None:
         self._depth = value
 
+    def release_images(self, owner: Submap) -> None:
+        """Its images were written to its submap's spill file: freed, read back on access."""
+        self.owner, self._rgb, self._depth = owner, None, None
+
 
 class Submap:
     """A submap's Gaussians (name -> (N, width) float32), the keyframe that created each, and
@@ -106,7 +110,7 @@ class Submap:
         self.spill_path = path
         self._tensors = self._keyframe_ids = None
         for kf in self.keyframes:
-            kf.owner, kf._rgb, kf._depth = self, None, None
+            kf.release_images(self)
 
     def load(self) -> None:
         if self._tensors is not None:
@@ -118,7 +122,7 @@ class Submap:
         self._keyframe_ids = state["keyframe_ids"].to(self.device)
         for kf in self.keyframes:
             rgb, depth = state["images"][kf.id]
-            kf._rgb, kf._depth = rgb.to(self.device), depth.to(self.device)
+            kf.rgb, kf.depth = rgb.to(self.device), depth.to(self.device)
 
     # --- Gaussians -------------------------------------------------------------------------
     @property
