@@ -53,6 +53,7 @@ add_library(glc_core STATIC
   csrc/raster/cpu/backward_cpu.cc
   csrc/raster/cpu/stats_cpu.cc
   csrc/loss/cpu/tracking_loss_cpu.cc
+  csrc/loss/cpu/mapping_loss_cpu.cc
   csrc/align/align.cc
   csrc/align/cpu/align_cpu.cc
   csrc/align/pyramid.cc
@@ -74,6 +75,7 @@ if(GLC_HAS_CUDA)
     csrc/raster/cuda/backward.cu
     csrc/raster/cuda/stats.cu
     csrc/loss/cuda/tracking_loss.cu
+    csrc/loss/cuda/mapping_loss.cu
     csrc/align/cuda/align.cu
     csrc/align/cuda/pyramid.cu
   )

@@ -4,6 +4,8 @@ inputs. Not a test.
 - Tracking: the fused core loss (glc_slam.ops.losses.tracking_loss) against the same loss as
   plain torch operations (tests/python/reference_losses.py).
 - Mapping's SSIM: glc_slam.ops.ssim against torchmetrics' structural_similarity_index_measure.
+- Mapping: the mapping loss of glc_slam.slam.mapping (per-pixel terms fused in the core) against
+  its plain-torch formulation (reference_losses.mapping_loss_reference), SSIM in both.
 
 Each measurement is the wall time of --repeats back-to-back forward + backward calls with no
 synchronisation between them (as in the tracking loop), divided by --repeats, after --warmup
@@ -23,12 +25,14 @@ from pathlib import Path
 import torch
 from torchmetrics.functional.image import structural_similarity_index_measure
 
-from glc_slam.config import TrackingConfig
+from glc_slam.config import MappingConfig, TrackingConfig
 from glc_slam.ops.losses import tracking_loss
+from glc_slam.ops.render import RenderOutput
 from glc_slam.ops.ssim import ssim
+from glc_slam.slam.mapping import mapping_loss
 
 sys.path.insert(0, str(Path(__file__).resolve().parents[1] / "tests" / "python"))
-from reference_losses import tracking_loss_reference  # noqa: E402
+from reference_losses import mapping_loss_reference, tracking_loss_reference  # noqa: E402
 from scenes_for_tests import synthetic_render  # noqa: E402
 
 SHAPES = [(90, 120), (480, 640), (680, 1200)]
@@ -61,6 +65,17 @@ def _backward_step(fn, *args):
     return step
 
 
+def _fused_tracking_loss(out, rgb, depth, config):
+    return tracking_loss(
+        out,
+        rgb,
+        depth,
+        color_weight=config.color_weight,
+        alpha_threshold=config.alpha_threshold,
+        inlier_factor=config.inlier_factor,
+    )
+
+
 def _ssim_torchmetrics(x, y):
     return structural_similarity_index_measure(
         x.permute(2, 0, 1)[None], y.permute(2, 0, 1)[None], data_range=1.0
@@ -88,7 +103,7 @@ def main() -> None:
             _per_call_ms(
                 _backward_step(fn, out, rgb, depth, config), args.device, args.repeats, args.warmup
             )
-            for fn in (tracking_loss_reference, tracking_loss)
+            for fn in (tracking_loss_reference, _fused_tracking_loss)
         ]
         print(
             f"| {width}x{height} | {times[0]:.3f} | {times[1]:.3f} | {times[1] / times[0]:.2f} |",
@@ -107,6 +122,33 @@ def main() -> None:
         times = [
             _per_call_ms(_backward_step(fn, x, y), args.device, repeats, min(args.warmup, 3))
             for fn in (_ssim_torchmetrics, ssim)
+        ]
+        print(
+            f"| {width}x{height} | {times[0]:.3f} | {times[1]:.3f} | {times[1] / times[0]:.2f} |",
+            flush=True,
+        )
+
+    print("\n| image | torch mapping loss ms/call | fused ms/call | fused / torch |")
+    print("|---|---|---|---|")
+    for height, width in SHAPES:
+        out, rgb, depth = synthetic_render(height, width, seed=0)
+        out = RenderOutput(
+            color=out.color.detach().to(args.device).requires_grad_(),
+            depth=out.depth.detach().to(args.device).requires_grad_(),
+            depth_sq=(out.depth.detach() ** 2 / out.alpha + 1e-3).to(args.device),
+            alpha=out.alpha.to(args.device),
+        )
+        rgb, depth = rgb.to(args.device), depth.to(args.device)
+        log_scales = torch.randn(20000, 3, device=args.device).requires_grad_()
+        repeats = max(3, args.repeats // 10) if args.device == "cpu" else args.repeats
+        times = [
+            _per_call_ms(
+                _backward_step(fn, out, rgb, depth, log_scales, MappingConfig()),
+                args.device,
+                repeats,
+                min(args.warmup, 3),
+            )
+            for fn in (mapping_loss_reference, mapping_loss)
         ]
         print(
             f"| {width}x{height} | {times[0]:.3f} | {times[1]:.3f} | {times[1] / times[0]:.2f} |",

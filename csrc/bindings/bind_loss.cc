@@ -47,6 +47,35 @@ void BindLoss(py::module_& m) {
                                       TrackingGradsFrom(check, grads, inputs), num_threads);
       },
       py::call_guard<py::gil_scoped_release>());
+
+  m.def(
+      "mapping_loss_cpu",
+      [](const MappingInputArgs& inputs, const std::array<float, 3>& params,
+         const MaybeTensor& loss, const MaybeTensor& depth_scale, int num_threads) {
+        TensorChecker check(kCpu);
+        const loss::MappingLossInputs in = MappingInputsFrom(check, inputs);
+        float* loss_out = check.Required<float>(loss, "loss", {});
+        float* scale_out = check.Required<float>(depth_scale, "depth_scale", {});
+        *loss_out = loss::MappingLossCpu(in, MappingParams(params), scale_out, num_threads);
+      },
+      "inputs: (rendered colour, depth, depth_sq, alpha, observed colour, depth); params: "
+      "(color_l1_weight, depth_weight, uncertainty_floor); writes the loss and the backward's "
+      "depth scale (0-d tensors).",
+      py::call_guard<py::gil_scoped_release>());
+
+  m.def(
+      "mapping_loss_backward_cpu",
+      [](const MappingInputArgs& inputs, const std::array<float, 3>& params,
+         const MaybeTensor& depth_scale, const MaybeTensor& grad_loss, const LossGradArgs& grads,
+         int num_threads) {
+        TensorChecker check(kCpu);
+        const loss::MappingLossInputs in = MappingInputsFrom(check, inputs);
+        const float s = *check.Required<const float>(depth_scale, "depth_scale", {});
+        const float g = *check.Required<const float>(grad_loss, "grad_loss", {});
+        loss::MappingLossBackwardCpu(in, MappingParams(params), s, g,
+                                     MappingGradsFrom(check, grads, inputs), num_threads);
+      },
+      py::call_guard<py::gil_scoped_release>());
 }
 
 }  // namespace glc::bindings

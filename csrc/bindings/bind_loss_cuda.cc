@@ -48,6 +48,39 @@ void BindLossCuda(py::module_& m) {
                                              TrackingGradsFrom(check, grads, inputs), stream);
       },
       py::call_guard<py::gil_scoped_release>());
+
+  m.def("mapping_loss_workspace_bytes", &loss::cuda::MappingLossWorkspaceBytes,
+        "Device scratch bytes mapping_loss_cuda needs for this many pixels.");
+
+  m.def(
+      "mapping_loss_cuda",
+      [](const MappingInputArgs& inputs, const std::array<float, 3>& params,
+         const MaybeTensor& loss, const MaybeTensor& depth_scale, const MaybeTensor& workspace,
+         uintptr_t stream) {
+        TensorChecker check(kCuda);
+        const loss::MappingLossInputs in = MappingInputsFrom(check, inputs);
+        float* loss_out = check.Required<float>(loss, "loss", {});
+        float* scale_out = check.Required<float>(depth_scale, "depth_scale", {});
+        void* scratch = check.Workspace(workspace, "workspace",
+                                        loss::cuda::MappingLossWorkspaceBytes(in.pixels));
+        loss::cuda::MappingLossCuda(in, MappingParams(params), loss_out, scale_out, scratch,
+                                    stream);
+      },
+      py::call_guard<py::gil_scoped_release>());
+
+  m.def(
+      "mapping_loss_backward_cuda",
+      [](const MappingInputArgs& inputs, const std::array<float, 3>& params,
+         const MaybeTensor& depth_scale, const MaybeTensor& grad_loss, const LossGradArgs& grads,
+         uintptr_t stream) {
+        TensorChecker check(kCuda);
+        const loss::MappingLossInputs in = MappingInputsFrom(check, inputs);
+        const float* s = check.Required<const float>(depth_scale, "depth_scale", {});
+        const float* g = check.Required<const float>(grad_loss, "grad_loss", {});
+        loss::cuda::MappingLossBackwardCuda(in, MappingParams(params), s, g,
+                                            MappingGradsFrom(check, grads, inputs), stream);
+      },
+      py::call_guard<py::gil_scoped_release>());
 }
 
 }  // namespace glc::bindings

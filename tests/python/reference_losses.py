@@ -18,3 +18,27 @@ def tracking_loss_reference(out, rgb, depth, config):
     per_pixel = config.color_weight * color_error + (1 - config.color_weight) * depth_error
     per_pixel = torch.where(weight > 0, per_pixel, torch.zeros_like(per_pixel))
     return (weight * per_pixel).sum() / depth.numel(), median
+
+
+def mapping_loss_reference(out, rgb, depth, log_scales, config):
+    """Eq. 13 as torch operations (the mapping loss before its per-pixel terms were fused):
+    rgb (H, W, 3), depth (H, W), log_scales (N, 3); config a MappingConfig."""
+    from glc_slam.ops.render import depth_uncertainty
+    from glc_slam.ops.ssim import ssim
+
+    valid = depth > 0
+    uncertainty = depth_uncertainty(out, depth).detach().clamp_min(config.uncertainty_floor)
+    weight = torch.where(valid, 1.0 / uncertainty, torch.zeros_like(uncertainty))
+    valid_count = valid.sum().clamp_min(1)
+    weight = weight / (weight.sum() / valid_count).clamp_min(1e-12)  # mean 1 over valid pixels
+    depth_loss = (weight * (out.depth - depth).abs()).sum() / valid_count
+    l1 = (out.color - rgb).abs().mean()
+    structure = ssim(out.color, rgb)
+    color_loss = (1 - config.ssim_weight) * l1 + config.ssim_weight * (1 - structure)
+    scales = log_scales.exp()
+    reg = (scales - scales.mean(1, keepdim=True)).abs().mean() if len(scales) else 0.0
+    return (
+        config.color_weight * color_loss
+        + config.depth_weight * depth_loss
+        + config.reg_weight * reg
+    )

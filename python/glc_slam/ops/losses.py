@@ -85,15 +85,15 @@ class _TrackingLoss(torch.autograd.Function):
         return grad_color, grad_depth, None, None, None, None
 
 
-def _checked_image(name: str, tensor: torch.Tensor, shape: tuple, device: torch.device):
+def _checked_image(
+    name: str, tensor: torch.Tensor, shape: tuple, device: torch.device, loss="tracking_loss"
+):
     if not isinstance(tensor, torch.Tensor):
-        raise TypeError(f"tracking_loss: {name} must be a torch.Tensor, got {type(tensor)}")
+        raise TypeError(f"{loss}: {name} must be a torch.Tensor, got {type(tensor)}")
     if tuple(tensor.shape) != shape:
-        raise ValueError(
-            f"tracking_loss: {name} must have shape {shape}, got {tuple(tensor.shape)}"
-        )
+        raise ValueError(f"{loss}: {name} must have shape {shape}, got {tuple(tensor.shape)}")
     if tensor.device != device:
-        raise ValueError(f"tracking_loss: {name} is on {tensor.device}, the render on {device}")
+        raise ValueError(f"{loss}: {name} is on {tensor.device}, the render on {device}")
     return tensor.float().contiguous()
 
 
@@ -122,3 +122,111 @@ def tracking_loss(
     ]
     params = (float(color_weight), float(alpha_threshold), float(inlier_factor))
     return _TrackingLoss.apply(*tensors, params)
+
+
+class _MappingLoss(torch.autograd.Function):
+    @staticmethod
+    def forward(
+        ctx,
+        rendered_color,  # (H, W, 3)
+        rendered_depth,  # (H, W) sum w Z
+        rendered_depth_sq,  # (H, W) sum w Z^2 (U only: no gradient)
+        rendered_alpha,  # (H, W) (U only: no gradient)
+        observed_color,  # (H, W, 3)
+        observed_depth,  # (H, W)
+        params,  # (color_l1_weight, depth_weight, uncertainty_floor)
+    ):
+        inputs = (
+            rendered_color,
+            rendered_depth,
+            rendered_depth_sq,
+            rendered_alpha,
+            observed_color,
+            observed_depth,
+        )
+        device = rendered_depth.device
+        args = [tensor_arg(t) for t in inputs]
+        loss = torch.empty((), dtype=torch.float32, device=device)
+        depth_scale = torch.empty((), dtype=torch.float32, device=device)
+        if device.type == "cuda":
+            workspace = torch.empty(
+                _core.mapping_loss_workspace_bytes(rendered_depth.numel()),
+                dtype=torch.uint8,
+                device=device,
+            )
+            _core.mapping_loss_cuda(
+                args,
+                params,
+                tensor_arg(loss),
+                tensor_arg(depth_scale),
+                tensor_arg(workspace),
+                current_stream(device),
+            )
+        else:
+            _core.mapping_loss_cpu(
+                args, params, tensor_arg(loss), tensor_arg(depth_scale), torch.get_num_threads()
+            )
+        ctx.params = params
+        ctx.save_for_backward(*inputs, depth_scale)
+        return loss
+
+    @staticmethod
+    @torch.autograd.function.once_differentiable
+    def backward(ctx, grad_loss):
+        *inputs, depth_scale = ctx.saved_tensors
+        rendered_color, rendered_depth = inputs[0], inputs[1]
+        grad_color = torch.empty_like(rendered_color)
+        grad_depth = torch.empty_like(rendered_depth)
+        grads = [tensor_arg(grad_color), tensor_arg(grad_depth)]
+        grad_loss = grad_loss.float().contiguous()
+        args = [tensor_arg(t) for t in inputs]
+        device = rendered_depth.device
+        if device.type == "cuda":
+            _core.mapping_loss_backward_cuda(
+                args,
+                ctx.params,
+                tensor_arg(depth_scale),
+                tensor_arg(grad_loss),
+                grads,
+                current_stream(device),
+            )
+        else:
+            _core.mapping_loss_backward_cpu(
+                args,
+                ctx.params,
+                tensor_arg(depth_scale),
+                tensor_arg(grad_loss),
+                grads,
+                torch.get_num_threads(),
+            )
+        return grad_color, grad_depth, None, None, None, None, None
+
+
+def mapping_color_depth_loss(
+    out,  # RenderOutput of a keyframe's render
+    rgb: torch.Tensor,  # (H, W, 3) observed colour
+    depth: torch.Tensor,  # (H, W) observed depth, metres, 0 = invalid
+    *,
+    color_l1_weight: float,  # lambda_color (1 - lambda_ssim)
+    depth_weight: float,  # lambda_depth
+    uncertainty_floor: float,  # U floor of Eq. 10, m^2
+) -> torch.Tensor:  # 0-d
+    """The mapping loss's per-pixel terms (Eq. 10-13 without SSIM and the regulariser) in one
+    core call: color_l1_weight x mean |C_hat - C| + depth_weight x the depth L1 weighted by
+    1 / U (Eq. 4, detached) with the weights of mean 1 over the valid pixels; the formula and
+    its gradient in csrc/loss/mapping_loss_impl.h. Differentiable w.r.t. the rendered colour
+    and depth."""
+    height, width = out.alpha.shape
+    device = out.alpha.device
+    plane, colour = (height, width), (height, width, 3)
+    name = "mapping_color_depth_loss"
+    tensors = [
+        _checked_image("rendered color", out.color, colour, device, name),
+        _checked_image("rendered depth", out.depth, plane, device, name),
+        _checked_image("rendered depth_sq", out.depth_sq.detach(), plane, device, name),
+        _checked_image("rendered alpha", out.alpha.detach(), plane, device, name),
+        _checked_image("rgb", rgb, colour, device, name).detach(),
+        _checked_image("depth", depth, plane, device, name).detach(),
+    ]
+    params = (float(color_l1_weight), float(depth_weight), float(uncertainty_floor))
+    return _MappingLoss.apply(*tensors, params)

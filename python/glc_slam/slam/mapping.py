@@ -8,7 +8,8 @@ import torch
 from scipy.spatial import cKDTree
 
 from glc_slam.config import MappingConfig, SeedingConfig
-from glc_slam.ops.render import depth_uncertainty, rasterize
+from glc_slam.ops.losses import mapping_color_depth_loss
+from glc_slam.ops.render import rasterize
 from glc_slam.ops.se3 import quat_wxyz_from_rotations
 from glc_slam.ops.ssim import ssim
 from glc_slam.slam.uncertainty import KeyframeSelector, window_statistics
@@ -98,21 +99,23 @@ def mapping_loss(out, rgb, depth, log_scales, config: MappingConfig) -> torch.Te
     L_depth = mean over valid pixels of |D - D_hat| / max(U, floor), the weights normalised
     to mean 1 (so that the loss scale does not depend on how well the map already fits);
     L_color = (1 - lambda) L1 + lambda (1 - SSIM) (glc_slam.ops.ssim: torchmetrics' definition,
-    separable and with a cached window); L_reg = mean |s - mean_axes(s)|."""
-    valid = depth > 0
-    uncertainty = depth_uncertainty(out, depth).detach().clamp_min(config.uncertainty_floor)
-    weight = torch.where(valid, 1.0 / uncertainty, torch.zeros_like(uncertainty))
-    valid_count = valid.sum().clamp_min(1)
-    weight = weight / (weight.sum() / valid_count).clamp_min(1e-12)  # mean 1 over valid pixels
-    depth_loss = (weight * (out.depth - depth).abs()).sum() / valid_count
-    l1 = (out.color - rgb).abs().mean()
+    separable and with a cached window); L_reg = mean |s - mean_axes(s)|. The per-pixel
+    terms (L_depth and the L1) are one fused core call (glc_slam.ops.losses,
+    csrc/loss/mapping_loss_impl.h); tests/python/reference_losses.py holds the torch form."""
+    pixel_terms = mapping_color_depth_loss(
+        out,
+        rgb,
+        depth,
+        color_l1_weight=config.color_weight * (1 - config.ssim_weight),
+        depth_weight=config.depth_weight,
+        uncertainty_floor=config.uncertainty_floor,
+    )
     structure = ssim(out.color, rgb)
-    color_loss = (1 - config.ssim_weight) * l1 + config.ssim_weight * (1 - structure)
     scales = log_scales.exp()
     reg = (scales - scales.mean(1, keepdim=True)).abs().mean() if len(scales) else 0.0
     return (
-        config.color_weight * color_loss
-        + config.depth_weight * depth_loss
+        pixel_terms
+        + config.color_weight * config.ssim_weight * (1 - structure)
         + config.reg_weight * reg
     )
 
