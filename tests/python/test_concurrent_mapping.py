@@ -110,7 +110,10 @@ def test_a_checkpoint_taken_while_mapping_is_pending_holds_the_finished_map():
     torch.save(system, buffer)
     assert not system.mapping_worker.pending
     buffer.seek(0)
-    restored = torch.load(buffer, weights_only=False)
+    from glc_slam.app.run import _checkpoint_classes
+
+    with torch.serialization.safe_globals(_checkpoint_classes()):  # as resume reads it
+        restored = torch.load(buffer, weights_only=True)
     assert restored.mapping_worker is not None and not restored.mapping_worker.pending
     for frame in frames[5:]:
         restored.process(frame)
