@@ -21,6 +21,7 @@
 //   dL/dQ = dL/dA = 0 (U is detached).
 #pragma once
 
+#include <cmath>
 #include <cstdint>
 
 #include "common/host_device.h"
@@ -53,16 +54,22 @@ struct MappingPixelSums {
   double color_error = 0.0;
 };
 
+// a of the header comment. Arithmetic without branches (fmaxf: a NaN U takes the floor; then
+// 1 / U is finite, and the mask multiplies it): the CPU loop vectorises.
 GLC_HOST_DEVICE float MappingDepthWeight(float depth_sum, float depth_sq, float alpha,
                                          float observed_depth, const MappingLossParams& params) {
-  if (!(observed_depth > 0.0f)) return 0.0f;
-  float u = depth_sq - 2.0f * observed_depth * depth_sum + observed_depth * observed_depth * alpha;
-  if (!(u > params.uncertainty_floor)) u = params.uncertainty_floor;  // a NaN U takes the floor
-  return 1.0f / u;
+  const float u =
+      fmaxf(depth_sq - 2.0f * observed_depth * depth_sum + observed_depth * observed_depth * alpha,
+            params.uncertainty_floor);
+  return static_cast<float>(observed_depth > 0.0f) / u;
 }
 
-GLC_HOST_DEVICE float MappingAbs(float x) { return x < 0.0f ? -x : x; }
-GLC_HOST_DEVICE float MappingSign(float x) { return x > 0.0f ? 1.0f : (x < 0.0f ? -1.0f : 0.0f); }
+// Branch-free (compare and select: the CPU loops vectorise, random signs cost no mispredicted
+// branches).
+GLC_HOST_DEVICE float MappingAbs(float x) { return fabsf(x); }
+GLC_HOST_DEVICE float MappingSign(float x) {
+  return static_cast<float>(x > 0.0f) - static_cast<float>(x < 0.0f);
+}
 
 GLC_HOST_DEVICE MappingPixelTerms MappingPixel(const float* color, const float* depth_sum,
                                                const float* depth_sq, const float* alpha,
@@ -94,21 +101,34 @@ GLC_HOST_DEVICE double MappingLossValue(const MappingPixelSums& total, double de
          params.depth_weight * total.weighted_depth_error * depth_scale;
 }
 
-// dL/dC_hat (3 values) and dL/dS of pixel p, times g = dLoss_total/dL.
+// The backward pass's two factors, once per call: g w_c1 / (3 P) and g w_d s, with
+// g = dLoss_total/dL.
+struct MappingGradScales {
+  float color;
+  float depth;
+};
+
+GLC_HOST_DEVICE MappingGradScales MappingScales(float grad_loss, float depth_scale, int64_t pixels,
+                                                const MappingLossParams& params) {
+  return {grad_loss * params.color_l1_weight / (3.0f * static_cast<float>(pixels)),
+          grad_loss * params.depth_weight * depth_scale};
+}
+
+// dL/dC_hat (3 values) and dL/dS of pixel p.
 GLC_HOST_DEVICE void MappingPixelGrads(const float* color, const float* depth_sum,
                                        const float* depth_sq, const float* alpha,
                                        const float* observed_color, const float* observed_depth,
-                                       int64_t p, int64_t pixels, float depth_scale, float g,
+                                       int64_t p, const MappingGradScales& scales,
                                        const MappingLossParams& params, float* grad_color,
                                        float* grad_depth_sum) {
-  const float color_scale = g * params.color_l1_weight / (3.0f * static_cast<float>(pixels));
   for (int k = 0; k < 3; ++k)
-    grad_color[3 * p + k] = color_scale * MappingSign(color[3 * p + k] - observed_color[3 * p + k]);
+    grad_color[3 * p + k] =
+        scales.color * MappingSign(color[3 * p + k] - observed_color[3 * p + k]);
+  // sign(NaN) = 0: a NaN rendered depth gets no gradient, not a NaN one.
   const float a =
       MappingDepthWeight(depth_sum[p], depth_sq[p], alpha[p], observed_depth[p], params);
-  grad_depth_sum[p] = a == 0.0f ? 0.0f
-                                : g * params.depth_weight * a *
-                                      MappingSign(depth_sum[p] - observed_depth[p]) * depth_scale;
+  const float grad_depth = scales.depth * a * MappingSign(depth_sum[p] - observed_depth[p]);
+  grad_depth_sum[p] = grad_depth;
 }
 
 }  // namespace glc::loss

@@ -5,6 +5,7 @@
 #include <vector>
 
 #include "common/check.h"
+#include "common/cpu_dispatch.h"
 #include "common/parallel.h"
 #include "loss/mapping_loss.h"
 
@@ -19,6 +20,37 @@ int64_t Chunks(int64_t pixels) { return (pixels + kChunkPixels - 1) / kChunkPixe
 int Workers(int64_t pixels, int num_threads) {
   const int64_t useful = std::max<int64_t>(1, pixels / kPixelsPerWorker);
   return static_cast<int>(std::min<int64_t>(ResolveThreadCount(num_threads), useful));
+}
+
+// The sums of pixels [begin, end): float within the chunk (4096 pixels: relative rounding
+// ~1e-6), double across chunks.
+GLC_CPU_HOT MappingPixelSums ChunkSums(const MappingLossInputs& in, const MappingLossParams& params,
+                                       int64_t begin, int64_t end) {
+  float weighted = 0.0f, weight = 0.0f, valid = 0.0f, color = 0.0f;
+  for (int64_t p = begin; p < end; ++p) {
+    const MappingPixelTerms t =
+        MappingPixel(in.rendered_color, in.rendered_depth, in.rendered_depth_sq, in.rendered_alpha,
+                     in.observed_color, in.observed_depth, p, params);
+    weighted += t.weighted_depth_error;
+    weight += t.weight;
+    valid += t.valid;
+    color += t.color_error;
+  }
+  MappingPixelSums sum;
+  sum.weighted_depth_error = weighted;
+  sum.weight = weight;
+  sum.valid = valid;
+  sum.color_error = color;
+  return sum;
+}
+
+GLC_CPU_HOT void ChunkGrads(const MappingLossInputs& in, const MappingLossParams& params,
+                            int64_t begin, int64_t end, MappingGradScales scales,
+                            const MappingLossGrads& grads) {
+  for (int64_t p = begin; p < end; ++p)
+    MappingPixelGrads(in.rendered_color, in.rendered_depth, in.rendered_depth_sq, in.rendered_alpha,
+                      in.observed_color, in.observed_depth, p, scales, params, grads.rendered_color,
+                      grads.rendered_depth);
 }
 
 }  // namespace
@@ -41,22 +73,7 @@ float MappingLossCpu(const MappingLossInputs& in, const MappingLossParams& param
   std::vector<MappingPixelSums> partial(static_cast<size_t>(Chunks(in.pixels)));
   ParallelForStrided(Chunks(in.pixels), Workers(in.pixels, num_threads), [&](int, int64_t chunk) {
     const int64_t end = std::min(in.pixels, (chunk + 1) * kChunkPixels);
-    // float within a chunk (4096 pixels: relative rounding ~1e-6), double across chunks.
-    float weighted = 0.0f, weight = 0.0f, valid = 0.0f, color = 0.0f;
-    for (int64_t p = chunk * kChunkPixels; p < end; ++p) {
-      const MappingPixelTerms t =
-          MappingPixel(in.rendered_color, in.rendered_depth, in.rendered_depth_sq,
-                       in.rendered_alpha, in.observed_color, in.observed_depth, p, params);
-      weighted += t.weighted_depth_error;
-      weight += t.weight;
-      valid += t.valid;
-      color += t.color_error;
-    }
-    MappingPixelSums sum;
-    sum.weighted_depth_error = weighted;
-    sum.weight = weight;
-    sum.valid = valid;
-    sum.color_error = color;
+    const MappingPixelSums sum = ChunkSums(in, params, chunk * kChunkPixels, end);
     partial[static_cast<size_t>(chunk)] = sum;
   });
   MappingPixelSums total;
@@ -76,12 +93,10 @@ void MappingLossBackwardCpu(const MappingLossInputs& in, const MappingLossParams
                             int num_threads) {
   ValidateMappingLossParams(params);
   GLC_CHECK_ARG(in.pixels > 0, "mapping loss: the images have no pixels");
+  const MappingGradScales scales = MappingScales(grad_loss, depth_scale, in.pixels, params);
   ParallelForStrided(Chunks(in.pixels), Workers(in.pixels, num_threads), [&](int, int64_t chunk) {
     const int64_t end = std::min(in.pixels, (chunk + 1) * kChunkPixels);
-    for (int64_t p = chunk * kChunkPixels; p < end; ++p)
-      MappingPixelGrads(in.rendered_color, in.rendered_depth, in.rendered_depth_sq,
-                        in.rendered_alpha, in.observed_color, in.observed_depth, p, in.pixels,
-                        depth_scale, grad_loss, params, grads.rendered_color, grads.rendered_depth);
+    ChunkGrads(in, params, chunk * kChunkPixels, end, scales, grads);
   });
 }
 

@@ -79,9 +79,10 @@ __global__ void BackwardKernel(MappingLossInputs in, MappingLossParams params,
                                MappingLossGrads grads) {
   const int64_t p = static_cast<int64_t>(blockIdx.x) * blockDim.x + threadIdx.x;
   if (p >= in.pixels) return;
+  const MappingGradScales scales = MappingScales(*grad_loss, *depth_scale, in.pixels, params);
   MappingPixelGrads(in.rendered_color, in.rendered_depth, in.rendered_depth_sq, in.rendered_alpha,
-                    in.observed_color, in.observed_depth, p, in.pixels, *depth_scale, *grad_loss,
-                    params, grads.rendered_color, grads.rendered_depth);
+                    in.observed_color, in.observed_depth, p, scales, params, grads.rendered_color,
+                    grads.rendered_depth);
 }
 
 }  // namespace
