@@ -16,6 +16,19 @@ inline int ResolveThreadCount(int requested) {
   return hardware == 0 ? 1 : static_cast<int>(hardware);
 }
 
+// Per-pixel loops (the CPU losses): the image in chunks of kChunkPixels, summed per chunk and
+// then in chunk order; one worker per kPixelsPerWorker pixels at most (below that a thread
+// costs more to start than its share of the work).
+inline constexpr int64_t kChunkPixels = 4096;
+inline constexpr int64_t kPixelsPerWorker = 65536;
+
+inline int64_t PixelChunks(int64_t pixels) { return (pixels + kChunkPixels - 1) / kChunkPixels; }
+
+inline int PixelWorkers(int64_t pixels, int num_threads) {
+  const int64_t useful = std::max<int64_t>(1, pixels / kPixelsPerWorker);
+  return static_cast<int>(std::min<int64_t>(ResolveThreadCount(num_threads), useful));
+}
+
 // fn(worker_index, item_index) is called once per item.
 template <typename Fn>
 void ParallelForStrided(int64_t count, int workers, Fn&& fn) {

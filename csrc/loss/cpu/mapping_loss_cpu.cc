@@ -12,16 +12,6 @@
 namespace glc::loss {
 namespace {
 
-constexpr int64_t kChunkPixels = 4096;
-constexpr int64_t kPixelsPerWorker = 65536;
-
-int64_t Chunks(int64_t pixels) { return (pixels + kChunkPixels - 1) / kChunkPixels; }
-
-int Workers(int64_t pixels, int num_threads) {
-  const int64_t useful = std::max<int64_t>(1, pixels / kPixelsPerWorker);
-  return static_cast<int>(std::min<int64_t>(ResolveThreadCount(num_threads), useful));
-}
-
 // The sums of pixels [begin, end): float within the chunk (4096 pixels: relative rounding
 // ~1e-6), double across chunks.
 GLC_CPU_HOT MappingPixelSums ChunkSums(const MappingLossInputs& in, const MappingLossParams& params,
@@ -70,8 +60,9 @@ float MappingLossCpu(const MappingLossInputs& in, const MappingLossParams& param
                      float* depth_scale, int num_threads) {
   ValidateMappingLossParams(params);
   GLC_CHECK_ARG(in.pixels > 0, "mapping loss: the images have no pixels");
-  std::vector<MappingPixelSums> partial(static_cast<size_t>(Chunks(in.pixels)));
-  ParallelForStrided(Chunks(in.pixels), Workers(in.pixels, num_threads), [&](int, int64_t chunk) {
+  const int64_t chunks = PixelChunks(in.pixels);
+  std::vector<MappingPixelSums> partial(static_cast<size_t>(chunks));
+  ParallelForStrided(chunks, PixelWorkers(in.pixels, num_threads), [&](int, int64_t chunk) {
     const int64_t end = std::min(in.pixels, (chunk + 1) * kChunkPixels);
     const MappingPixelSums sum = ChunkSums(in, params, chunk * kChunkPixels, end);
     partial[static_cast<size_t>(chunk)] = sum;
@@ -94,7 +85,8 @@ void MappingLossBackwardCpu(const MappingLossInputs& in, const MappingLossParams
   ValidateMappingLossParams(params);
   GLC_CHECK_ARG(in.pixels > 0, "mapping loss: the images have no pixels");
   const MappingGradScales scales = MappingScales(grad_loss, depth_scale, in.pixels, params);
-  ParallelForStrided(Chunks(in.pixels), Workers(in.pixels, num_threads), [&](int, int64_t chunk) {
+  const int64_t chunks = PixelChunks(in.pixels);
+  ParallelForStrided(chunks, PixelWorkers(in.pixels, num_threads), [&](int, int64_t chunk) {
     const int64_t end = std::min(in.pixels, (chunk + 1) * kChunkPixels);
     ChunkGrads(in, params, chunk * kChunkPixels, end, scales, grads);
   });

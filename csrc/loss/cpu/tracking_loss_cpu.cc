@@ -13,17 +13,6 @@
 namespace glc::loss {
 namespace {
 
-constexpr int64_t kChunkPixels = 4096;
-// Below this many pixels a thread costs more to start than its share of the work.
-constexpr int64_t kPixelsPerWorker = 65536;
-
-int64_t Chunks(int64_t pixels) { return (pixels + kChunkPixels - 1) / kChunkPixels; }
-
-int Workers(int64_t pixels, int num_threads) {
-  const int64_t useful = std::max<int64_t>(1, pixels / kPixelsPerWorker);
-  return static_cast<int>(std::min<int64_t>(ResolveThreadCount(num_threads), useful));
-}
-
 float LowerMedianOfMasked(const TrackingLossInputs& in, const TrackingLossParams& params,
                           int64_t* masked) {
   std::vector<float> errors;
@@ -59,9 +48,10 @@ TrackingLossValue TrackingLossCpu(const TrackingLossInputs& in, const TrackingLo
   TrackingLossValue value;
   value.median = LowerMedianOfMasked(in, params, &value.masked);
   const float bound = InlierBound(value.median, params);
-  const int workers = Workers(in.pixels, num_threads);
-  std::vector<double> partial(static_cast<size_t>(Chunks(in.pixels)), 0.0);
-  ParallelForStrided(Chunks(in.pixels), workers, [&](int, int64_t chunk) {
+  const int workers = PixelWorkers(in.pixels, num_threads);
+  const int64_t chunks = PixelChunks(in.pixels);
+  std::vector<double> partial(static_cast<size_t>(chunks), 0.0);
+  ParallelForStrided(chunks, workers, [&](int, int64_t chunk) {
     const int64_t end = std::min(in.pixels, (chunk + 1) * kChunkPixels);
     double sum = 0.0;
     for (int64_t p = chunk * kChunkPixels; p < end; ++p) {
@@ -85,7 +75,8 @@ void TrackingLossBackwardCpu(const TrackingLossInputs& in, const TrackingLossPar
   GLC_CHECK_ARG(in.pixels > 0, "tracking loss: the images have no pixels");
   const float bound = InlierBound(median, params);
   const float scale = grad_loss / static_cast<float>(in.pixels);
-  ParallelForStrided(Chunks(in.pixels), Workers(in.pixels, num_threads), [&](int, int64_t chunk) {
+  const int64_t chunks = PixelChunks(in.pixels);
+  ParallelForStrided(chunks, PixelWorkers(in.pixels, num_threads), [&](int, int64_t chunk) {
     const int64_t end = std::min(in.pixels, (chunk + 1) * kChunkPixels);
     for (int64_t p = chunk * kChunkPixels; p < end; ++p) {
       const PixelTerms t =

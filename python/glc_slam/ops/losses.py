@@ -16,6 +16,50 @@ from glc_slam._ext import _core
 from glc_slam.ops._tensor_arg import current_stream, tensor_arg
 
 
+def _fused_forward(name: str, inputs: tuple, params: tuple):
+    """A fused loss's forward pass in the core (`<name>_cpu` / `<name>_cuda`, the same
+    arguments but the last, csrc/bindings/bind_loss*.cc); inputs[1] is the rendered depth
+    (H, W). -> (loss, the value its backward needs: the tracking loss's median, the mapping
+    loss's depth scale), 0-d tensors on the inputs' device."""
+    device = inputs[1].device
+    args = [tensor_arg(t) for t in inputs]
+    loss = torch.empty((), dtype=torch.float32, device=device)
+    saved = torch.empty((), dtype=torch.float32, device=device)
+    if device.type == "cuda":
+        bytes_needed = getattr(_core, f"{name}_workspace_bytes")(inputs[1].numel())
+        workspace = torch.empty(bytes_needed, dtype=torch.uint8, device=device)
+        getattr(_core, f"{name}_cuda")(
+            args,
+            params,
+            tensor_arg(loss),
+            tensor_arg(saved),
+            tensor_arg(workspace),
+            current_stream(device),
+        )
+    else:
+        getattr(_core, f"{name}_cpu")(
+            args, params, tensor_arg(loss), tensor_arg(saved), torch.get_num_threads()
+        )
+    return loss, saved
+
+
+def _fused_backward(name: str, inputs: tuple, params: tuple, saved, grad_loss):
+    """-> dL/d(rendered colour (H, W, 3), rendered depth (H, W)) from `<name>_backward_*`."""
+    grad_color = torch.empty_like(inputs[0])
+    grad_depth = torch.empty_like(inputs[1])
+    device = inputs[1].device
+    cuda = device.type == "cuda"
+    getattr(_core, f"{name}_backward_{'cuda' if cuda else 'cpu'}")(
+        [tensor_arg(t) for t in inputs],
+        params,
+        tensor_arg(saved),
+        tensor_arg(grad_loss.float().contiguous()),
+        [tensor_arg(grad_color), tensor_arg(grad_depth)],
+        current_stream(device) if cuda else torch.get_num_threads(),
+    )
+    return grad_color, grad_depth
+
+
 class _TrackingLoss(torch.autograd.Function):
     @staticmethod
     def forward(
@@ -28,27 +72,7 @@ class _TrackingLoss(torch.autograd.Function):
         params,  # (color_weight, alpha_threshold, inlier_factor)
     ):
         inputs = (rendered_color, rendered_depth, rendered_alpha, observed_color, observed_depth)
-        pixels = rendered_depth.numel()
-        device = rendered_depth.device
-        args = [tensor_arg(t) for t in inputs]
-        loss = torch.empty((), dtype=torch.float32, device=device)
-        median = torch.empty((), dtype=torch.float32, device=device)
-        if device.type == "cuda":
-            workspace = torch.empty(
-                _core.tracking_loss_workspace_bytes(pixels), dtype=torch.uint8, device=device
-            )
-            _core.tracking_loss_cuda(
-                args,
-                params,
-                tensor_arg(loss),
-                tensor_arg(median),
-                tensor_arg(workspace),
-                current_stream(device),
-            )
-        else:
-            _core.tracking_loss_cpu(
-                args, params, tensor_arg(loss), tensor_arg(median), torch.get_num_threads()
-            )
+        loss, median = _fused_forward("tracking_loss", inputs, params)
         ctx.params = params
         ctx.save_for_backward(*inputs, median)
         ctx.mark_non_differentiable(median)
@@ -58,30 +82,9 @@ class _TrackingLoss(torch.autograd.Function):
     @torch.autograd.function.once_differentiable
     def backward(ctx, grad_loss, _grad_median):
         *inputs, median = ctx.saved_tensors
-        rendered_color, rendered_depth = inputs[0], inputs[1]
-        grad_color = torch.empty_like(rendered_color)
-        grad_depth = torch.empty_like(rendered_depth)
-        grads = [tensor_arg(grad_color), tensor_arg(grad_depth)]
-        grad_loss = grad_loss.float().contiguous()
-        args = [tensor_arg(t) for t in inputs]
-        if rendered_depth.device.type == "cuda":
-            _core.tracking_loss_backward_cuda(
-                args,
-                ctx.params,
-                tensor_arg(median),
-                tensor_arg(grad_loss),
-                grads,
-                current_stream(rendered_depth.device),
-            )
-        else:
-            _core.tracking_loss_backward_cpu(
-                args,
-                ctx.params,
-                tensor_arg(median),
-                tensor_arg(grad_loss),
-                grads,
-                torch.get_num_threads(),
-            )
+        grad_color, grad_depth = _fused_backward(
+            "tracking_loss", inputs, ctx.params, median, grad_loss
+        )
         return grad_color, grad_depth, None, None, None, None
 
 
@@ -144,28 +147,7 @@ class _MappingLoss(torch.autograd.Function):
             observed_color,
             observed_depth,
         )
-        device = rendered_depth.device
-        args = [tensor_arg(t) for t in inputs]
-        loss = torch.empty((), dtype=torch.float32, device=device)
-        depth_scale = torch.empty((), dtype=torch.float32, device=device)
-        if device.type == "cuda":
-            workspace = torch.empty(
-                _core.mapping_loss_workspace_bytes(rendered_depth.numel()),
-                dtype=torch.uint8,
-                device=device,
-            )
-            _core.mapping_loss_cuda(
-                args,
-                params,
-                tensor_arg(loss),
-                tensor_arg(depth_scale),
-                tensor_arg(workspace),
-                current_stream(device),
-            )
-        else:
-            _core.mapping_loss_cpu(
-                args, params, tensor_arg(loss), tensor_arg(depth_scale), torch.get_num_threads()
-            )
+        loss, depth_scale = _fused_forward("mapping_loss", inputs, params)
         ctx.params = params
         ctx.save_for_backward(*inputs, depth_scale)
         return loss
@@ -174,31 +156,9 @@ class _MappingLoss(torch.autograd.Function):
     @torch.autograd.function.once_differentiable
     def backward(ctx, grad_loss):
         *inputs, depth_scale = ctx.saved_tensors
-        rendered_color, rendered_depth = inputs[0], inputs[1]
-        grad_color = torch.empty_like(rendered_color)
-        grad_depth = torch.empty_like(rendered_depth)
-        grads = [tensor_arg(grad_color), tensor_arg(grad_depth)]
-        grad_loss = grad_loss.float().contiguous()
-        args = [tensor_arg(t) for t in inputs]
-        device = rendered_depth.device
-        if device.type == "cuda":
-            _core.mapping_loss_backward_cuda(
-                args,
-                ctx.params,
-                tensor_arg(depth_scale),
-                tensor_arg(grad_loss),
-                grads,
-                current_stream(device),
-            )
-        else:
-            _core.mapping_loss_backward_cpu(
-                args,
-                ctx.params,
-                tensor_arg(depth_scale),
-                tensor_arg(grad_loss),
-                grads,
-                torch.get_num_threads(),
-            )
+        grad_color, grad_depth = _fused_backward(
+            "mapping_loss", inputs, ctx.params, depth_scale, grad_loss
+        )
         return grad_color, grad_depth, None, None, None, None, None
 
 
