@@ -23,6 +23,11 @@ from glc_slam.ops.se3 import relative_motion
 def main() -> None:
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     parser.add_argument("runs", nargs="+", type=Path, help="run folders of glc-slam run")
+    parser.add_argument(
+        "--odometry",
+        action="store_true",
+        help="also each frame's motion from the previous frame against the ground truth's",
+    )
     args = parser.parse_args()
     print(
         "| run | ATE cm | loop (query -> match frame) | kind | registration "
@@ -50,6 +55,19 @@ def main() -> None:
                 f"| {folder} | {ate_cm} | {q} -> {m} | {lp.get('kind', '')} "
                 f"| {lp.get('registration') or 'pnp'} | {moved} | {error} |"
             )
+    if args.odometry:
+        for folder in args.runs:
+            _, est, gt = rf.read_trajectories(folder)
+            if gt is None:
+                continue
+            errors = [
+                relative_motion(
+                    np.linalg.inv(gt[i - 1]) @ gt[i], np.linalg.inv(est[i - 1]) @ est[i]
+                )
+                for i in range(1, len(gt))
+            ]
+            row = " ".join(f"{i}: {100 * t:.1f}/{r:.1f}" for i, (t, r) in enumerate(errors, 1))
+            print(f"\n{folder}: per-frame motion error cm/deg (frame: error) {row}")
 
 
 if __name__ == "__main__":

@@ -5,7 +5,9 @@ inputs. Not a test.
   plain torch operations (tests/python/reference_losses.py).
 - Mapping's SSIM: glc_slam.ops.ssim against torchmetrics' structural_similarity_index_measure.
 - Mapping: the mapping loss of glc_slam.slam.mapping (per-pixel terms fused in the core) against
-  its plain-torch formulation (reference_losses.mapping_loss_reference), SSIM in both.
+  its plain-torch formulation (reference_losses.mapping_loss_reference), SSIM in both; and the
+  fused per-pixel terms alone against theirs (mapping_pixel_terms_reference).
+- What a tensor costs to cross into the core: building its TensorArg against data_ptr().
 
 Each measurement is the wall time of --repeats back-to-back forward + backward calls with no
 synchronisation between them (as in the tracking loop), divided by --repeats, after --warmup
@@ -26,13 +28,18 @@ import torch
 from torchmetrics.functional.image import structural_similarity_index_measure
 
 from glc_slam.config import MappingConfig, TrackingConfig
-from glc_slam.ops.losses import tracking_loss
+from glc_slam.ops._tensor_arg import tensor_arg
+from glc_slam.ops.losses import mapping_color_depth_loss, tracking_loss
 from glc_slam.ops.render import RenderOutput
 from glc_slam.ops.ssim import ssim
 from glc_slam.slam.mapping import mapping_loss
 
 sys.path.insert(0, str(Path(__file__).resolve().parents[1] / "tests" / "python"))
-from reference_losses import mapping_loss_reference, tracking_loss_reference  # noqa: E402
+from reference_losses import (  # noqa: E402
+    mapping_loss_reference,
+    mapping_pixel_terms_reference,
+    tracking_loss_reference,
+)
 from scenes_for_tests import synthetic_render  # noqa: E402
 
 SHAPES = [(90, 120), (480, 640), (680, 1200)]
@@ -74,6 +81,30 @@ def _fused_tracking_loss(out, rgb, depth, config):
         alpha_threshold=config.alpha_threshold,
         inlier_factor=config.inlier_factor,
     )
+
+
+def _fused_pixel_terms(out, rgb, depth, config):
+    return mapping_color_depth_loss(
+        out,
+        rgb,
+        depth,
+        color_l1_weight=config.color_weight * (1 - config.ssim_weight),
+        depth_weight=config.depth_weight,
+        uncertainty_floor=config.uncertainty_floor,
+    )
+
+
+def _mapping_inputs(height, width, device):
+    """A render with colour, depth and a second moment, the observation, and log-scales."""
+    out, rgb, depth = synthetic_render(height, width, seed=0)
+    out = RenderOutput(
+        color=out.color.detach().to(device).requires_grad_(),
+        depth=out.depth.detach().to(device).requires_grad_(),
+        depth_sq=(out.depth.detach() ** 2 / out.alpha + 1e-3).to(device),
+        alpha=out.alpha.to(device),
+    )
+    log_scales = torch.randn(20000, 3, device=device).requires_grad_()
+    return out, rgb.to(device), depth.to(device), log_scales
 
 
 def _ssim_torchmetrics(x, y):
@@ -128,32 +159,38 @@ def main() -> None:
             flush=True,
         )
 
-    print("\n| image | torch mapping loss ms/call | fused ms/call | fused / torch |")
-    print("|---|---|---|---|")
-    for height, width in SHAPES:
-        out, rgb, depth = synthetic_render(height, width, seed=0)
-        out = RenderOutput(
-            color=out.color.detach().to(args.device).requires_grad_(),
-            depth=out.depth.detach().to(args.device).requires_grad_(),
-            depth_sq=(out.depth.detach() ** 2 / out.alpha + 1e-3).to(args.device),
-            alpha=out.alpha.to(args.device),
-        )
-        rgb, depth = rgb.to(args.device), depth.to(args.device)
-        log_scales = torch.randn(20000, 3, device=args.device).requires_grad_()
-        repeats = max(3, args.repeats // 10) if args.device == "cpu" else args.repeats
-        times = [
-            _per_call_ms(
-                _backward_step(fn, out, rgb, depth, log_scales, MappingConfig()),
-                args.device,
-                repeats,
-                min(args.warmup, 3),
+    config = MappingConfig()
+    for title, torch_fn, fused_fn, with_scales in (
+        ("mapping loss (SSIM in both)", mapping_loss_reference, mapping_loss, True),
+        ("mapping per-pixel terms", mapping_pixel_terms_reference, _fused_pixel_terms, False),
+    ):
+        print(f"\n| image | torch {title} ms/call | fused ms/call | fused / torch |")
+        print("|---|---|---|---|")
+        for height, width in SHAPES:
+            out, rgb, depth, log_scales = _mapping_inputs(height, width, args.device)
+            inputs = (
+                (out, rgb, depth, log_scales, config) if with_scales else (out, rgb, depth, config)
             )
-            for fn in (mapping_loss_reference, mapping_loss)
-        ]
-        print(
-            f"| {width}x{height} | {times[0]:.3f} | {times[1]:.3f} | {times[1] / times[0]:.2f} |",
-            flush=True,
-        )
+            repeats = max(3, args.repeats // 10) if args.device == "cpu" else args.repeats
+            times = [
+                _per_call_ms(_backward_step(fn, *inputs), args.device, repeats, min(args.warmup, 3))
+                for fn in (torch_fn, fused_fn)
+            ]
+            print(
+                f"| {width}x{height} | {times[0]:.3f} | {times[1]:.3f} | "
+                f"{times[1] / times[0]:.2f} |",
+                flush=True,
+            )
+
+    tensor = torch.zeros(100, 3, device=args.device)
+    calls = 20000
+    costs = []
+    for fn in (tensor.data_ptr, lambda: tensor_arg(tensor)):
+        start = time.perf_counter()
+        for _ in range(calls):
+            fn()
+        costs.append((time.perf_counter() - start) / calls * 1e6)
+    print(f"\nper tensor: data_ptr() {costs[0]:.2f} us, tensor_arg() {costs[1]:.2f} us")
 
 
 if __name__ == "__main__":

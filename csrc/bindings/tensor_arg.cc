@@ -1,6 +1,7 @@
 #include "bindings/tensor_arg.h"
 
 #include <sstream>
+#include <type_traits>
 
 #include "common/check.h"
 
@@ -12,50 +13,29 @@ int64_t TensorArg::Numel() const {
   return n;
 }
 
-std::string TensorArg::ShapeString() const {
-  std::ostringstream out;
-  out << "(";
-  for (size_t k = 0; k < shape.size(); ++k) out << (k ? ", " : "") << shape[k];
-  out << (shape.size() == 1 ? ",)" : ")");
-  return out.str();
-}
-
-template <>
-const char* DtypeName<float>() {
-  return "float32";
-}
-template <>
-const char* DtypeName<const float>() {
-  return "float32";
-}
-template <>
-const char* DtypeName<int32_t>() {
-  return "int32";
-}
-template <>
-const char* DtypeName<const int32_t>() {
-  return "int32";
-}
-template <>
-const char* DtypeName<uint8_t>() {
-  return "uint8";
-}
-
 namespace {
 
-std::string Wanted(std::initializer_list<int64_t> shape) {
+// "(2, 3)", "(3,)", "()"; TensorChecker::kAny prints as "any".
+std::string FormatShape(const std::vector<int64_t>& shape) {
   std::ostringstream out;
   out << "(";
-  size_t k = 0;
-  for (const int64_t d : shape) {
-    out << (k++ ? ", " : "");
-    if (d == TensorChecker::kAny)
+  for (size_t k = 0; k < shape.size(); ++k) {
+    out << (k ? ", " : "");
+    if (shape[k] == TensorChecker::kAny)
       out << "any";
     else
-      out << d;
+      out << shape[k];
   }
   out << (shape.size() == 1 ? ",)" : ")");
   return out.str();
+}
+
+template <typename T>
+const char* DtypeName() {
+  using Element = std::remove_const_t<T>;
+  if constexpr (std::is_same_v<Element, float>) return "float32";
+  if constexpr (std::is_same_v<Element, int32_t>) return "int32";
+  if constexpr (std::is_same_v<Element, uint8_t>) return "uint8";
 }
 
 }  // namespace
@@ -70,7 +50,8 @@ void TensorChecker::Check(const TensorArg& arg, const char* name, const char* dt
     same = want == kAny || arg.shape[k] == want;
     ++k;
   }
-  GLC_CHECK_ARG(same, name, " must have shape ", Wanted(shape), ", got ", arg.ShapeString());
+  GLC_CHECK_ARG(same, name, " must have shape ", FormatShape(std::vector<int64_t>(shape)), ", got ",
+                FormatShape(arg.shape));
   GLC_CHECK_ARG(arg.contiguous, name, " must be contiguous");
   if (backend_ == Backend::kCpu) {
     GLC_CHECK_ARG(arg.device == -1, name, " must be in host memory for the CPU backend, got ",

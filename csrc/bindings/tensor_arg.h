@@ -23,13 +23,9 @@ struct TensorArg {
   bool contiguous = false;
 
   int64_t Numel() const;
-  std::string ShapeString() const;
 };
 
 using MaybeTensor = std::optional<TensorArg>;
-
-template <typename T>
-const char* DtypeName();  // float -> "float32", int32_t -> "int32", uint8_t -> "uint8"
 
 // The tensors of one call: all in host memory (CPU backend) or all on one CUDA device.
 class TensorChecker {

@@ -20,11 +20,10 @@ def tracking_loss_reference(out, rgb, depth, config):
     return (weight * per_pixel).sum() / depth.numel(), median
 
 
-def mapping_loss_reference(out, rgb, depth, log_scales, config):
-    """Eq. 13 as torch operations (the mapping loss before its per-pixel terms were fused):
-    rgb (H, W, 3), depth (H, W), log_scales (N, 3); config a MappingConfig."""
+def mapping_pixel_terms_reference(out, rgb, depth, config):
+    """The per-pixel terms the core fuses (glc_slam.ops.losses.mapping_color_depth_loss) as
+    torch operations: lambda_color (1 - lambda) L1 + lambda_depth L_depth."""
     from glc_slam.ops.render import depth_uncertainty
-    from glc_slam.ops.ssim import ssim
 
     valid = depth > 0
     uncertainty = depth_uncertainty(out, depth).detach().clamp_min(config.uncertainty_floor)
@@ -33,12 +32,19 @@ def mapping_loss_reference(out, rgb, depth, log_scales, config):
     weight = weight / (weight.sum() / valid_count).clamp_min(1e-12)  # mean 1 over valid pixels
     depth_loss = (weight * (out.depth - depth).abs()).sum() / valid_count
     l1 = (out.color - rgb).abs().mean()
+    return config.color_weight * (1 - config.ssim_weight) * l1 + config.depth_weight * depth_loss
+
+
+def mapping_loss_reference(out, rgb, depth, log_scales, config):
+    """Eq. 13 as torch operations (the mapping loss before its per-pixel terms were fused):
+    rgb (H, W, 3), depth (H, W), log_scales (N, 3); config a MappingConfig."""
+    from glc_slam.ops.ssim import ssim
+
     structure = ssim(out.color, rgb)
-    color_loss = (1 - config.ssim_weight) * l1 + config.ssim_weight * (1 - structure)
     scales = log_scales.exp()
     reg = (scales - scales.mean(1, keepdim=True)).abs().mean() if len(scales) else 0.0
     return (
-        config.color_weight * color_loss
-        + config.depth_weight * depth_loss
+        mapping_pixel_terms_reference(out, rgb, depth, config)
+        + config.color_weight * config.ssim_weight * (1 - structure)
         + config.reg_weight * reg
     )

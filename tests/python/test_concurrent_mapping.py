@@ -54,6 +54,10 @@ def test_concurrent_mapping_tracks_as_well_as_sequential_mapping(device):
     assert np.sqrt((difference**2).mean()) < 0.03
     ate_sequential = ate_rmse(sequential.trajectory, gt)
     ate_concurrent = ate_rmse(concurrent.trajectory, gt)
+    print(  # pytest -s shows the numbers the docstring quotes
+        f"{device}: trajectories {100 * np.sqrt((difference**2).mean()):.2f} cm RMS apart, ATE "
+        f"{100 * ate_sequential:.2f} cm sequential, {100 * ate_concurrent:.2f} concurrent"
+    )
     assert ate_concurrent < ate_sequential + 0.01, (ate_concurrent, ate_sequential)
 
 

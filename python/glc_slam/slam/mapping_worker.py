@@ -20,7 +20,7 @@ finishes) runs the same two steps back to back in process().
 from __future__ import annotations
 
 from concurrent.futures import Future, ThreadPoolExecutor
-from dataclasses import dataclass, field
+from dataclasses import dataclass
 
 import torch
 
@@ -35,7 +35,6 @@ class MappingJob:
     keyframe: object
     new_submap: bool
     done_event: object = None  # torch.cuda.Event recorded on the worker's stream
-    extra: dict = field(default_factory=dict)
 
 
 class MappingWorker:
@@ -87,6 +86,3 @@ class MappingWorker:
                 for tensor in result["params"].values():
                     tensor.record_stream(main)
         return job, result
-
-    def close(self) -> None:
-        self.executor.shutdown(wait=True)
