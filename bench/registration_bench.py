@@ -18,7 +18,7 @@ import torch
 
 from glc_slam import datasets
 from glc_slam.ops.se3 import relative_motion
-from glc_slam.slam.loop.feature_registration import orb_correspondences, register_features
+from glc_slam.slam.feature_registration import orb_correspondences, register_features
 
 PAIRS = ((45, 40), (30, 20), (10, 0), (25, 5))  # (query, match) frame positions
 

@@ -75,6 +75,14 @@ class TrackingConfig:
         1e-5, low=0.0, doc="a Gauss-Newton step below this (metres and radians): converged"
     )
     rerender: bool = _f(True, doc="render again at the result and align once more")
+    feature_recovery: bool = _f(
+        True,
+        doc="a frame that fails is also aligned from the pose ORB features + PnP (pycolmap) "
+        "give against the previous frame",
+    )
+    feature_min_inliers: int = _f(
+        8, low=6, doc="PnP RANSAC inliers for that start (the alignment from it is judged too)"
+    )
     refine_iterations: int = _f(
         0, low=0, high=10000, doc="render-loss (Eq. 7) Adam iterations after Gauss-Newton"
     )

@@ -1,4 +1,4 @@
-"""Feature registration of loop candidates (glc_slam.slam.loop.feature_registration): ORB matches
+"""Feature registration of loop candidates (glc_slam.slam.feature_registration): ORB matches
 lifted with depth, LO-RANSAC + refinement by pycolmap, on real 7-Scenes frames."""
 
 from types import SimpleNamespace
@@ -10,7 +10,7 @@ import torch
 from conftest import SEVEN
 from glc_slam import datasets
 from glc_slam.ops.se3 import relative_motion
-from glc_slam.slam.loop.feature_registration import orb_correspondences, register_features
+from glc_slam.slam.feature_registration import orb_correspondences, register_features
 
 
 def _keyframe(frame):

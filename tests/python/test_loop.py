@@ -7,10 +7,10 @@ import torch
 from conftest import SEVEN
 from glc_slam import datasets
 from glc_slam.ops.se3 import rigid_from_quat_xyzw
+from glc_slam.slam.feature_registration import FeatureRegistration
 from glc_slam.slam.gaussians import Submap
 from glc_slam.slam.loop.adjustment import adjust_submap
 from glc_slam.slam.loop.descriptors import KeyframeDatabase, NetVLAD, PlaceRecognizer
-from glc_slam.slam.loop.feature_registration import FeatureRegistration
 
 
 def test_descriptor_prefers_the_neighbouring_frame_on_real_data():

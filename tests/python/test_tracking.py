@@ -12,6 +12,7 @@ from glc_slam import datasets
 from glc_slam.app.run import default_config_path, run
 from glc_slam.config import SystemConfig
 from glc_slam.frame import Frame
+from glc_slam.ops.se3 import relative_motion
 from glc_slam.slam.system import System
 
 
@@ -140,3 +141,44 @@ def test_the_render_tracker_reports_a_frame_its_retries_cannot_fit_as_lost():
     assert all(not r.tracking for r in results)
     assert bad.tracking["status"] == "lost"
     assert "after the retries" in bad.tracking["reason"] and "median" in bad.tracking["reason"]
+
+
+def _turned_frame(sequence, index, degrees):
+    """Frame `index` seen by a camera turned `degrees` about its own vertical axis: a sudden
+    pan the constant-velocity prediction knows nothing about."""
+    frame = original_getitem(sequence, index)
+    angle = np.radians(degrees)
+    turn = np.eye(4)
+    turn[:3, :3] = [
+        [np.cos(angle), 0, np.sin(angle)],
+        [0, 1, 0],
+        [-np.sin(angle), 0, np.cos(angle)],
+    ]
+    world_from_cam = frame.world_from_cam @ turn
+    rgb, depth = sequence.render(world_from_cam)
+    return Frame(frame.index, frame.timestamp, rgb, depth, frame.intrinsics, world_from_cam)
+
+
+def test_a_sudden_pan_beyond_the_aligners_basin_is_recovered_from_features():
+    """A 35-degree pan between two frames: every alignment from the motion model converges
+    tens of degrees off and the frame is lost; ORB + PnP against the previous frame gives a
+    start from which the alignment passes (measured at 96x72: 1.2 cm / 0.43 deg from the
+    truth with the recovery, 41 cm / 38 deg without)."""
+    sequence = datasets.Synthetic(width=96, height=72, num_frames=100, max_frames=6)
+    outcomes = {}
+    for recovery in (True, False):
+        system = System(_config(f"tracking.feature_recovery={str(recovery).lower()}"))
+        for i in range(5):
+            system.process(sequence[i])
+        turned = _turned_frame(sequence, 5, 35.0)
+        result = system.process(turned)
+        error = relative_motion(turned.world_from_cam, system.trajectory()[-1])
+        outcomes[recovery] = (result.tracking, error)
+        print(recovery, result.tracking, np.round(error, 4))
+    tracking, (metres, degrees) = outcomes[True]
+    assert tracking["status"] == "recovered" and tracking["attempt"] == "features"
+    assert tracking["attempts"]["features"] == "ok"
+    assert metres < 0.03 and degrees < 1.5
+    tracking, (metres, degrees) = outcomes[False]
+    assert "features" not in tracking["attempts"]
+    assert degrees > 10  # without the recovery the frame really is beyond the aligner

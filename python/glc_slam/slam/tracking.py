@@ -17,9 +17,11 @@ conditioning of the 6x6 information (max_condition), whether the finest level co
 at all, how far the pose moved from its start (max_correction, max_correction_deg) and the
 robust cost per residual against its running median (max_cost_ratio). A frame that fails is
 tracked again (1) from the previous pose (zero velocity), (2) from the prediction with one
-more, coarser pyramid level, (3) frame to frame against the previous frame alone; the best
-attempt that passes is kept, and the outcome, with the reason, is in the result (status
-"tracked", "recovered" or "lost"). A lost frame keeps the best pose found, and says so.
+more, coarser pyramid level, (3) frame to frame against the previous frame alone, (4) from
+the pose ORB features and PnP give against the previous frame (feature_recovery: motion
+beyond the aligner's basin, whatever the velocity said); the best attempt that passes is
+kept, and the outcome, with the reason, is in the result (status "tracked", "recovered" or
+"lost"). A lost frame keeps the best pose found, and says so.
 
 render: a twist xi applied on the left, cam_from_world = exp(xi) cam_from_world_init, is
 optimised with Adam (separate steps for rotation and translation) on
@@ -49,6 +51,7 @@ from glc_slam.ops.losses import tracking_loss
 from glc_slam.ops.pose_optim import Adam, twist_gradient
 from glc_slam.ops.render import rasterize
 from glc_slam.ops.se3 import orthonormalised, relative_motion, se3_exp
+from glc_slam.slam.feature_registration import RgbdImage, register_features
 
 
 @dataclass
@@ -265,8 +268,13 @@ class Tracker:
                 result = again
         return result
 
-    def _track_gauss_newton(self, submap, rgb, depth, K, init, previous, previous_frame):
+    def _track_gauss_newton(
+        self, submap, rgb, depth, K, init, previous, previous_frame, has_velocity=True
+    ):
         cfg = self.config
+        # Without a motion history the start is off by the whole inter-frame motion, not by
+        # its change: the first attempt then starts one pyramid level coarser (a wider basin).
+        extra = 0 if has_velocity else 1
         live = View(rgb, depth, reference_later=cfg.use_previous_frame)
         previous_view = None
         if previous_frame is not None and cfg.use_previous_frame:
@@ -283,17 +291,22 @@ class Tracker:
         def failure(start, a):
             return alignment_failure(a, cfg, start, median)
 
-        attempts = [("map", init, self._gauss_newton(submap, live, K, init, previous_view))]
+        first = self._gauss_newton(submap, live, K, init, previous_view, extra_levels=extra)
+        attempts = [("map", init, first)]
         reason = failure(init, attempts[0][2])
         if reason:
-            retry = self._gauss_newton(submap, live, K, previous, previous_view)
+            retry = self._gauss_newton(submap, live, K, previous, previous_view, extra)
             attempts.append(("previous_pose", previous, retry))
-            coarser = self._gauss_newton(submap, live, K, init, previous_view, extra_levels=1)
+            coarser = self._gauss_newton(submap, live, K, init, previous_view, extra + 1)
             attempts.append(("coarser", init, coarser))
             if previous_view is not None:
                 settings = align_settings(cfg, tuple(depth.shape))
                 f2f = align(live, [previous_view], _as_numpy(K), init, settings)
                 attempts.append(("frame_to_frame", init, f2f))
+            start = self._feature_start(rgb, depth, K, previous_frame)
+            if start is not None:
+                by_features = self._gauss_newton(submap, live, K, start, previous_view)
+                attempts.append(("features", start, by_features))
         passing = [(n, a) for n, start, a in attempts if not failure(start, a)]
         pool = passing or [(n, a) for n, _, a in attempts]
         name, best = max(pool, key=lambda item: (item[1].inlier_ratio, -item[1].mean_cost))
@@ -320,6 +333,25 @@ class Tracker:
             details={n: failure(start, a) or "ok" for n, start, a in attempts},
         )
 
+    def _feature_start(self, rgb, depth, K, previous_frame) -> np.ndarray | None:
+        """cam_from_world of the live frame from ORB matches against the previous frame, lifted
+        with its depth, and PnP LO-RANSAC (glc_slam.slam.feature_registration): a start that
+        does not depend on the motion model, for motion too fast for the aligner's basin.
+        None without a previous frame or with too few inliers."""
+        cfg = self.config
+        if previous_frame is None or not cfg.feature_recovery:
+            return None
+        rgb_before, depth_before, cam_from_world_before = previous_frame
+        K = _as_numpy(K)
+        found = register_features(
+            RgbdImage(rgb, depth, K),
+            RgbdImage(rgb_before, depth_before, K),
+            cfg.feature_min_inliers,
+        )
+        if found.query_from_match is None:
+            return None
+        return found.query_from_match @ np.asarray(cam_from_world_before, dtype=np.float64)
+
     def track(
         self,
         submap,
@@ -333,12 +365,15 @@ class Tracker:
         previous_frame: tuple | None = None,
     ) -> TrackingResult:
         """has_velocity=False (the first tracked frame: no motion history yet) gives the
-        render tracker the fallback's iteration budget from the start."""
+        render tracker the fallback's iteration budget from the start and the Gauss-Newton
+        tracker one more (coarser) pyramid level."""
         init = np.asarray(init_cam_from_world, dtype=np.float64)
         previous = np.asarray(previous_cam_from_world, dtype=np.float64)
         if self.config.method == "render":
             return self._track_render(submap, rgb, depth, K, init, previous, has_velocity)
-        return self._track_gauss_newton(submap, rgb, depth, K, init, previous, previous_frame)
+        return self._track_gauss_newton(
+            submap, rgb, depth, K, init, previous, previous_frame, has_velocity
+        )
 
 
 def _as_numpy(K) -> np.ndarray:

@@ -21,7 +21,7 @@ order until one is accepted (the true revisit is not always ranked first); the r
 ranking goes on record. When the sequence ends, the newest keyframes that had no global
 search are searched once more (`final_search`).
 Registration: ORB matches (OpenCV) lifted to 3D with the candidate's depth give an absolute
-pose by LO-RANSAC + refinement (pycolmap, glc_slam.slam.loop.feature_registration); it is refined
+pose by LO-RANSAC + refinement (pycolmap, glc_slam.slam.feature_registration); it is refined
 by tracking the keyframe against the candidate's submap (the tracker: Gauss-Newton RGB-D
 alignment by default). With too few PnP inliers (low texture, small images) the tracker
 alone registers, started from the keyframe's own estimate and from the candidate's pose; an
@@ -51,10 +51,10 @@ import torch
 from glc_slam.ops.align import View, pyramid
 from glc_slam.ops.posegraph import PoseGraph
 from glc_slam.ops.se3 import relative_motion
+from glc_slam.slam.feature_registration import register_features
 from glc_slam.slam.keyframes import observed_gaussians, overlap_ratio
 from glc_slam.slam.loop.descriptors import KeyframeDatabase, PlaceRecognizer
 from glc_slam.slam.loop.edge_information import edge_information
-from glc_slam.slam.loop.feature_registration import register_features
 from glc_slam.slam.slam_map import Correction
 from glc_slam.slam.tracking import Tracker
 

@@ -1,5 +1,8 @@
-"""Feature registration of a loop candidate: where the query keyframe's camera is in the match
-keyframe's camera frame, from image features alone.
+"""Feature registration of two RGB-D images: where the query image's camera is in the match
+image's camera frame, from image features alone. Loop closure registers a candidate keyframe
+pair with it (glc_slam.slam.loop.closer); tracking finds a start for a frame that failed from
+the constant-velocity prediction (glc_slam.slam.tracking). Both images are anything with
+`rgb` (H, W, 3), `depth` (H, W) and `K` (3, 3): a Keyframe or an RgbdImage.
 
 ORB keypoints (OpenCV) of both keyframes are matched by Hamming distance with the cross check;
 the match keyframe's depth lifts its keypoints to 3D (match camera frame,
@@ -7,7 +10,7 @@ X = z K^-1 [u, v, 1]); the query camera's pose with respect to those points come
 absolute-pose estimator through pycolmap: LO-RANSAC over P3P minimal samples (each better
 model locally optimised on its inliers), then a non-linear refinement of the reprojection
 error on the inliers (`estimate_and_refine_absolute_pose`). The result is
-query_cam_from_match_cam; the dense RGB-D aligner refines it after (glc_slam.slam.loop.closer).
+query_cam_from_match_cam; the dense RGB-D aligner refines it after.
 RANSAC's random seed is fixed, so a run is reproducible.
 """
 
@@ -16,6 +19,14 @@ from __future__ import annotations
 from dataclasses import dataclass
 
 import numpy as np
+import torch
+
+
+@dataclass
+class RgbdImage:
+    rgb: torch.Tensor  # (H, W, 3) in [0, 1]
+    depth: torch.Tensor  # (H, W) metres, 0 = no measurement
+    K: np.ndarray  # (3, 3)
 
 
 @dataclass
