@@ -170,6 +170,13 @@ class LoopConfig:
     exclude_recent_submaps: int = _f(1, low=0, doc="global search skips this many recent submaps")
     temporal_gap: int = _f(5, low=0, doc="local search skips keyframes this close in id")
     min_overlap: float = _f(0.2, low=0.0, high=1.0, doc="geometry check: r_o after registration")
+    min_keyframe_inlier_ratio: float = _f(
+        0.5,
+        low=0.0,
+        high=1.0,
+        doc="a loop edge is measured against the match keyframe's own RGB-D where that "
+        "explains this share of the query's depth pixels, else against its submap",
+    )
     min_inliers: int = _f(15, low=6, doc="PnP RANSAC inliers for a registration")
     pnp_max_error_px: float = _f(
         3.0, low=0.1, high=100.0, doc="LO-RANSAC reprojection threshold, query pixels"

@@ -6,7 +6,7 @@ import torch
 
 from conftest import SEVEN
 from glc_slam import datasets
-from glc_slam.ops.se3 import rigid_from_quat_xyzw
+from glc_slam.ops.se3 import relative_motion, rigid_from_quat_xyzw
 from glc_slam.slam.feature_registration import FeatureRegistration
 from glc_slam.slam.gaussians import Submap
 from glc_slam.slam.loop.adjustment import adjust_submap
@@ -427,3 +427,40 @@ def test_sequential_edges_take_their_weights_from_the_configured_source(mode):
             )
             np.testing.assert_allclose(info, expected, rtol=1e-6, atol=1e-6 * expected.max())
             assert not np.allclose(info, np.diag(np.diag(info)))  # shaped, not isotropic
+
+
+def test_the_loop_edge_is_measured_against_the_match_keyframe_where_it_overlaps():
+    """The edge joins two keyframe poses, so after the submap registration it is measured
+    against the match keyframe's own RGB-D: for two neighbouring keyframes it agrees with the
+    ground truth to a centimetre. When the match keyframe's images share nothing with the
+    query (here replaced by the view of a camera turned 90 degrees; its submap still holds the
+    place) that alignment is not trusted and the edge is the submap registration."""
+    system = _short_run()
+    closer = system.loop_closer
+    ids = sorted(system.keyframes)
+    query, match = system.keyframes[ids[-1]], system.keyframes[ids[-2]]
+    sequence = datasets.Synthetic(width=96, height=72, num_frames=60, max_frames=14)
+    truth = sequence.ground_truth()
+    true = np.linalg.inv(truth[match.frame_index]) @ truth[query.frame_index]
+    errors = {}
+    for turned in (False, True):
+        if turned:
+            turn = np.eye(4)
+            turn[:3, :3] = [[0, 0, 1], [0, 1, 0], [-1, 0, 0]]
+            rgb, depth = sequence.render(truth[match.frame_index] @ turn)
+            match.rgb = torch.from_numpy(rgb).to(match.rgb.device)
+            match.depth = torch.from_numpy(depth).to(match.depth.device)
+        loop = closer._verify(system, query, match.id, similarity=0.9, kind="local")
+        print(loop)
+        assert loop.accepted, loop.reason
+        _, _, match_from_query, _, _ = closer.graph.edges()[-1]
+        errors[turned] = (loop, *relative_motion(true, match_from_query))
+        print(f"edge vs truth: {100 * errors[turned][1]:.2f} cm / {errors[turned][2]:.2f} deg")
+    loop, metres, degrees = errors[False]
+    assert loop.edge_measured == "keyframe"
+    assert loop.keyframe_inlier_ratio >= system.config.loop.min_keyframe_inlier_ratio
+    assert metres < 0.01 and degrees < 0.5
+    loop, metres, degrees = errors[True]
+    assert loop.edge_measured == "submap"
+    assert loop.keyframe_inlier_ratio < system.config.loop.min_keyframe_inlier_ratio
+    assert metres < 0.03

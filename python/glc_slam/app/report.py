@@ -107,10 +107,14 @@ def write_report(run_dir, metrics: dict) -> Path:
         lines += [
             "",
             "| loop query frame | match frame | kind | rank | similarity | inliers | overlap "
-            "| registration | accepted | correction cm / deg | edge chi2 | reason |",
-            "|---|---|---|---|---|---|---|---|---|---|---|---|",
+            "| registration | edge against (keyframe inlier ratio) | accepted "
+            "| correction cm / deg | edge chi2 | reason |",
+            "|---|---|---|---|---|---|---|---|---|---|---|---|---|",
         ]
         for lp in loops:
+            edge = lp.get("edge_measured", "")
+            if _fmt(lp.get("keyframe_inlier_ratio")):
+                edge += f" ({_fmt(lp.get('keyframe_inlier_ratio'))})"
             correction = (
                 f"{_fmt(lp.get('correction_cm'))} / {_fmt(lp.get('correction_deg'))}"
                 if _fmt(lp.get("correction_cm"))
@@ -120,7 +124,8 @@ def write_report(run_dir, metrics: dict) -> Path:
                 f"| {lp.get('query_frame')} | {lp.get('match_frame')} | {lp.get('kind', '')} | "
                 f"{lp.get('rank', 1)} | {_fmt(lp.get('similarity'))} | {lp.get('inliers', '')} | "
                 f"{_fmt(lp.get('overlap'))} | {lp.get('registration', '')} | "
-                f"{lp.get('accepted')} | {correction} | {_fmt(lp.get('edge_chi2'))} | "
+                f"{edge} | {lp.get('accepted')} | {correction} | "
+                f"{_fmt(lp.get('edge_chi2'))} | "
                 f"{lp.get('reason', '')} |"
             )
     skipped = metrics.get("skipped_frames", [])

@@ -23,9 +23,13 @@ search are searched once more (`final_search`).
 Registration: ORB matches (OpenCV) lifted to 3D with the candidate's depth give an absolute
 pose by LO-RANSAC + refinement (pycolmap, glc_slam.slam.feature_registration); it is refined
 by tracking the keyframe against the candidate's submap (the tracker: Gauss-Newton RGB-D
-alignment by default). With too few PnP inliers (low texture, small images) the tracker
-alone registers, started from the keyframe's own estimate and from the candidate's pose; an
-alignment the tracker reports as lost registers nothing. Appearance check: the keyframe's
+alignment by default); from there the edge itself is measured by aligning the keyframe to
+the candidate keyframe's own RGB-D (the submap, fused over several drifted keyframes, biases
+it) where that alignment passes the tracker's checks and explains min_keyframe_inlier_ratio
+of the query's depth pixels, else it is the submap registration. With too few PnP inliers
+(low texture, small images) the tracker alone registers, started from the keyframe's own
+estimate and from the candidate's pose; an alignment the tracker reports as lost registers
+nothing. Appearance check: the keyframe's
 intensity must correlate with the candidate's submap rendered at the registered pose
 (NCC >= min_photometric_ncc: depth alone cannot tell an identically shaped room apart).
 Drift check: the correction must be within what odometry can have drifted. Geometry check:
@@ -48,7 +52,7 @@ from dataclasses import dataclass, field
 import numpy as np
 import torch
 
-from glc_slam.ops.align import View, pyramid
+from glc_slam.ops.align import Alignment, View, align, pyramid
 from glc_slam.ops.posegraph import PoseGraph
 from glc_slam.ops.se3 import relative_motion
 from glc_slam.slam.feature_registration import register_features
@@ -56,7 +60,7 @@ from glc_slam.slam.keyframes import observed_gaussians, overlap_ratio
 from glc_slam.slam.loop.descriptors import KeyframeDatabase, PlaceRecognizer
 from glc_slam.slam.loop.edge_information import edge_information
 from glc_slam.slam.slam_map import Correction
-from glc_slam.slam.tracking import Tracker
+from glc_slam.slam.tracking import Tracker, align_settings, alignment_failure
 
 log = logging.getLogger("glc_slam")
 
@@ -84,6 +88,11 @@ class Loop:
     photometric_ncc: float = float("nan")
     rank: int = 1  # place recognition's rank of the match
     registered: bool = True  # False: on record only (see LoopCloser._search)
+    # The loop edge's alignment against the match keyframe's own RGB-D: the share of the
+    # query's depth pixels it explains, and what the edge was measured against: "keyframe"
+    # (that alignment, when it explains min_keyframe_inlier_ratio or more) or "submap".
+    keyframe_inlier_ratio: float = float("nan")
+    edge_measured: str = ""
     correction_cm: float = float("nan")
     correction_deg: float = float("nan")
     edge_chi2: float = float("nan")
@@ -343,8 +352,23 @@ class LoopCloser:
                 else f"registration failed (too few PnP inliers: {inliers}; dense alignment lost)"
             )
             return loop
-        world_from_query = np.linalg.inv(result.cam_from_world)
         loop.residual = result.final_loss
+        edge = self._align_to_keyframe(query, match, result.cam_from_world, rgb, depth)
+        loop.keyframe_inlier_ratio = edge.inlier_ratio
+        keyframe_fits = not alignment_failure(edge, self.tracker.config, result.cam_from_world)
+        if keyframe_fits and edge.inlier_ratio >= cfg.min_keyframe_inlier_ratio:
+            loop.edge_measured, cam_from_query, information = (
+                "keyframe",
+                edge.cam_from_world,
+                edge.information,
+            )
+        else:
+            loop.edge_measured, cam_from_query, information = (
+                "submap",
+                result.cam_from_world,
+                result.information,
+            )
+        world_from_query = np.linalg.inv(cam_from_query)
         seen_query = observed_gaussians(
             submap, world_from_query, query.K, query.depth.shape, self.observed_weight
         )
@@ -372,10 +396,25 @@ class LoopCloser:
             100.0 / max(inliers if query_from_match is not None else cfg.min_inliers, 1)
         )
         sigma_t, sigma_r = cfg.loop_sigma_m * scale, np.radians(cfg.loop_sigma_deg) * scale
-        info = edge_information(self._hessian(result.information), sigma_t, sigma_r)
+        info = edge_information(self._hessian(information), sigma_t, sigma_r)
         self.graph.add_edge(match_id, query.id, match_from_query, info, robust=True)
         loop.accepted = True
         return loop
+
+    def _align_to_keyframe(self, query, match, start, rgb, depth) -> Alignment:
+        """The loop edge's measurement: the query keyframe aligned to the match keyframe's own
+        RGB-D, from `start` (cam_from_world, the registration against the submap). The edge
+        joins the two keyframes' poses; the submap is fused from several keyframes at their
+        own, drifted estimates, and a pose registered to it is biased by their disagreement
+        (on the hard synthetic loop 1-2.5 cm against 0.2-0.5 cm: BENCHMARKS.md, session 8)."""
+        device = rgb.device
+        reference = View(
+            match.rgb.to(device), match.depth.to(device), np.linalg.inv(match.world_from_cam)
+        )
+        settings = align_settings(self.tracker.config, tuple(depth.shape))
+        return align(
+            View(rgb, depth), [reference], np.asarray(query.K, np.float64), start, settings
+        )
 
     def _implausible_correction(self, slam_map, query, match, world_from_query) -> str:
         """Why moving the query keyframe to world_from_query is more than odometry can have
