@@ -88,8 +88,8 @@ def test_loop_closure_on_the_synthetic_loop_closes_the_revisit_and_lowers_the_at
 
 def test_loop_closure_on_the_real_teddy_clip_closes_its_loop_and_does_not_hurt(tmp_path):
     """TUM fr3/teddy, the first 140 frames at 160x120 (the camera comes back to where it was
-    ~60 frames before). With loop closure the loop 131 -> 72 is accepted and the ATE must not
-    rise above the run without (measured 1.12 against 1.35 cm; CPU runs are deterministic,
+    ~60 frames before). With loop closure the loop 133 -> 72 is accepted and the ATE must not
+    rise above the run without (measured 1.07 against 1.34 cm; CPU runs are deterministic,
     so there is no run-to-run noise to allow for)."""
     from conftest import TEDDY
 
