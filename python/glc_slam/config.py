@@ -168,7 +168,7 @@ class LoopConfig:
     enabled: bool = _f(True, doc="loop closure on/off (the ablation switch)")
     s_local: float = _f(0.8, low=-1.0, high=1.0, doc="local loop similarity threshold")
     exclude_recent_submaps: int = _f(1, low=0, doc="global search skips this many recent submaps")
-    temporal_gap: int = _f(5, low=0, doc="local search skips keyframes this close in id")
+    temporal_gap: int = _f(5, low=0, doc="loop searches skip keyframes this close in id")
     min_overlap: float = _f(0.2, low=0.0, high=1.0, doc="geometry check: r_o after registration")
     min_keyframe_inlier_ratio: float = _f(
         0.5,

@@ -273,7 +273,8 @@ def test_an_inconsistent_loop_edge_is_switched_off_and_the_graph_re_solved():
 def test_the_final_search_queries_the_newest_keyframes_against_the_older_submaps(monkeypatch):
     """Which keyframes the search at the end queries, and against which: the newest
     final_search_keyframes keyframes but a submap's first (searched when the submap began),
-    newest first, each against the submaps older than its own minus the recent ones; it stops
+    newest first, each against the submaps older than its own minus the recent ones and not
+    against the keyframes within temporal_gap of it; it stops
     after final_max_loops accepted loops. Place recognition is replaced by a stub that always
     offers the oldest keyframe."""
     from glc_slam.slam.loop.closer import Loop
@@ -309,7 +310,10 @@ def test_the_final_search_queries_the_newest_keyframes_against_the_older_submaps
     assert all(kind == "final" for _, _, kind in queried)
     for (query_id, _, _), exclude in zip(queried, excluded, strict=True):
         newest = submap_of[query_id] - closer.config.exclude_recent_submaps
-        assert exclude == {k for k, s in submap_of.items() if s >= newest}
+        gap = closer.config.temporal_gap
+        assert exclude == {
+            k for k, s in submap_of.items() if s >= newest or abs(query_id - k) <= gap
+        }
     assert len(found) == len(queried)
 
     # Accepted loops: the search stops after final_max_loops of them and closes the graph.

@@ -140,6 +140,7 @@ def test_eval_and_the_report_show_the_loop_candidates(run_dir, tmp_path, capsys)
         "kind": "final", "similarity": 0.8, "overlap": 0.6, "inliers": 40, "residual": 0.01,
         "accepted": True, "reason": "", "registration": "pnp", "rank": 1, "registered": True,
         "correction_cm": 3.2, "correction_deg": 1.1, "edge_chi2": 0.4,
+        "edge_measured": "keyframe", "keyframe_inlier_ratio": 0.7,
     }  # fmt: skip
     ranked = {**accepted, "accepted": False, "rank": 2, "registered": False,
               "correction_cm": None, "reason": "rank 2 in place recognition"}  # fmt: skip
@@ -150,5 +151,6 @@ def test_eval_and_the_report_show_the_loop_candidates(run_dir, tmp_path, capsys)
     assert "loops: 2 candidates, 1 registered, 1 accepted" in printed
     assert "frame 7 -> 0 (final, pnp), corrected 3.2 cm / 1.1 deg" in printed
     report = (copy / rf.REPORT).read_text()
-    assert "| 7 | 0 | final | 1 | 0.8 | 40 | 0.6 | pnp | True | 3.2 / 1.1 | 0.4 |" in report
+    row = "| 7 | 0 | final | 1 | 0.8 | 40 | 0.6 | pnp | keyframe (0.7) | True | 3.2 / 1.1 | 0.4 |"
+    assert row in report
     assert "| 2 |" in report and "rank 2 in place recognition" in report

@@ -7,9 +7,9 @@ kept across triggers and only grows.
 
 Detection:
 - global, when a new submap starts: the most similar keyframe of an older submap (the most
-  recent `exclude_recent_submaps` excluded), accepted above the dynamic threshold
-  s_global = the minimum similarity between the new global keyframe and the keyframes of the
-  submap just finished;
+  recent `exclude_recent_submaps` and the keyframes within `temporal_gap` excluded), accepted
+  above the dynamic threshold s_global = the minimum similarity between the new global
+  keyframe and the keyframes of the submap just finished;
 - local, for other keyframes: the most similar keyframe of the active submap that is not a
   temporal neighbour, accepted above s_local.
   The paper searches the global keyframes (one per submap) only; on the synthetic loop the
@@ -211,7 +211,7 @@ class LoopCloser:
                 default=1.0,
             )
             newest = active - self.config.exclude_recent_submaps
-            recent = [k for k in self.all_db.ids if submap_of[k] >= newest]
+            recent = self._too_recent(submap_of, keyframe.id, newest)
             found += self._search(slam_map, keyframe, self.all_db, recent, threshold, "global")
         elif not new_submap:
             neighbours = [
@@ -265,7 +265,7 @@ class LoopCloser:
             threshold = self._own_submap_threshold(submap_of, query_id)
             if threshold is None:
                 continue
-            recent = [k for k in self.all_db.ids if submap_of[k] >= newest]
+            recent = self._too_recent(submap_of, query_id, newest)
             keyframe = slam_map.keyframes[query_id]
             found += self._search(slam_map, keyframe, self.all_db, recent, threshold, "final")
             accepted = sum(loop.accepted for loop in found)
@@ -273,6 +273,16 @@ class LoopCloser:
                 break
         self.loops.extend(found)
         return LoopSearch(found, self._close(slam_map) if accepted else None)
+
+    def _too_recent(self, submap_of, query_id: int, newest_submap: int) -> list[int]:
+        """Keyframes a global search leaves out: those of submap newest_submap and later, and
+        those within temporal_gap keyframes of the query (with fast motion submaps are short,
+        and a "loop" to a keyframe a few steps back only repeats the odometry, with the
+        registration's error added)."""
+        gap = self.config.temporal_gap
+        return [
+            k for k in self.all_db.ids if submap_of[k] >= newest_submap or abs(query_id - k) <= gap
+        ]
 
     def _own_submap_threshold(self, submap_of, query_id: int) -> float | None:
         """The least similarity between the query and the other keyframes of its submap (of the
