@@ -29,10 +29,10 @@ from torchmetrics.functional.image import structural_similarity_index_measure
 
 from glc_slam.config import MappingConfig, TrackingConfig
 from glc_slam.ops._tensor_arg import tensor_arg
-from glc_slam.ops.losses import mapping_color_depth_loss, tracking_loss
+from glc_slam.ops.losses import tracking_loss
 from glc_slam.ops.render import RenderOutput
 from glc_slam.ops.ssim import ssim
-from glc_slam.slam.mapping import mapping_loss
+from glc_slam.slam.mapping import mapping_loss, mapping_pixel_terms
 
 sys.path.insert(0, str(Path(__file__).resolve().parents[1] / "tests" / "python"))
 from reference_losses import (  # noqa: E402
@@ -80,17 +80,6 @@ def _fused_tracking_loss(out, rgb, depth, config):
         color_weight=config.color_weight,
         alpha_threshold=config.alpha_threshold,
         inlier_factor=config.inlier_factor,
-    )
-
-
-def _fused_pixel_terms(out, rgb, depth, config):
-    return mapping_color_depth_loss(
-        out,
-        rgb,
-        depth,
-        color_l1_weight=config.color_weight * (1 - config.ssim_weight),
-        depth_weight=config.depth_weight,
-        uncertainty_floor=config.uncertainty_floor,
     )
 
 
@@ -162,7 +151,7 @@ def main() -> None:
     config = MappingConfig()
     for title, torch_fn, fused_fn, with_scales in (
         ("mapping loss (SSIM in both)", mapping_loss_reference, mapping_loss, True),
-        ("mapping per-pixel terms", mapping_pixel_terms_reference, _fused_pixel_terms, False),
+        ("mapping per-pixel terms", mapping_pixel_terms_reference, mapping_pixel_terms, False),
     ):
         print(f"\n| image | torch {title} ms/call | fused ms/call | fused / torch |")
         print("|---|---|---|---|")

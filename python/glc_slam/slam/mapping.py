@@ -94,6 +94,18 @@ def seed_gaussians(
     return len(points)
 
 
+def mapping_pixel_terms(out, rgb, depth, config: MappingConfig) -> torch.Tensor:
+    """lambda_d L_depth + (1 - lambda) lambda_c L1 of mapping_loss: one fused core call."""
+    return mapping_color_depth_loss(
+        out,
+        rgb,
+        depth,
+        color_l1_weight=config.color_weight * (1 - config.ssim_weight),
+        depth_weight=config.depth_weight,
+        uncertainty_floor=config.uncertainty_floor,
+    )
+
+
 def mapping_loss(out, rgb, depth, log_scales, config: MappingConfig) -> torch.Tensor:
     """Eq. 13: lambda_color L_color + lambda_depth L_depth + lambda_reg L_reg with
     L_depth = mean over valid pixels of |D - D_hat| / max(U, floor), the weights normalised
@@ -102,14 +114,7 @@ def mapping_loss(out, rgb, depth, log_scales, config: MappingConfig) -> torch.Te
     separable and with a cached window); L_reg = mean |s - mean_axes(s)|. The per-pixel
     terms (L_depth and the L1) are one fused core call (glc_slam.ops.losses,
     csrc/loss/mapping_loss_impl.h); tests/python/reference_losses.py holds the torch form."""
-    pixel_terms = mapping_color_depth_loss(
-        out,
-        rgb,
-        depth,
-        color_l1_weight=config.color_weight * (1 - config.ssim_weight),
-        depth_weight=config.depth_weight,
-        uncertainty_floor=config.uncertainty_floor,
-    )
+    pixel_terms = mapping_pixel_terms(out, rgb, depth, config)
     structure = ssim(out.color, rgb)
     scales = log_scales.exp()
     reg = (scales - scales.mean(1, keepdim=True)).abs().mean() if len(scales) else 0.0
