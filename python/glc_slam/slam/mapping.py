@@ -61,7 +61,9 @@ def seed_gaussians(
     colors = rgb[v, u].cpu().numpy()
     existing = submap.tensors["means"].detach().cpu().numpy().astype(np.float64)
     if len(existing) and config.radius > 0:
-        distance, _ = cKDTree(existing).query(points, distance_upper_bound=config.radius)
+        distance, _ = cKDTree(existing).query(
+            points, distance_upper_bound=config.radius, workers=-1
+        )
         fresh = ~np.isfinite(distance)  # inf: nothing within the radius
         points, colors = points[fresh], colors[fresh]
     if len(points) == 0:
@@ -70,7 +72,7 @@ def seed_gaussians(
     k = min(config.neighbours, len(cloud) - 1)
     if k < 3:
         return 0
-    _, index = cKDTree(cloud).query(points, k=k + 1)
+    _, index = cKDTree(cloud).query(points, k=k + 1, workers=-1)  # queries on all cores
     neighbours = cloud[index[:, 1:]]  # (M, k, 3), without the point itself
     offsets = neighbours - points[:, None]
     mean_sq = (offsets**2).sum(-1).mean(1)

@@ -1,0 +1,32 @@
+"""Every config shipped with the package loads and validates (a misspelt key or an
+out-of-range value in a YAML file fails here, not in a user's run)."""
+
+import pytest
+
+from glc_slam.app.run import default_config_path
+from glc_slam.config import SystemConfig
+
+CONFIGS = sorted(default_config_path().parent.rglob("*.yaml"))
+
+
+def test_the_shipped_configs_are_found():
+    names = {path.name for path in CONFIGS}
+    assert {"base.yaml", "synthetic.yaml", "room0.yaml", "room0_realtime.yaml"} <= names
+
+
+@pytest.mark.parametrize("path", CONFIGS, ids=lambda p: f"{p.parent.name}/{p.name}")
+def test_shipped_config_loads(path):
+    config = SystemConfig.from_yaml(path)
+    assert config.mapping.iterations >= 0 and config.tracking.iterations > 0
+
+
+def test_replica_realtime_is_room0_with_a_lighter_schedule():
+    folder = default_config_path().parent / "replica"
+    accurate = SystemConfig.from_yaml(folder / "room0.yaml")
+    realtime = SystemConfig.from_yaml(folder / "room0_realtime.yaml")
+    assert realtime.mapping.first_iterations < accurate.mapping.first_iterations
+    assert realtime.mapping.iterations < accurate.mapping.iterations
+    assert realtime.tracking.refine_iterations < accurate.tracking.refine_iterations
+    # everything else is inherited
+    assert realtime.data == accurate.data and realtime.seeding == accurate.seeding
+    assert realtime.tracking.color_weight == accurate.tracking.color_weight
