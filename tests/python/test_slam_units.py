@@ -41,6 +41,38 @@ def test_greedy_selection_follows_uncertainty_and_labels():
     assert third == [1] and selector.unobserved.sum() == 4
 
 
+def _per_gaussian_selection(nu, visibility, k, unobserved):
+    """The selection as the paper states it, one label per Gaussian (the reference)."""
+    chosen = []
+    for _ in range(min(k, visibility.shape[0])):
+        if not bool((unobserved & visibility.any(0)).any()):
+            unobserved = torch.ones_like(unobserved)
+        scores = informative_scores(nu, visibility, unobserved).double()
+        scores[chosen] = -1.0
+        best = int(torch.argmax(scores))
+        chosen.append(best)
+        unobserved = unobserved & ~visibility[best]
+    return chosen, unobserved
+
+
+def test_grouped_selection_matches_the_per_gaussian_one():
+    # The selector works on groups of Gaussians with equal visibility and label; over many
+    # calls (labels carried along, reset when all are observed) and a change of the window
+    # statistics with the Gaussian count unchanged, it picks what per-Gaussian labels pick.
+    gen = torch.Generator().manual_seed(3)
+    selector = KeyframeSelector()
+    unobserved = torch.ones(3000, dtype=torch.bool)
+    for window in range(3):
+        num_keyframes = 4 + 3 * window
+        visibility = torch.rand(num_keyframes, 3000, generator=gen) < 0.25
+        visibility[:, :40] = False  # Gaussians no keyframe sees
+        nu = torch.rand(3000, generator=gen) ** 3
+        for _ in range(12):
+            expected, unobserved = _per_gaussian_selection(nu, visibility, 3, unobserved)
+            assert selector.select(nu, visibility, 3) == expected
+            assert torch.equal(selector.unobserved, unobserved)
+
+
 def test_seeding_respects_the_radius_in_metres():
     config = SystemConfig().seeding
     config.radius = 0.05

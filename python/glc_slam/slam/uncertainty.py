@@ -13,6 +13,7 @@
 
 from __future__ import annotations
 
+import numpy as np
 import torch
 
 from glc_slam.ops.render import gaussian_stats
@@ -49,36 +50,79 @@ def window_statistics(submap, keyframes, observed_weight: float):
 
 
 def informative_scores(nu: torch.Tensor, visibility: torch.Tensor, unobserved: torch.Tensor):
-    """Eq. 9 with already-covered Gaussians contributing nothing. nu (N,), visibility (K, N),
-    unobserved (N,) bool -> (K,) scores."""
+    """Eq. 9 with already-covered Gaussians contributing nothing, one label per Gaussian.
+    nu (N,), visibility (K, N), unobserved (N,) bool -> (K,) scores. KeyframeSelector computes
+    the same on groups of Gaussians; this form is the definition its test checks against."""
     counts = visibility.sum(1).clamp_min(1).float()
     return (visibility & unobserved[None]).float() @ nu.float() / counts
 
 
 class KeyframeSelector:
-    """Greedy selection with the observed/unobserved labelling of the paper."""
+    """Greedy selection with the observed/unobserved labelling of the paper.
+
+    A Gaussian's label changes only through the rows of `visibility` (cleared by the chosen
+    keyframe's row, reset all together), so Gaussians with the same visibility column and the
+    same label keep equal labels for as long as nu and visibility stay: the selection runs on
+    those groups (at most 2^K of them, typically hundreds) in NumPy, with nu summed per group.
+    A mapping run thus reads its statistics back once instead of synchronising with the GPU
+    twice per choice (glc_slam.slam.mapping: k choices per iteration)."""
 
     def __init__(self):
-        self.unobserved: torch.Tensor | None = None
+        self._inputs = None  # the (nu, visibility) the groups were made from
+        self._inverse: torch.Tensor | None = None  # (N,) group of each Gaussian
+        self._labels: np.ndarray | None = None  # (U,) bool: the group is still unobserved
+
+    @property
+    def unobserved(self) -> torch.Tensor | None:
+        """(N,) bool: the Gaussians still labelled unobserved (None before the first call)."""
+        if self._labels is None:
+            return None
+        labels = torch.from_numpy(self._labels).to(self._inverse.device)
+        return labels[self._inverse]
 
     def select(self, nu: torch.Tensor, visibility: torch.Tensor, k: int) -> list[int]:
-        num_keyframes, n = visibility.shape
-        if self.unobserved is None or self.unobserved.shape[0] != n:
-            self.unobserved = torch.ones(n, dtype=torch.bool, device=nu.device)
+        """nu (N,), visibility (K, N) bool -> the indices of min(k, K) keyframes."""
+        if self._inputs is None or self._inputs[0] is not nu or self._inputs[1] is not visibility:
+            self._group(nu, visibility)
+        seen, weight, counts = self._seen, self._weight, self._counts
+        labels = self._labels
         chosen: list[int] = []
-        for _ in range(min(k, num_keyframes)):
-            if not bool((self.unobserved & visibility.any(0)).any()):
-                self.unobserved = torch.ones(n, dtype=torch.bool, device=nu.device)  # reset
-            scores = informative_scores(nu, visibility, self.unobserved)
-            if chosen:
-                scores[chosen] = -1.0
-            best = int(torch.argmax(scores))
+        for _ in range(min(k, seen.shape[0])):
+            if not (labels & seen.any(0)).any():
+                labels[:] = True  # everything observed: start afresh
+            scores = (seen & labels) @ weight / counts  # Eq. 9, (K,)
+            scores[chosen] = -1.0
+            best = int(np.argmax(scores))
             chosen.append(best)
-            self.unobserved &= ~visibility[best]
+            labels &= ~seen[best]
         return chosen
+
+    def _group(self, nu: torch.Tensor, visibility: torch.Tensor) -> None:
+        """Groups the Gaussians by (visibility column, current label): one read-back."""
+        num_keyframes, n = visibility.shape
+        previous = self.unobserved
+        if previous is None or previous.shape[0] != n:
+            previous = torch.ones(n, dtype=torch.bool, device=visibility.device)
+        columns = torch.cat([visibility, previous[None].to(visibility.device)])  # (K + 1, N)
+        if columns.shape[0] <= 62:  # a column as the bits of one integer
+            bits = 1 << torch.arange(columns.shape[0], dtype=torch.int64, device=columns.device)
+            codes = (columns.long() * bits[:, None]).sum(0)
+            _, inverse = torch.unique(codes, return_inverse=True)
+        else:
+            _, inverse = torch.unique(columns, dim=1, return_inverse=True)
+        groups = int(inverse.max()) + 1 if n else 0
+        first = torch.full((groups,), n, dtype=torch.int64, device=inverse.device)
+        first.scatter_reduce_(0, inverse, torch.arange(n, device=inverse.device), "amin")
+        weight = torch.zeros(groups, dtype=torch.float64, device=nu.device)
+        weight.index_add_(0, inverse, nu.double())
+        sizes = torch.bincount(inverse, minlength=groups)
+        patterns = columns[:, first].cpu().numpy()  # (K + 1, U): the read-back
+        self._seen, self._labels = patterns[:-1], patterns[-1].copy()
+        self._weight = weight.cpu().numpy()
+        counts = self._seen.astype(np.float64) @ sizes.cpu().numpy().astype(np.float64)
+        self._counts = np.maximum(counts, 1.0)  # |G| of Eq. 9
+        self._inverse, self._inputs = inverse, (nu, visibility)
 
 
 def _inverse(world_from_cam):
-    import numpy as np
-
     return np.linalg.inv(world_from_cam)
