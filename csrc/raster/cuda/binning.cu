@@ -88,6 +88,11 @@ Binning ProjectAndBinCuda(const GaussianParams<float>& gaussians, const Camera<f
   void* scan_temp = allocate(scan_bytes > 0 ? scan_bytes : 1);
   CheckCuda(cub::DeviceScan::InclusiveSum(scan_temp, scan_bytes, tiles_touched, offsets, n, stream),
             "scan");
+  // The one host sync of a render. cub's radix sort takes its item count on the host; an
+  // upper-bound allocation instead would sort the padding as well, and an overflow of the
+  // bound (the tile count depends on the pose, so no cheap bound holds) could only be noticed
+  // by reading a flag back, which is this same sync. So a render is not captured in a CUDA
+  // graph either.
   CheckCuda(cudaMemcpyAsync(&bins.instances, offsets + n - 1, sizeof(int64_t),
                             cudaMemcpyDeviceToHost, stream),
             "instance count read-back");
