@@ -91,8 +91,8 @@ Binning ProjectAndBinCuda(const GaussianParams<float>& gaussians, const Camera<f
   // The one host sync of a render. cub's radix sort takes its item count on the host; an
   // upper-bound allocation instead would sort the padding as well, and an overflow of the
   // bound (the tile count depends on the pose, so no cheap bound holds) could only be noticed
-  // by reading a flag back, which is this same sync. So a render is not captured in a CUDA
-  // graph either.
+  // by reading a flag back: a sync too, or, deferred, the renders since then redone. So the
+  // count is read here, and a render is not captured in a CUDA graph.
   CheckCuda(cudaMemcpyAsync(&bins.instances, offsets + n - 1, sizeof(int64_t),
                             cudaMemcpyDeviceToHost, stream),
             "instance count read-back");
