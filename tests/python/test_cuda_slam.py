@@ -50,3 +50,36 @@ def test_seven_scenes_clip_on_cuda_with_loop_closure():
     assert ate < 0.025  # the CPU test's bound
     output = system.finish()
     assert all(s.tensors["means"].device.type == "cpu" for s in output.submaps)
+
+
+def test_mapping_iterations_do_not_synchronise_from_python():
+    # torch's sync debug mode reports every synchronising torch call (a read-back, a blocking
+    # copy); a mapping run of 5 iterations must report as many as one of 2: the set-up (window
+    # statistics, the poses' upload, the selection's grouping) synchronises, the iterations do
+    # not. (The rasterizer's own read-back of its tile count is the core's, not torch's.)
+    import warnings
+
+    config = SystemConfig.from_yaml(default_config_path(), ["loop.enabled=false", "device=cuda"])
+    system = System(config)
+    for frame in datasets.Synthetic(width=96, height=72, num_frames=100, max_frames=40):
+        system.process(frame)
+        if len(system.active_submap.keyframes) >= 2:
+            break
+    submap = system.active_submap
+    optimiser = system.optimisers[submap.id]
+    assert len(submap.keyframes) >= 2 and config.mapping.selection == "uncertainty"
+
+    def syncs(iterations: int) -> int:
+        optimiser.run(submap, iterations)  # warm: caches, allocator
+        with warnings.catch_warnings(record=True) as caught:
+            warnings.simplefilter("always")
+            torch.cuda.set_sync_debug_mode("warn")
+            try:
+                optimiser.run(submap, iterations)
+            finally:
+                torch.cuda.set_sync_debug_mode("default")
+        return sum("synchroniz" in str(w.message) for w in caught)
+
+    few, many = syncs(2), syncs(5)
+    print(f"torch syncs in a mapping run: {few} with 2 iterations, {many} with 5")
+    assert many == few
