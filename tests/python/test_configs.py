@@ -15,9 +15,9 @@ def test_the_shipped_configs_are_found():
 
 
 @pytest.mark.parametrize("path", CONFIGS, ids=lambda p: f"{p.parent.name}/{p.name}")
-def test_shipped_config_loads(path):
-    config = SystemConfig.from_yaml(path)
-    assert config.mapping.iterations >= 0 and config.tracking.iterations > 0
+def test_shipped_config_loads_and_survives_writing(path, tmp_path):
+    config = SystemConfig.from_yaml(path)  # raises on an unknown key or a bad value
+    assert SystemConfig.from_yaml(config.write(tmp_path / "resolved.yaml")) == config
 
 
 def test_replica_realtime_is_room0_with_a_lighter_schedule():

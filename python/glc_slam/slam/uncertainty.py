@@ -64,13 +64,14 @@ class KeyframeSelector:
     keyframe's row, reset all together), so Gaussians with the same visibility column and the
     same label keep equal labels for as long as nu and visibility stay: the selection runs on
     those groups (at most 2^K of them, typically hundreds) in NumPy, with nu summed per group.
-    A mapping run thus reads its statistics back once instead of synchronising with the GPU
-    twice per choice (glc_slam.slam.mapping: k choices per iteration)."""
+    A mapping run thus synchronises with the GPU twice when it groups (torch.unique's size, one
+    copy of the group table) instead of twice per choice (k choices per iteration)."""
 
     def __init__(self):
         self._inputs = None  # the (nu, visibility) the groups were made from
         self._inverse: torch.Tensor | None = None  # (N,) group of each Gaussian
         self._labels: np.ndarray | None = None  # (U,) bool: the group is still unobserved
+        self._seen = self._weight = self._counts = None  # (K, U) bool, (U,) sum of nu, (K,) |G|
 
     @property
     def unobserved(self) -> torch.Tensor | None:
@@ -98,29 +99,29 @@ class KeyframeSelector:
         return chosen
 
     def _group(self, nu: torch.Tensor, visibility: torch.Tensor) -> None:
-        """Groups the Gaussians by (visibility column, current label): one read-back."""
-        num_keyframes, n = visibility.shape
+        """Groups the Gaussians by (visibility column, current label)."""
+        n = visibility.shape[1]
         previous = self.unobserved
         if previous is None or previous.shape[0] != n:
             previous = torch.ones(n, dtype=torch.bool, device=visibility.device)
-        columns = torch.cat([visibility, previous[None].to(visibility.device)])  # (K + 1, N)
+        columns = torch.cat([visibility, previous[None]])  # (K + 1, N)
         if columns.shape[0] <= 62:  # a column as the bits of one integer
             bits = 1 << torch.arange(columns.shape[0], dtype=torch.int64, device=columns.device)
-            codes = (columns.long() * bits[:, None]).sum(0)
-            _, inverse = torch.unique(codes, return_inverse=True)
+            keys = (columns.long() * bits[:, None]).sum(0)
+            groups, inverse = torch.unique(keys, return_inverse=True)
         else:
-            _, inverse = torch.unique(columns, dim=1, return_inverse=True)
-        groups = int(inverse.max()) + 1 if n else 0
-        first = torch.full((groups,), n, dtype=torch.int64, device=inverse.device)
+            groups, inverse = torch.unique(columns, dim=1, return_inverse=True)
+        count = groups.shape[-1]
+        first = torch.full((count,), n, dtype=torch.int64, device=inverse.device)
         first.scatter_reduce_(0, inverse, torch.arange(n, device=inverse.device), "amin")
-        weight = torch.zeros(groups, dtype=torch.float64, device=nu.device)
+        weight = torch.zeros(count, dtype=torch.float64, device=nu.device)
         weight.index_add_(0, inverse, nu.double())
-        sizes = torch.bincount(inverse, minlength=groups)
-        patterns = columns[:, first].cpu().numpy()  # (K + 1, U): the read-back
-        self._seen, self._labels = patterns[:-1], patterns[-1].copy()
-        self._weight = weight.cpu().numpy()
-        counts = self._seen.astype(np.float64) @ sizes.cpu().numpy().astype(np.float64)
-        self._counts = np.maximum(counts, 1.0)  # |G| of Eq. 9
+        sizes = torch.bincount(inverse, minlength=count).double()
+        # One copy: the groups' columns (K + 1 rows), their nu sums and their sizes.
+        table = torch.cat([columns[:, first].double(), weight[None], sizes[None]]).cpu().numpy()
+        self._seen, self._labels = table[:-3] > 0.5, table[-3] > 0.5
+        self._weight = table[-2]
+        self._counts = np.maximum(self._seen.astype(np.float64) @ table[-1], 1.0)  # |G|, Eq. 9
         self._inverse, self._inputs = inverse, (nu, visibility)
 
 
