@@ -1,5 +1,5 @@
 # Replica room0 at 1200x680 with a mapping schedule light enough for real time on one GPU
-# (issue 17's >= 5 fps; BENCHMARKS.md, "Replica in real time"): room0.yaml with fewer mapping
+# (issue 17's >= 5 fps; BENCHMARKS.md, session 9; GPU speed not yet measured): room0.yaml with fewer mapping
 # iterations and render-loss tracking steps. room0.yaml stays the accuracy setting.
 inherit_from: room0.yaml
 tracking:
