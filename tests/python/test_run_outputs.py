@@ -78,9 +78,11 @@ def test_a_scaled_or_reflected_ground_truth_matrix_is_refused_for_evaluation():
             return pose
 
     sequence = Scaled(width=32, height=24, num_frames=100, max_frames=6)
-    with pytest.warns(UserWarning, match="frame 2 .* not a rotation") as caught:
+    with pytest.warns(UserWarning) as caught:  # both warnings caught, neither re-emitted
         gt = sequence.ground_truth()
-    assert any("frame 3" in str(w.message) and "reflection" in str(w.message) for w in caught)
+    messages = [str(w.message) for w in caught]
+    assert any("frame 2 " in m and "not a rotation" in m for m in messages), messages
+    assert any("frame 3 " in m and "reflection" in m for m in messages), messages
     assert np.isnan(gt[2]).all() and np.isnan(gt[3]).all() and np.isfinite(gt[[0, 1, 4, 5]]).all()
 
 
