@@ -61,11 +61,16 @@ def build_baseline(rev: str, work: Path) -> tuple[Path, Path]:
     -> (tree, site)."""
     tree, site = work / "tree", work / "site"
     tree.mkdir(parents=True)
-    archive = subprocess.run(
-        ["git", "-C", str(REPO), "archive", "--format=tar", rev],
-        check=True,
-        capture_output=True,
-    ).stdout
+    try:
+        exported = subprocess.run(
+            ["git", "-C", str(REPO), "archive", "--format=tar", rev], capture_output=True
+        )
+    except FileNotFoundError:
+        raise SystemExit(f"--baseline-rev {rev}: git is not installed") from None
+    if exported.returncode != 0:
+        message = exported.stderr.decode(errors="replace").strip()
+        raise SystemExit(f"--baseline-rev {rev}: git archive failed: {message}")
+    archive = exported.stdout
     subprocess.run(["tar", "xf", "-", "-C", str(tree)], input=archive, check=True)
     command = [sys.executable, "-m", "pip", "install", "--quiet", "--no-build-isolation"]
     command += ["--no-deps", "--target", str(site), str(tree)]

@@ -115,3 +115,20 @@ def test_a_baseline_must_be_named():
         text=True,
     )
     assert done.returncode == 2 and "--baseline-rev" in done.stderr
+
+
+def test_an_unknown_baseline_commit_is_named_in_the_error():
+    done = subprocess.run(
+        [
+            sys.executable,
+            "bench/compare_builds.py",
+            "--baseline-rev",
+            "no-such-commit-0123",
+            "configs/synthetic.yaml",
+        ],
+        cwd=REPO,
+        capture_output=True,
+        text=True,
+    )
+    assert done.returncode != 0
+    assert "--baseline-rev no-such-commit-0123" in done.stderr
