@@ -56,11 +56,10 @@ def parse_bench_output(text: str) -> dict:
     return result
 
 
-def build_baseline(rev: str, work: Path) -> tuple[Path, Path]:
-    """Exports `rev` of this repository into work/tree and installs it into work/site.
+def build_baseline(rev: str) -> tuple[Path, Path]:
+    """Exports `rev` of this repository into a new temporary folder's tree/ and installs it
+    into its site/ (CUDA architectures from $CMAKE_CUDA_ARCHITECTURES when set).
     -> (tree, site)."""
-    tree, site = work / "tree", work / "site"
-    tree.mkdir(parents=True)
     try:
         exported = subprocess.run(
             ["git", "-C", str(REPO), "archive", "--format=tar", rev], capture_output=True
@@ -71,6 +70,9 @@ def build_baseline(rev: str, work: Path) -> tuple[Path, Path]:
         message = exported.stderr.decode(errors="replace").strip()
         raise SystemExit(f"--baseline-rev {rev}: git archive failed: {message}")
     archive = exported.stdout
+    work = Path(tempfile.mkdtemp(prefix="glc_baseline_"))
+    tree, site = work / "tree", work / "site"
+    tree.mkdir()
     subprocess.run(["tar", "xf", "-", "-C", str(tree)], input=archive, check=True)
     command = [sys.executable, "-m", "pip", "install", "--quiet", "--no-build-isolation"]
     command += ["--no-deps", "--target", str(site), str(tree)]
@@ -163,7 +165,7 @@ def main() -> None:
     if not bench_args:
         parser.error("give slam_bench's arguments: CONFIG [--device ...] [overrides]")
     if args.baseline_rev:
-        tree, site = build_baseline(args.baseline_rev, Path(tempfile.mkdtemp(prefix="glc_base_")))
+        tree, site = build_baseline(args.baseline_rev)
     else:
         tree, site = args.baseline_tree.resolve(), args.baseline_site.resolve()
         if not (tree / "bench" / "slam_bench.py").is_file():
