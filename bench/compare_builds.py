@@ -6,11 +6,13 @@ clocks, host load and driver state drift between calls), so the runs alternate
 (baseline, new, baseline, new, ...) and each ratio uses the medians over the repeats.
 
 The baseline is an earlier commit: with --baseline-rev the script exports it (`git archive`)
-and builds it into a folder of its own (pip --target, the current environment's compilers and
-build dependencies, --no-build-isolation); without git (a copied tree) pass the exported tree
-and its installed package with --baseline-tree and --baseline-site. Each build runs its own
-bench/slam_bench.py with its own configs, so the module layouts may differ; CONFIG and the
-overrides must mean the same in both.
+and builds it into a folder of its own (pip --target with the current compilers; the build
+backend, scikit-build-core and pybind11, from this environment where it has them, else pip's
+isolated build fetches them, as `scripts/install.sh`'s build does); without git (a copied
+tree) pass the exported tree and its installed package with --baseline-tree and
+--baseline-site. The new build is the glc_slam this Python imports (install the working tree
+first). Each build runs its own bench/slam_bench.py with its own configs, so the module
+layouts may differ; CONFIG and the overrides must mean the same in both.
 
     python bench/compare_builds.py --baseline-rev 468e3ea --repeats 2 \
         configs/sevenscenes/redkitchen.yaml --device cuda --warmup 50 \
@@ -20,6 +22,7 @@ overrides must mean the same in both.
 from __future__ import annotations
 
 import argparse
+import importlib.util
 import os
 import statistics
 import subprocess
@@ -74,11 +77,13 @@ def build_baseline(rev: str) -> tuple[Path, Path]:
     tree, site = work / "tree", work / "site"
     tree.mkdir()
     subprocess.run(["tar", "xf", "-", "-C", str(tree)], input=archive, check=True)
-    command = [sys.executable, "-m", "pip", "install", "--quiet", "--no-build-isolation"]
-    command += ["--no-deps", "--target", str(site), str(tree)]
+    command = [sys.executable, "-m", "pip", "install", "--quiet", "--no-deps"]
+    if all(importlib.util.find_spec(m) for m in ("scikit_build_core", "pybind11")):
+        command.append("--no-build-isolation")  # offline machines: the backend is here
     arch = os.environ.get("CMAKE_CUDA_ARCHITECTURES")
     if arch:
-        command.insert(4, f"-Ccmake.define.CMAKE_CUDA_ARCHITECTURES={arch}")
+        command.append(f"-Ccmake.define.CMAKE_CUDA_ARCHITECTURES={arch}")
+    command += ["--target", str(site), str(tree)]
     print(f"building {rev} into {site} ...", flush=True)
     subprocess.run(command, check=True)
     return tree, site
@@ -106,6 +111,7 @@ def run_bench(tree: Path, site: Path | None, bench_args: list[str]) -> dict:
 
 COLUMNS = (
     "tracking ms",
+    "keyframe_check ms",
     "seeding ms",
     "mapping ms",
     "loop_closure ms",
