@@ -18,6 +18,7 @@ from glc_slam.evaluation import (
     psnr,
     ssim,
     tsdf_mesh,
+    tsdf_volume,
 )
 from glc_slam.io.ply import FIELDS, read_gaussians_ply, write_gaussians_ply
 from glc_slam.io.tum import read_tum, write_tum
@@ -137,6 +138,27 @@ def test_tsdf_mesh_of_the_synthetic_room_matches_its_ground_truth():
     assert metrics["precision"] > 0.75
     with pytest.raises(ValueError, match="one pose per frame"):
         tsdf_mesh(frames, [])
+
+
+def test_tsdf_volume_equals_the_full_grid_fusion():
+    """The fusion visits only the sub-grid each frame can update (glc_slam.evaluation.mesh
+    ._integrate); the plain fusion over every voxel (reference_tsdf.py) must give the same
+    volume: a bounding box cut too tight would leave voxels at their initial value."""
+    from glc_slam import datasets
+    from reference_tsdf import reference_tsdf
+
+    seq = datasets.Synthetic(seed=0, width=80, height=60, num_frames=40)
+    frames = [seq[i] for i in range(0, 40, 5)]
+    poses = [f.world_from_cam for f in frames]
+    tsdf, weight, lo = tsdf_volume(frames, poses, voxel_size=0.04)
+    ref_tsdf, ref_weight = reference_tsdf(frames, poses, 0.04, lo, tsdf.shape)
+    observed = ref_weight > 0
+    assert observed.mean() > 0.05  # the frames see a good part of the grid
+    # The centres are transformed in another order (float32 rounding): a voxel whose
+    # projection falls on a pixel boundary may pick the neighbouring pixel.
+    differ = (weight != ref_weight) | (np.abs(tsdf - ref_tsdf) > 1e-4)
+    assert differ.sum() <= 1e-3 * observed.sum()
+    assert (weight > 0).sum() == pytest.approx(observed.sum(), rel=1e-3)
 
 
 def test_gaussian_ply_round_trip_and_header(tmp_path):

@@ -1,6 +1,6 @@
 """Evaluation: trajectory error (evo), rendering metrics, mesh reconstruction metrics, plots."""
 
-from glc_slam.evaluation.mesh import mesh_metrics, tsdf_mesh
+from glc_slam.evaluation.mesh import mesh_metrics, tsdf_mesh, tsdf_volume
 from glc_slam.evaluation.rendering import depth_l1, lpips, ms_ssim, psnr, ssim
 from glc_slam.evaluation.trajectory import ate_rmse, ate_statistics, plot_trajectory
 
@@ -15,4 +15,5 @@ __all__ = [
     "psnr",
     "ssim",
     "tsdf_mesh",
+    "tsdf_volume",
 ]

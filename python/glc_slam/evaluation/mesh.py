@@ -47,7 +47,7 @@ def point_metrics(pred_points: np.ndarray, gt_points: np.ndarray, threshold: flo
     )
 
 
-def tsdf_mesh(
+def tsdf_volume(
     frames,
     world_from_cams,
     voxel_size: float = 0.02,
@@ -55,18 +55,14 @@ def tsdf_mesh(
     truncation: float | None = None,
     bounds=None,
 ):
-    """Fuses depth frames at the given poses into a truncated signed distance field and
-    extracts its zero level set with marching cubes (scikit-image).
+    """Fuses depth frames at the given poses into a truncated signed distance field: per voxel
+    the weighted running average of the projective SDF / truncation, clipped to 1 in front of
+    the surface, as in KinectFusion (one unit of weight per frame that updates the voxel).
 
     frames: Frames (depth in metres, 0 = invalid); world_from_cams: (N, 4, 4). The grid
     covers `bounds` ((3,) min, (3,) max in metres) or the back-projected points' bounding
-    box. Returns vertices (V, 3) and faces (F, 3) in the world frame.
-
-    Open3D's ScalableTSDFVolume was the first choice, but its 0.20 wheel returned empty
-    meshes on Debian 12 even for a single fronto-parallel plane, so the fusion is written
-    here (a weighted running average of the projective SDF, as in KinectFusion)."""
-    from skimage.measure import marching_cubes
-
+    box. Returns (tsdf (X, Y, Z) float32, 1 where never updated; weight (X, Y, Z) float32;
+    the first voxel's centre (3,) in the world frame)."""
     frames, poses = list(frames), np.asarray(world_from_cams, dtype=np.float64)
     if len(frames) == 0 or len(frames) != len(poses):
         raise ValueError(f"need one pose per frame, got {len(frames)} frames, {len(poses)} poses")
@@ -84,36 +80,43 @@ def tsdf_mesh(
     shape = np.ceil((hi - lo) / voxel_size).astype(int) + 1
     if np.prod(shape) > 200_000_000:
         raise ValueError(f"TSDF grid of {shape.tolist()} voxels is too large; raise voxel_size")
-    axes = [lo[a] + voxel_size * np.arange(shape[a]) for a in range(3)]
-    centres = np.stack(np.meshgrid(*axes, indexing="ij"), -1).reshape(-1, 3).astype(np.float32)
-    tsdf = np.ones(len(centres), np.float32)
-    weight = np.zeros(len(centres), np.float32)
+    axes = [(lo[a] + voxel_size * np.arange(shape[a])).astype(np.float32) for a in range(3)]
+    tsdf = np.ones(tuple(shape), np.float32)
+    weight = np.zeros(tuple(shape), np.float32)
     for frame, world_from_cam in zip(frames, poses, strict=True):
-        k = frame.intrinsics
-        reliable = _facing_depth(frame, min_cos=0.3)  # grazing views give wrong SDF signs
-        cam_from_world = np.linalg.inv(world_from_cam).astype(np.float32)
-        p = centres @ cam_from_world[:3, :3].T + cam_from_world[:3, 3]
-        z = p[:, 2]
-        in_front = z > 1e-3
-        u = np.round(k.fx * p[:, 0] / np.where(in_front, z, 1) + k.cx).astype(np.int64)
-        v = np.round(k.fy * p[:, 1] / np.where(in_front, z, 1) + k.cy).astype(np.int64)
-        inside = in_front & (u >= 0) & (u < k.width) & (v >= 0) & (v < k.height)
-        depth = np.zeros_like(z)
-        depth[inside] = reliable[v[inside], u[inside]]
-        sdf = depth - z
-        update = inside & (depth > 0) & (depth <= depth_max) & (sdf > -trunc)
-        value = np.minimum(sdf[update] / trunc, 1.0)
-        w = weight[update]
-        tsdf[update] = (tsdf[update] * w + value) / (w + 1)
-        weight[update] = w + 1
-    volume = np.where(weight > 0, tsdf, 1.0).reshape(*shape)
+        _integrate(tsdf, weight, axes, voxel_size, frame, world_from_cam, trunc, depth_max)
+    return tsdf, weight, lo
+
+
+def tsdf_mesh(
+    frames,
+    world_from_cams,
+    voxel_size: float = 0.02,
+    depth_max: float = 5.0,
+    truncation: float | None = None,
+    bounds=None,
+):
+    """The zero level set of tsdf_volume(...) (same arguments) by marching cubes
+    (scikit-image), without the faces that touch never-observed voxels. Returns vertices
+    (V, 3) and faces (F, 3) in the world frame.
+
+    Open3D's ScalableTSDFVolume was the first choice, but its 0.20 wheel returns empty
+    meshes on Debian 12 even for a single fronto-parallel plane (so does the tensor
+    VoxelBlockGrid; re-checked in session 11), so the fusion is written here."""
+    from skimage.measure import marching_cubes
+
+    tsdf, weight, lo = tsdf_volume(
+        frames, world_from_cams, voxel_size, depth_max, truncation, bounds
+    )
+    shape = np.array(tsdf.shape)
+    volume = np.where(weight > 0, tsdf, 1.0)
     if volume.min() >= 0 or volume.max() <= 0:
         raise ValueError("the fused volume has no surface (no zero crossing)")
     vertices, faces, _, _ = marching_cubes(volume, level=0.0, spacing=(voxel_size,) * 3)
     # Keep only faces whose vertices lie on edges between two observed voxels: unobserved
     # voxels hold the default +1, which would close every surface with a spurious one
     # behind it (at the truncation distance).
-    observed = (weight > 0).reshape(*shape)
+    observed = weight > 0
     grid = vertices / voxel_size
     below = np.clip(np.floor(grid + 1e-6).astype(np.int64), 0, shape - 1)
     above = np.clip(np.ceil(grid - 1e-6).astype(np.int64), 0, shape - 1)
@@ -124,6 +127,63 @@ def tsdf_mesh(
     remap[used] = np.arange(len(used))
     vertices, faces = vertices[used], remap[faces]
     return vertices + lo, faces
+
+
+def _integrate(
+    tsdf, weight, axes, voxel_size: float, frame, world_from_cam, trunc: float, depth_max: float
+) -> None:
+    """Fuses one frame into the (X, Y, Z) grids tsdf and weight (in place; voxel centres at
+    axes[0][i], axes[1][j], axes[2][k]). A voxel is updated only if it projects to a pixel with
+    depth d in (0, depth_max] and lies in front of d + trunc, i.e. inside the cone of that
+    pixel between the camera and d + trunc; so only the sub-grid in the bounding box of the
+    camera centre and the pixels back-projected to d + trunc (widened by half a pixel's cone
+    and a voxel) is visited, and its centres are transformed axis by axis instead of being
+    stored: a frame that sees a third of the room costs about a third of the grid."""
+    k = frame.intrinsics
+    reliable = _facing_depth(frame, min_cos=0.3)  # grazing views give wrong SDF signs
+    usable = (reliable > 0) & (reliable <= depth_max)
+    if not usable.any():
+        return
+    v, u = np.nonzero(usable)
+    far = reliable[v, u].astype(np.float64) + trunc
+    rays = np.stack([(u - k.cx) / k.fx * far, (v - k.cy) / k.fy * far, far], -1)
+    world_from_cam = np.asarray(world_from_cam, np.float64)
+    ends = rays @ world_from_cam[:3, :3].T + world_from_cam[:3, 3]
+    ends = np.vstack([ends, world_from_cam[:3, 3]])
+    margin = 0.71 * float(far.max()) / min(k.fx, k.fy) + voxel_size
+    box_lo, box_hi = ends.min(0) - margin, ends.max(0) + margin
+    ranges = []
+    for a in range(3):
+        first = int(np.searchsorted(axes[a], box_lo[a], side="left"))
+        last = int(np.searchsorted(axes[a], box_hi[a], side="right"))
+        if first >= last:
+            return
+        ranges.append(slice(first, last))
+    x, y, z = (axes[a][ranges[a]] for a in range(3))
+    cam_from_world = np.linalg.inv(world_from_cam).astype(np.float32)
+    rotation, translation = cam_from_world[:3, :3], cam_from_world[:3, 3]
+    p = [
+        rotation[r, 0] * x[:, None, None]
+        + rotation[r, 1] * y[None, :, None]
+        + rotation[r, 2] * z[None, None, :]
+        + translation[r]
+        for r in range(3)
+    ]
+    depth_z = p[2]
+    in_front = depth_z > 1e-3
+    safe_z = np.where(in_front, depth_z, 1)
+    u = np.round(k.fx * p[0] / safe_z + k.cx).astype(np.int64)
+    v = np.round(k.fy * p[1] / safe_z + k.cy).astype(np.int64)
+    inside = in_front & (u >= 0) & (u < k.width) & (v >= 0) & (v < k.height)
+    depth = np.zeros_like(depth_z)
+    depth[inside] = reliable[v[inside], u[inside]]
+    sdf = depth - depth_z
+    update = inside & (depth > 0) & (depth <= depth_max) & (sdf > -trunc)
+    sub_tsdf, sub_weight = tsdf[tuple(ranges)], weight[tuple(ranges)]  # views into the grids
+    value = np.minimum(sdf[update] / trunc, 1.0)
+    w = sub_weight[update]
+    sub_tsdf[update] = (sub_tsdf[update] * w + value) / (w + 1)
+    sub_weight[update] = w + 1
 
 
 def _facing_depth(frame, min_cos: float) -> np.ndarray:
