@@ -96,18 +96,23 @@ def tsdf_mesh(
     truncation: float | None = None,
     bounds=None,
 ):
-    """The zero level set of tsdf_volume(...) (same arguments) by marching cubes
-    (scikit-image), without the faces that touch never-observed voxels. Returns vertices
+    """The mesh of tsdf_volume(...) (same arguments): surface_of_volume. Returns vertices
     (V, 3) and faces (F, 3) in the world frame.
 
     Open3D's ScalableTSDFVolume was the first choice, but its 0.20 wheel returns empty
     meshes on Debian 12 even for a single fronto-parallel plane (so does the tensor
     VoxelBlockGrid; re-checked in session 11), so the fusion is written here."""
-    from skimage.measure import marching_cubes
-
     tsdf, weight, lo = tsdf_volume(
         frames, world_from_cams, voxel_size, depth_max, truncation, bounds
     )
+    return surface_of_volume(tsdf, weight, voxel_size, lo)
+
+
+def surface_of_volume(tsdf, weight, voxel_size: float, lo):
+    """The zero level set of a tsdf_volume by marching cubes (scikit-image), without the faces
+    that touch never-observed voxels. -> vertices (V, 3) in the world frame, faces (F, 3)."""
+    from skimage.measure import marching_cubes
+
     shape = np.array(tsdf.shape)
     volume = np.where(weight > 0, tsdf, 1.0)
     if volume.min() >= 0 or volume.max() <= 0:
