@@ -100,6 +100,17 @@ def test_duplicate_and_decreasing_timestamps_are_refused_with_the_reason():
     _assert_finite(system)
 
 
+def test_a_frame_of_another_size_is_refused_with_both_sizes():
+    small, large = _frames(4), _frames(4, width=96, height=72)
+    sequence = [small[0], small[1], _replace(large[2], index=2), small[3]]
+    system = System(_config())
+    results = [system.process(f) for f in sequence]
+    assert results[2].skipped == "frame 2: image 96x72, the sequence's frames are 64x48"
+    assert [bool(r.skipped) for r in results] == [False, False, True, False]
+    assert len(system.trajectory()) == 3
+    _assert_finite(system)
+
+
 @pytest.mark.parametrize("method", ["gauss_newton", "render"])
 def test_a_sudden_jump_is_detected_and_nothing_diverges(caplog, method):
     """Frame 6 is replaced by a view from 40 frames later (metres away): the Gauss-Newton

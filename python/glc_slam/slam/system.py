@@ -174,6 +174,7 @@ class System:
         self.mapping_worker = MappingWorker(self.device) if config.mapping.concurrent else None
         self.loop_closer = None
         self._final_search_done = False  # finish() searches for loops once
+        self.image_size: tuple[int, int] | None = None  # (width, height) of the first frame
         if config.loop.enabled:
             from glc_slam.slam.loop.closer import LoopCloser
 
@@ -246,6 +247,8 @@ class System:
             return self._skipped(
                 index, f"frame {frame.index}: only {usable:.1%} of the first frame has depth"
             )
+        if index == 0:
+            self.image_size = (frame.intrinsics.width, frame.intrinsics.height)
         if self.mapping_worker is not None and self.mapping_worker.ready():
             self._complete_mapping(timings)  # the last keyframe's mapping finished meanwhile
         rgb = torch.from_numpy(rgb_np).to(self.device)
@@ -385,6 +388,14 @@ class System:
         return scaled
 
     def _refusal(self, frame: Frame) -> str:
+        size = (frame.intrinsics.width, frame.intrinsics.height)
+        first = getattr(self, "image_size", None)  # None in checkpoints before session 11
+        if self.records and first is not None and size != first:
+            # The map, keyframes and tracker's caches are all at the first frame's size.
+            return (
+                f"frame {frame.index}: image {size[0]}x{size[1]}, the sequence's frames are "
+                f"{first[0]}x{first[1]}"
+            )
         if not np.isfinite(frame.timestamp):
             return f"frame {frame.index}: timestamp {frame.timestamp} is not finite"
         if self.timestamps and frame.timestamp <= self.timestamps[-1]:
