@@ -140,7 +140,7 @@ def test_tsdf_mesh_of_the_synthetic_room_matches_its_ground_truth():
         tsdf_mesh(frames, [])
 
 
-def test_tsdf_volume_equals_the_full_grid_fusion():
+def test_tsdf_volume_equals_the_full_grid_fusion(monkeypatch):
     """The fusion visits only the sub-grid each frame can update (glc_slam.evaluation.mesh
     ._integrate); the plain fusion over every voxel (reference_tsdf.py) must give the same
     volume: a bounding box cut too tight would leave voxels at their initial value."""
@@ -159,6 +159,12 @@ def test_tsdf_volume_equals_the_full_grid_fusion():
     differ = (weight != ref_weight) | (np.abs(tsdf - ref_tsdf) > 1e-4)
     assert differ.sum() <= 1e-3 * observed.sum()
     assert (weight > 0).sum() == pytest.approx(observed.sum(), rel=1e-3)
+    # Fused in slabs of a few thousand voxels (as a large grid is) the volume is the same.
+    import glc_slam.evaluation.mesh as mesh_module
+
+    monkeypatch.setattr(mesh_module, "_SLAB_VOXELS", 5000)
+    slab_tsdf, slab_weight, _ = tsdf_volume(frames, poses, voxel_size=0.04)
+    assert np.array_equal(slab_weight, weight) and np.array_equal(slab_tsdf, tsdf)
 
 
 def test_gaussian_ply_round_trip_and_header(tmp_path):

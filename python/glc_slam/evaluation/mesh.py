@@ -164,8 +164,32 @@ def _integrate(
         if first >= last:
             return
         ranges.append(slice(first, last))
-    x, y, z = (axes[a][ranges[a]] for a in range(3))
     cam_from_world = np.linalg.inv(world_from_cam).astype(np.float32)
+    y, z = axes[1][ranges[1]], axes[2][ranges[2]]
+    # Slabs along x of at most _SLAB_VOXELS voxels bound the temporaries (~40 bytes a voxel)
+    # when a frame sees the whole grid.
+    step = max(1, _SLAB_VOXELS // (len(y) * len(z)))
+    for first in range(ranges[0].start, ranges[0].stop, step):
+        slab = (slice(first, min(first + step, ranges[0].stop)), ranges[1], ranges[2])
+        _integrate_block(
+            tsdf[slab],
+            weight[slab],
+            (axes[0][slab[0]], y, z),
+            reliable,
+            k,
+            cam_from_world,
+            trunc,
+            depth_max,
+        )
+
+
+_SLAB_VOXELS = 4_000_000
+
+
+def _integrate_block(tsdf, weight, axes, reliable, k, cam_from_world, trunc, depth_max) -> None:
+    """_integrate on one block of the grid: tsdf and weight are views of it (written in place),
+    axes its voxel centres' coordinates along x, y and z."""
+    x, y, z = axes
     rotation, translation = cam_from_world[:3, :3], cam_from_world[:3, 3]
     p = [
         rotation[r, 0] * x[:, None, None]
@@ -184,11 +208,10 @@ def _integrate(
     depth[inside] = reliable[v[inside], u[inside]]
     sdf = depth - depth_z
     update = inside & (depth > 0) & (depth <= depth_max) & (sdf > -trunc)
-    sub_tsdf, sub_weight = tsdf[tuple(ranges)], weight[tuple(ranges)]  # views into the grids
     value = np.minimum(sdf[update] / trunc, 1.0)
-    w = sub_weight[update]
-    sub_tsdf[update] = (sub_tsdf[update] * w + value) / (w + 1)
-    sub_weight[update] = w + 1
+    w = weight[update]
+    tsdf[update] = (tsdf[update] * w + value) / (w + 1)
+    weight[update] = w + 1
 
 
 def _facing_depth(frame, min_cos: float) -> np.ndarray:
