@@ -10,6 +10,9 @@ from scipy.spatial import cKDTree
 
 from glc_slam.io.mesh import sample_surface
 
+# The largest block of voxels fused at once (its temporaries take ~40 bytes a voxel).
+_SLAB_VOXELS = 4_000_000
+
 
 def mesh_metrics(
     pred_vertices,
@@ -166,7 +169,7 @@ def _integrate(
         ranges.append(slice(first, last))
     cam_from_world = np.linalg.inv(world_from_cam).astype(np.float32)
     y, z = axes[1][ranges[1]], axes[2][ranges[2]]
-    # Slabs along x of at most _SLAB_VOXELS voxels bound the temporaries (~40 bytes a voxel)
+    # Slabs along x of at most _SLAB_VOXELS voxels bound the temporaries
     # when a frame sees the whole grid.
     step = max(1, _SLAB_VOXELS // (len(y) * len(z)))
     for first in range(ranges[0].start, ranges[0].stop, step):
@@ -181,9 +184,6 @@ def _integrate(
             trunc,
             depth_max,
         )
-
-
-_SLAB_VOXELS = 4_000_000
 
 
 def _integrate_block(tsdf, weight, axes, reliable, k, cam_from_world, trunc, depth_max) -> None:

@@ -32,9 +32,9 @@ def densification_mask(out, depth: torch.Tensor, config: SeedingConfig) -> torch
 
 def _kd_tree(points: np.ndarray) -> cKDTree:
     """A KD-tree built for one round of queries: sliding-midpoint splits without the bounding-box
-    shrink build in about half the time of the median-split default (100 k surface points: 23
-    against 47 ms) and answer the same exact queries (the tree's shape does not change which
-    points are nearest), a little faster. Seeding builds two per keyframe, single-threaded."""
+    shrink build in about half the time of the median-split default (a one-off check on 100 k
+    surface points: 23 against 47 ms) and answer the same exact queries (the tree's shape does
+    not change which points are nearest). Seeding builds two per keyframe, single-threaded."""
     return cKDTree(points, balanced_tree=False, compact_nodes=False)
 
 

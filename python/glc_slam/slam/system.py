@@ -389,7 +389,7 @@ class System:
 
     def _refusal(self, frame: Frame) -> str:
         size = (frame.intrinsics.width, frame.intrinsics.height)
-        first = getattr(self, "image_size", None)  # None in checkpoints before session 11
+        first = self.image_size
         if self.records and first is not None and size != first:
             # The map, keyframes and tracker's caches are all at the first frame's size.
             return (
@@ -591,6 +591,7 @@ class System:
 
     def __setstate__(self, state: dict) -> None:
         self.__dict__.update(state)
+        self.__dict__.setdefault("image_size", None)  # checkpoints before session 11 lack it
         if self.config.mapping.concurrent:
             self.mapping_worker = MappingWorker(self.device)
 
