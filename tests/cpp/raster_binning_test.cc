@@ -2,6 +2,7 @@
 #include <gtest/gtest.h>
 
 #include <cmath>
+#include <vector>
 
 #include "raster/cpu/binning_cpu.h"
 #include "raster/raster.h"
@@ -112,6 +113,51 @@ TEST(Binning, TileListsAreDepthSortedAndComplete) {
       EXPECT_LE(state.projected[state.tile_gaussians[k - 1]].depth,
                 state.projected[state.tile_gaussians[k]].depth);
 }
+
+// Depths over several binary exponents (0.011 to 900 m), some one bit apart, with many exact
+// ties, some Gaussians culled: every tile's list must be the (depth, index) order, in float (the
+// 32-bit keys of the radix sort) and in double (the 64-bit ones).
+template <typename T>
+void ExpectDepthThenIndexOrder() {
+  const T just_above_3 = std::nextafter(T(3), T(4));  // differs from 3 in the lowest bit only
+  const T depths[] = {T(3),   T(0.011), T(900),   just_above_3,
+                      T(0.5), T(0.004), T(47.25), std::nextafter(just_above_3, T(4)),
+                      T(3)};
+  const int n = 300;
+  std::vector<T> means, quats, log_scales, logits;
+  for (int i = 0; i < n; ++i) {
+    const T z = depths[(i * 7) % 9];  // 0.004 m: in front of the near plane, culled
+    const T u = T(5 + (i * 13) % 90), v = T(5 + (i * 29) % 60);
+    means.insert(means.end(), {(u - 50) * z / 100, (v - 35) * z / 100, z});
+    quats.insert(quats.end(), {1, 0, 0, 0});
+    const T log_scale = std::log(T(0.05) * z);  // ~5 px wide at any depth
+    log_scales.insert(log_scales.end(), {log_scale, log_scale, log_scale});
+    logits.push_back(0);
+  }
+  GaussianParams<T> g;
+  g.means = means.data();
+  g.quats_wxyz = quats.data();
+  g.log_scales = log_scales.data();
+  g.opacity_logits = logits.data();
+  g.count = n;
+  const T pose[16] = {1, 0, 0, 0, 0, 1, 0, 0, 0, 0, 1, 0, 0, 0, 0, 1};
+  ForwardState<T> state;
+  cpu::ProjectAndBin(g, MakeCamera<T>(pose, 100, 100, 50, 35, kWidth, kHeight), 2, &state);
+  int culled = 0, ties = 0;
+  for (const auto& p : state.projected) culled += !p.Visible();
+  EXPECT_GT(culled, 0);
+  for (size_t t = 0; t + 1 < state.tile_offsets.size(); ++t)
+    for (int64_t k = state.tile_offsets[t] + 1; k < state.tile_offsets[t + 1]; ++k) {
+      const int32_t a = state.tile_gaussians[k - 1], b = state.tile_gaussians[k];
+      const T da = state.projected[a].depth, db = state.projected[b].depth;
+      ties += da == db;
+      EXPECT_TRUE(da < db || (da == db && a < b)) << "tile " << t << ": " << a << ", " << b;
+    }
+  EXPECT_GT(ties, 100);
+}
+
+TEST(Binning, TileListsAreInDepthThenIndexOrderInFloat) { ExpectDepthThenIndexOrder<float>(); }
+TEST(Binning, TileListsAreInDepthThenIndexOrderInDouble) { ExpectDepthThenIndexOrder<double>(); }
 
 }  // namespace
 }  // namespace glc::raster

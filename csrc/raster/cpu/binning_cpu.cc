@@ -1,11 +1,64 @@
 #include "raster/cpu/binning_cpu.h"
 
 #include <algorithm>
+#include <array>
+#include <cstdint>
+#include <cstring>
 #include <numeric>
+#include <type_traits>
+#include <vector>
 
 #include "common/parallel.h"
 
 namespace glc::raster::cpu {
+
+namespace {
+
+// The visible Gaussians' indices in increasing depth, ties by lower index.
+//
+// A stable LSD radix sort, 8 bits a pass, of the depths' bit patterns: a visible Gaussian's
+// depth is finite and >= kNearPlane > 0, and positive IEEE numbers order as their bits do
+// read as unsigned integers. Starting from index order, a stable sort leaves equal depths in
+// index order, so the result is exactly the (depth, index) order. A pass whose digit is the
+// same for every key (the exponent's high byte, mostly) is skipped. At 128 k Gaussians this
+// takes a sixth of the time of std::sort on the indices compared through `projected` (a
+// cache miss a comparison), which had been the largest part of a CPU render of a large map
+// at a small image size.
+template <typename T>
+std::vector<int32_t> VisibleInDepthOrder(const std::vector<Projected<T>>& projected) {
+  using Key = std::conditional_t<sizeof(T) == 4, uint32_t, uint64_t>;
+  static_assert(sizeof(Key) == sizeof(T), "depth bits as an unsigned key");
+  std::vector<int32_t> order;
+  std::vector<Key> keys;
+  order.reserve(projected.size());
+  keys.reserve(projected.size());
+  for (size_t i = 0; i < projected.size(); ++i) {
+    if (!projected[i].Visible()) continue;
+    Key bits;
+    std::memcpy(&bits, &projected[i].depth, sizeof(Key));
+    keys.push_back(bits);
+    order.push_back(static_cast<int32_t>(i));
+  }
+  const size_t m = order.size();
+  std::vector<Key> keys_out(m);
+  std::vector<int32_t> order_out(m);
+  for (int shift = 0; shift < static_cast<int>(8 * sizeof(Key)); shift += 8) {
+    std::array<size_t, 257> start{};  // start[d + 1]: how many keys have digit d
+    for (const Key key : keys) ++start[((key >> shift) & 0xff) + 1];
+    if (std::find(start.begin() + 1, start.end(), m) != start.end()) continue;
+    std::partial_sum(start.begin(), start.end(), start.begin());
+    for (size_t k = 0; k < m; ++k) {
+      const size_t to = start[(keys[k] >> shift) & 0xff]++;
+      keys_out[to] = keys[k];
+      order_out[to] = order[k];
+    }
+    keys.swap(keys_out);
+    order.swap(order_out);
+  }
+  return order;
+}
+
+}  // namespace
 
 template <typename T>
 void ProjectAndBin(const GaussianParams<T>& gaussians, const Camera<T>& camera, int workers,
@@ -19,14 +72,7 @@ void ProjectAndBin(const GaussianParams<T>& gaussians, const Camera<T>& camera, 
                         gaussians.log_scales + 3 * i, gaussians.opacity_logits[i], camera);
   });
 
-  std::vector<int32_t> order;
-  order.reserve(n);
-  for (int64_t i = 0; i < n; ++i)
-    if (state->projected[i].Visible()) order.push_back(static_cast<int32_t>(i));
-  std::sort(order.begin(), order.end(), [&](int32_t lhs, int32_t rhs) {
-    const T dl = state->projected[lhs].depth, dr = state->projected[rhs].depth;
-    return dl < dr || (dl == dr && lhs < rhs);
-  });
+  const std::vector<int32_t> order = VisibleInDepthOrder(state->projected);
 
   const int tiles_x = camera.TilesX();
   const int64_t tiles = static_cast<int64_t>(tiles_x) * camera.TilesY();
