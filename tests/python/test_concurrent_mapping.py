@@ -4,6 +4,7 @@ default."""
 
 import io
 import threading
+import time
 
 import numpy as np
 import pytest
@@ -89,6 +90,54 @@ def test_the_mapping_runs_on_another_thread_and_is_applied_before_the_next_keyfr
     assert kinds == ["run", "apply"] * len(output.keyframe_frames)
     assert all(ok for _, ok in events)  # run: a worker thread; apply: the main thread
     assert not system.mapping_worker.pending
+
+
+def test_with_a_lag_the_concurrent_run_does_not_depend_on_the_workers_speed(monkeypatch):
+    """mapping.concurrent_lag=2: each keyframe's mapping is applied two frames after the
+    keyframe (or before the next keyframe, when that comes first), however long the worker
+    takes, so a run whose worker is slowed by 0.3 s a keyframe gives the same trajectory and
+    map to the last bit as one whose worker is not (on the CPU). (With lag 0 the mapping is
+    applied at the first frame that finds the worker done: a frame that moves with the
+    worker's speed and the machine's load.)"""
+    from glc_slam.slam.mapping import SubmapOptimiser
+
+    delay, applied = [0.0], []
+    run, apply = SubmapOptimiser.run, SubmapOptimiser.apply
+
+    def slow_run(self, submap, iterations):
+        time.sleep(delay[0])
+        return run(self, submap, iterations)
+
+    def spy_apply(self, submap, result, prune=True):
+        applied[-1].append(len(system.records))  # the frames System has taken in so far
+        return apply(self, submap, result, prune)
+
+    monkeypatch.setattr(SubmapOptimiser, "run", slow_run)
+    monkeypatch.setattr(SubmapOptimiser, "apply", spy_apply)
+    outputs = []
+    for seconds in (0.0, 0.3):
+        delay[0] = seconds
+        applied.append([])
+        # Slow motion and a low overlap threshold: keyframes 5 frames apart, so that the lag
+        # (not the next keyframe) decides.
+        system = _system(
+            "cpu", True, ["mapping.concurrent_lag=2", "keyframes.overlap_threshold=0.4"]
+        )
+        for frame in datasets.Synthetic(seed=0, width=96, height=72, num_frames=200, max_frames=16):
+            system.process(frame)
+        outputs.append(system.finish())
+    fast, slow = outputs
+    assert applied[0] == applied[1]
+    keyframes = fast.keyframe_frames
+    assert slow.keyframe_frames == keyframes and len(keyframes) >= 3
+    assert any(b - a > 2 for a, b in zip(keyframes, keyframes[1:], strict=False))
+    for k, (keyframe, at) in enumerate(zip(keyframes, applied[0], strict=True)):
+        following = keyframes[k + 1] if k + 1 < len(keyframes) else len(fast.trajectory)
+        assert at == min(keyframe + 2, following), (keyframes, applied[0])
+    assert np.array_equal(fast.trajectory, slow.trajectory)
+    for a, b in zip(fast.submaps, slow.submaps, strict=True):
+        assert a.count == b.count
+        assert all(torch.equal(a.tensors[k], b.tensors[k]) for k in a.tensors)
 
 
 def test_an_error_in_the_mapping_thread_reaches_the_caller(monkeypatch):

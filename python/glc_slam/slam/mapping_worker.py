@@ -9,12 +9,15 @@ The rule for what each side sees:
   submap as it was when that mapping started: with the keyframe's new Gaussians seeded, not
   yet optimised.
 - A keyframe's mapping is applied — and its loop search run — by the main thread at the
-  first frame that finds the worker done, at the latest before the next keyframe is seeded,
-  before System.finish() and before a checkpoint. So at most one keyframe's mapping is in
-  flight, and the loop search of keyframe k sees the same mapped submap as in sequential mode,
-  only a few frames later.
-Sequential mode (the default, and the reproducible one: results depend on when the worker
-finishes) runs the same two steps back to back in process().
+  first frame that finds the worker done (`mapping.concurrent_lag: 0`) or, with a lag of L
+  frames, at the L-th frame after the keyframe, waiting for the worker there if need be; in
+  both cases at the latest before the next keyframe is seeded, before System.finish() and
+  before a checkpoint. So at most one keyframe's mapping is in flight, and the loop search of
+  keyframe k sees the same mapped submap as in sequential mode, only a few frames later.
+Which frame applies the mapping decides what tracking sees: with lag 0 that depends on how
+fast the worker is, so two runs differ; with a lag it does not, and runs repeat (on the CPU
+exactly; on a GPU up to the rasterizer's float atomics, as sequential runs). Sequential mode
+(the default) runs the same two steps back to back in process().
 """
 
 from __future__ import annotations
@@ -34,6 +37,7 @@ class MappingJob:
     submap: object
     keyframe: object
     new_submap: bool
+    submitted_at: int  # the keyframe's frame (System's frame counter)
     done_event: object = None  # torch.cuda.Event recorded on the worker's stream
 
 
@@ -46,12 +50,14 @@ class MappingWorker:
         self.stream = torch.cuda.Stream(device) if device.type == "cuda" else None
         self.job: MappingJob | None = None
 
-    def submit(self, optimiser, submap, iterations: int, keyframe, new_submap: bool) -> None:
+    def submit(
+        self, optimiser, submap, iterations: int, keyframe, new_submap: bool, frame: int
+    ) -> None:
         if self.job is not None:
             raise RuntimeError("MappingWorker.submit: the previous keyframe's mapping is pending")
         if self.stream is None:
             future = self.executor.submit(optimiser.run, submap, iterations)
-            self.job = MappingJob(future, optimiser, submap, keyframe, new_submap)
+            self.job = MappingJob(future, optimiser, submap, keyframe, new_submap, frame)
             return
         # The worker's stream starts after what the main stream queued so far (the seeding).
         self.stream.wait_stream(torch.cuda.current_stream(self.device))
@@ -64,7 +70,7 @@ class MappingWorker:
             return result
 
         future = self.executor.submit(on_stream)
-        self.job = MappingJob(future, optimiser, submap, keyframe, new_submap, done)
+        self.job = MappingJob(future, optimiser, submap, keyframe, new_submap, frame, done)
 
     @property
     def pending(self) -> bool:
@@ -73,6 +79,13 @@ class MappingWorker:
     def ready(self) -> bool:
         """The pending job's thread has finished (its kernels may still be queued)."""
         return self.job is not None and self.job.future.done()
+
+    def due(self, frame: int, lag: int) -> bool:
+        """Whether the main thread applies the pending job before tracking `frame`: lag 0,
+        when the worker has finished; else at `lag` frames after the keyframe's."""
+        if self.job is None:
+            return False
+        return self.ready() if lag == 0 else frame - self.job.submitted_at >= lag
 
     def take(self) -> tuple[MappingJob, dict | None]:
         """Waits for the pending job; -> (job, SubmapOptimiser.run's result). The main stream

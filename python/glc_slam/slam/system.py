@@ -249,8 +249,10 @@ class System:
             )
         if index == 0:
             self.image_size = (frame.intrinsics.width, frame.intrinsics.height)
-        if self.mapping_worker is not None and self.mapping_worker.ready():
-            self._complete_mapping(timings)  # the last keyframe's mapping finished meanwhile
+        if self.mapping_worker is not None and self.mapping_worker.due(
+            index, self.config.mapping.concurrent_lag
+        ):
+            self._complete_mapping(timings)  # the last keyframe's mapping, done or due
         rgb = torch.from_numpy(rgb_np).to(self.device)
         depth = torch.from_numpy(depth_np).to(self.device)
         K = frame.intrinsics.K
@@ -547,7 +549,7 @@ class System:
         iterations = mapping.first_iterations if first else mapping.iterations
         optimiser = self.optimisers[submap.id]
         if self.mapping_worker is not None:
-            self.mapping_worker.submit(optimiser, submap, iterations, keyframe, new_submap)
+            self.mapping_worker.submit(optimiser, submap, iterations, keyframe, new_submap, index)
             return
         t = self._clock()
         optimiser.optimise(submap, iterations)
