@@ -26,6 +26,19 @@ Projected<double> ProjectAt(double u, double v, double z, double sigma) {
   return ProjectGaussian(mean, quat, log_scale, 2.0, cam);
 }
 
+// The binning's view of per-Gaussian arrays (3, 4, 3 and 1 values a Gaussian).
+template <typename T>
+GaussianParams<T> ParamsOf(const std::vector<T>& means, const std::vector<T>& quats_wxyz,
+                           const std::vector<T>& log_scales, const std::vector<T>& logits) {
+  GaussianParams<T> g;
+  g.means = means.data();
+  g.quats_wxyz = quats_wxyz.data();
+  g.log_scales = log_scales.data();
+  g.opacity_logits = logits.data();
+  g.count = static_cast<int64_t>(logits.size());
+  return g;
+}
+
 TEST(Binning, TinyGaussianInsideOneTile) {
   const Projected<double> p = ProjectAt(24, 24, 2, 1e-4);
   ASSERT_TRUE(p.Visible());
@@ -96,14 +109,8 @@ TEST(Binning, TileListsAreDepthSortedAndComplete) {
     log_scales.insert(log_scales.end(), {std::log(0.03), std::log(0.03), std::log(0.03)});
     logits.push_back(0);
   }
-  GaussianParams<double> g;
-  g.means = means.data();
-  g.quats_wxyz = quats.data();
-  g.log_scales = log_scales.data();
-  g.opacity_logits = logits.data();
-  g.count = 50;
   ForwardState<double> state;
-  cpu::ProjectAndBin(g, Identity(), 2, &state);
+  cpu::ProjectAndBin(ParamsOf(means, quats, log_scales, logits), Identity(), 2, &state);
   int64_t expected_instances = 0;
   for (const auto& p : state.projected)
     expected_instances += int64_t(p.tile_max_x - p.tile_min_x) * (p.tile_max_y - p.tile_min_y);
@@ -134,15 +141,10 @@ void ExpectDepthThenIndexOrder() {
     log_scales.insert(log_scales.end(), {log_scale, log_scale, log_scale});
     logits.push_back(0);
   }
-  GaussianParams<T> g;
-  g.means = means.data();
-  g.quats_wxyz = quats.data();
-  g.log_scales = log_scales.data();
-  g.opacity_logits = logits.data();
-  g.count = n;
   const T pose[16] = {1, 0, 0, 0, 0, 1, 0, 0, 0, 0, 1, 0, 0, 0, 0, 1};
   ForwardState<T> state;
-  cpu::ProjectAndBin(g, MakeCamera<T>(pose, 100, 100, 50, 35, kWidth, kHeight), 2, &state);
+  cpu::ProjectAndBin(ParamsOf(means, quats, log_scales, logits),
+                     MakeCamera<T>(pose, 100, 100, 50, 35, kWidth, kHeight), 2, &state);
   int culled = 0, ties = 0;
   for (const auto& p : state.projected) culled += !p.Visible();
   EXPECT_GT(culled, 0);
