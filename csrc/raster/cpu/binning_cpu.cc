@@ -20,10 +20,10 @@ namespace {
 // depth is finite and >= kNearPlane > 0, and positive IEEE numbers order as their bits do
 // read as unsigned integers. Starting from index order, a stable sort leaves equal depths in
 // index order, so the result is exactly the (depth, index) order. A pass whose digit is the
-// same for every key (the exponent's high byte, mostly) is skipped. At 128 k Gaussians this
-// takes a sixth of the time of std::sort on the indices compared through `projected` (a
-// cache miss a comparison), which had been the largest part of a CPU render of a large map
-// at a small image size.
+// same for every key (the exponent's high byte, mostly) is skipped. On 128 k depths this took
+// a sixth of the time of std::sort on the indices compared through `projected` (a cache miss
+// a comparison; a one-off check), the order used before; in a render of 400 k Gaussians at
+// 120x90 the forward pass is ~15 % faster (BENCHMARKS.md, session 12).
 template <typename T>
 std::vector<int32_t> VisibleInDepthOrder(const std::vector<Projected<T>>& projected) {
   using Key = std::conditional_t<sizeof(T) == 4, uint32_t, uint64_t>;

@@ -15,7 +15,7 @@ The rule for what each side sees:
   before a checkpoint. So at most one keyframe's mapping is in flight, and the loop search of
   keyframe k sees the same mapped submap as in sequential mode, only a few frames later.
 Which frame applies the mapping decides what tracking sees: with lag 0 that depends on how
-fast the worker is, so two runs differ; with a lag it does not, and runs repeat (on the CPU
+fast the worker is, so two runs may differ; with a lag it does not, and runs repeat (on the CPU
 exactly; on a GPU up to the rasterizer's float atomics, as sequential runs). Sequential mode
 (the default) runs the same two steps back to back in process().
 """
