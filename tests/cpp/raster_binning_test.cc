@@ -2,10 +2,10 @@
 #include <gtest/gtest.h>
 
 #include <cmath>
-#include <vector>
 
 #include "raster/cpu/binning_cpu.h"
 #include "raster/raster.h"
+#include "test_scene.h"
 
 namespace glc::raster {
 namespace {
@@ -24,19 +24,6 @@ Projected<double> ProjectAt(double u, double v, double z, double sigma) {
   const double quat[4] = {1, 0, 0, 0};
   const double log_scale[3] = {std::log(sigma), std::log(sigma), std::log(sigma)};
   return ProjectGaussian(mean, quat, log_scale, 2.0, cam);
-}
-
-// The binning's view of per-Gaussian arrays (3, 4, 3 and 1 values a Gaussian).
-template <typename T>
-GaussianParams<T> ParamsOf(const std::vector<T>& means, const std::vector<T>& quats_wxyz,
-                           const std::vector<T>& log_scales, const std::vector<T>& logits) {
-  GaussianParams<T> g;
-  g.means = means.data();
-  g.quats_wxyz = quats_wxyz.data();
-  g.log_scales = log_scales.data();
-  g.opacity_logits = logits.data();
-  g.count = static_cast<int64_t>(logits.size());
-  return g;
 }
 
 TEST(Binning, TinyGaussianInsideOneTile) {
@@ -101,16 +88,17 @@ TEST(Binning, PixelsOutsideTheRectangleAreBeyondThreeSigma) {
 }
 
 TEST(Binning, TileListsAreDepthSortedAndComplete) {
-  std::vector<double> means, quats, log_scales, logits;
+  testing::Scene<double> scene;
   for (int i = 0; i < 50; ++i) {
     const double z = 1.0 + 0.07 * ((i * 37) % 50);
-    means.insert(means.end(), {0.02 * (i % 10) - 0.1, 0.02 * (i / 10) - 0.05, z});
-    quats.insert(quats.end(), {1, 0, 0, 0});
-    log_scales.insert(log_scales.end(), {std::log(0.03), std::log(0.03), std::log(0.03)});
-    logits.push_back(0);
+    scene.means.insert(scene.means.end(), {0.02 * (i % 10) - 0.1, 0.02 * (i / 10) - 0.05, z});
+    scene.quats.insert(scene.quats.end(), {1, 0, 0, 0});
+    scene.log_scales.insert(scene.log_scales.end(),
+                            {std::log(0.03), std::log(0.03), std::log(0.03)});
+    scene.logits.push_back(0);
   }
   ForwardState<double> state;
-  cpu::ProjectAndBin(ParamsOf(means, quats, log_scales, logits), Identity(), 2, &state);
+  cpu::ProjectAndBin(scene.Params(), Identity(), 2, &state);
   int64_t expected_instances = 0;
   for (const auto& p : state.projected)
     expected_instances += int64_t(p.tile_max_x - p.tile_min_x) * (p.tile_max_y - p.tile_min_y);
@@ -131,20 +119,20 @@ void ExpectDepthThenIndexOrder() {
                       T(0.5), T(0.004), T(47.25), std::nextafter(just_above_3, T(4)),
                       T(3)};
   const int n = 300;
-  std::vector<T> means, quats, log_scales, logits;
+  testing::Scene<T> scene;  // no colours: binning does not read them
   for (int i = 0; i < n; ++i) {
     const T z = depths[(i * 7) % 9];  // 0.004 m: in front of the near plane, culled
     const T u = T(5 + (i * 13) % 90), v = T(5 + (i * 29) % 60);
-    means.insert(means.end(), {(u - 50) * z / 100, (v - 35) * z / 100, z});
-    quats.insert(quats.end(), {1, 0, 0, 0});
+    scene.means.insert(scene.means.end(), {(u - 50) * z / 100, (v - 35) * z / 100, z});
+    scene.quats.insert(scene.quats.end(), {1, 0, 0, 0});
     const T log_scale = std::log(T(0.05) * z);  // ~5 px wide at any depth
-    log_scales.insert(log_scales.end(), {log_scale, log_scale, log_scale});
-    logits.push_back(0);
+    scene.log_scales.insert(scene.log_scales.end(), {log_scale, log_scale, log_scale});
+    scene.logits.push_back(0);
   }
   const T pose[16] = {1, 0, 0, 0, 0, 1, 0, 0, 0, 0, 1, 0, 0, 0, 0, 1};
   ForwardState<T> state;
-  cpu::ProjectAndBin(ParamsOf(means, quats, log_scales, logits),
-                     MakeCamera<T>(pose, 100, 100, 50, 35, kWidth, kHeight), 2, &state);
+  cpu::ProjectAndBin(scene.Params(), MakeCamera<T>(pose, 100, 100, 50, 35, kWidth, kHeight), 2,
+                     &state);
   int culled = 0, ties = 0;
   for (const auto& p : state.projected) culled += !p.Visible();
   EXPECT_GT(culled, 0);

@@ -169,8 +169,8 @@ def _integrate(
         ranges.append(slice(first, last))
     cam_from_world = np.linalg.inv(world_from_cam).astype(np.float32)
     y, z = axes[1][ranges[1]], axes[2][ranges[2]]
-    # Slabs along x of at most _SLAB_VOXELS voxels bound the temporaries
-    # when a frame sees the whole grid.
+    # Slabs along x of at most _SLAB_VOXELS voxels bound the temporaries when a frame sees the
+    # whole grid.
     step = max(1, _SLAB_VOXELS // (len(y) * len(z)))
     for first in range(ranges[0].start, ranges[0].stop, step):
         slab = (slice(first, min(first + step, ranges[0].stop)), ranges[1], ranges[2])
