@@ -151,23 +151,53 @@ def test_an_error_in_the_mapping_thread_reaches_the_caller(monkeypatch):
         _run(_system("cpu", True), 6)
 
 
-def test_a_checkpoint_taken_while_mapping_is_pending_holds_the_finished_map():
-    """Pickling the System (what a checkpoint does) first finishes the pending keyframe's
-    mapping; the loaded System has a worker of its own and goes on."""
-    system = _system("cpu", True)
-    sequence = datasets.Synthetic(seed=0, width=96, height=72, num_frames=60, max_frames=8)
-    frames = list(sequence)
-    for frame in frames[:5]:
-        system.process(frame)
-    buffer = io.BytesIO()
-    torch.save(system, buffer)
-    assert not system.mapping_worker.pending
-    buffer.seek(0)
+def _checkpoint_round_trip(system: System) -> System:
+    """torch.save / torch.load of the System as a checkpoint writes and resume reads it."""
     from glc_slam.app.run import _checkpoint_classes
 
-    with torch.serialization.safe_globals(_checkpoint_classes()):  # as resume reads it
-        restored = torch.load(buffer, weights_only=True)
-    assert restored.mapping_worker is not None and not restored.mapping_worker.pending
-    for frame in frames[5:]:
+    buffer = io.BytesIO()
+    torch.save(system, buffer)
+    buffer.seek(0)
+    with torch.serialization.safe_globals(_checkpoint_classes()):
+        return torch.load(buffer, weights_only=True)
+
+
+def test_a_run_resumed_from_a_checkpoint_taken_while_mapping_is_pending_repeats_the_run():
+    """A checkpoint taken while a keyframe's mapping is in flight waits for it but keeps it
+    pending: the resumed System applies it at the frame the uninterrupted run does
+    (mapping.concurrent_lag=2), so trajectory and map agree to the last bit (CPU). Taking the
+    checkpoint changes nothing for the run that goes on either. (Applying the mapping at the
+    checkpoint instead, as before, moves it a frame early and the runs differ.)"""
+    # Frozen submaps stay in memory: the two Systems that go on would share one spill folder.
+    extra = ["mapping.concurrent_lag=2", "keyframes.overlap_threshold=0.4", "submaps.offload=false"]
+    frames = list(datasets.Synthetic(seed=0, width=96, height=72, num_frames=200, max_frames=16))
+
+    uninterrupted = _system("cpu", True, extra)
+    for frame in frames:
+        uninterrupted.process(frame)
+    expected = uninterrupted.finish()
+
+    system = _system("cpu", True, extra)
+    cut = None
+    for i, frame in enumerate(frames):
+        result = system.process(frame)
+        if result.is_keyframe and i > 0:
+            cut = i + 1
+            break
+    assert cut is not None and cut < len(frames) - 2
+    assert system.mapping_worker.pending
+    restored = _checkpoint_round_trip(system)
+    assert system.mapping_worker.pending  # the checkpoint did not apply it
+    job = restored.mapping_worker.job
+    assert job is not None and job.future.done() and job.submitted_at == cut - 1
+    assert job.submap is restored.map.submaps[-1]  # the restored map's objects, not copies
+    assert job.optimiser is restored.optimisers[job.submap.id]
+    for frame in frames[cut:]:
+        system.process(frame)
         restored.process(frame)
-    assert len(restored.finish().trajectory) == len(frames)
+    for output in (system.finish(), restored.finish()):
+        assert output.keyframe_frames == expected.keyframe_frames
+        assert np.array_equal(output.trajectory, expected.trajectory)
+        for a, b in zip(output.submaps, expected.submaps, strict=True):
+            assert a.count == b.count
+            assert all(torch.equal(a.tensors[k], b.tensors[k]) for k in a.tensors)

@@ -99,7 +99,7 @@ class _Progress:
 
 
 # Bumped whenever what a checkpoint holds changes shape; another format is refused on resume.
-CHECKPOINT_FORMAT = 4
+CHECKPOINT_FORMAT = 5
 
 
 def save_checkpoint(out_dir: Path, system, progress: _Progress) -> Path:

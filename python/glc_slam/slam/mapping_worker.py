@@ -11,9 +11,12 @@ The rule for what each side sees:
 - A keyframe's mapping is applied — and its loop search run — by the main thread at the
   first frame that finds the worker done (`mapping.concurrent_lag: 0`) or, with a lag of L
   frames, at the L-th frame after the keyframe, waiting for the worker there if need be; in
-  both cases at the latest before the next keyframe is seeded, before System.finish() and
-  before a checkpoint. So at most one keyframe's mapping is in flight, and the loop search of
-  keyframe k sees the same mapped submap as in sequential mode, only a few frames later.
+  both cases at the latest before the next keyframe is seeded and before System.finish(). So
+  at most one keyframe's mapping is in flight, and the loop search of keyframe k sees the same
+  mapped submap as in sequential mode, only a few frames later.
+- A checkpoint waits for the worker but does not apply its result: the finished mapping goes
+  into the checkpoint as still pending (snapshot / restore), so a resumed run applies it at
+  the same frame as the uninterrupted one would, and the two repeat each other.
 Which frame applies the mapping decides what tracking sees: with lag 0 that depends on how
 fast the worker is, so two runs may differ; with a lag it does not, and runs repeat (on the CPU
 exactly; on a GPU up to the rasterizer's float atomics, as sequential runs). Sequential mode
@@ -86,6 +89,42 @@ class MappingWorker:
         if self.job is None:
             return False
         return self.ready() if lag == 0 else frame - self.job.submitted_at >= lag
+
+    def snapshot(self) -> dict | None:
+        """The pending job, finished, as plain state for a checkpoint (None when there is
+        none): waits for the worker, leaves the job pending here. restore() on a new worker
+        makes it pending there."""
+        job = self.job
+        if job is None:
+            return None
+        result = job.future.result()  # re-raises an exception of the worker here
+        if job.done_event is not None:
+            job.done_event.synchronize()  # the result's kernels, before it is serialised
+        return {
+            "optimiser": job.optimiser,
+            "submap": job.submap,
+            "keyframe": job.keyframe,
+            "new_submap": job.new_submap,
+            "submitted_at": job.submitted_at,
+            "result": result,
+        }
+
+    def restore(self, snapshot: dict | None) -> None:
+        """snapshot()'s job as this worker's pending one (already finished)."""
+        if snapshot is None:
+            return
+        if self.job is not None:
+            raise RuntimeError("MappingWorker.restore: a keyframe's mapping is pending")
+        future = Future()
+        future.set_result(snapshot["result"])
+        self.job = MappingJob(
+            future,
+            snapshot["optimiser"],
+            snapshot["submap"],
+            snapshot["keyframe"],
+            snapshot["new_submap"],
+            snapshot["submitted_at"],
+        )
 
     def take(self) -> tuple[MappingJob, dict | None]:
         """Waits for the pending job; -> (job, SubmapOptimiser.run's result). The main stream

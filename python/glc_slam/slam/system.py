@@ -579,23 +579,28 @@ class System:
         self._loop_search(job.keyframe, job.new_submap, timings)
 
     def sync(self) -> None:
-        """Finishes the mapping running beside tracking (mapping.concurrent), so that the map
-        is complete: before reading it from outside, e.g. for a checkpoint. A no-op otherwise."""
+        """Finishes and applies the mapping running beside tracking (mapping.concurrent), so
+        that the map is complete before it is read from outside. A no-op otherwise."""
         self._complete_mapping({})
 
     def __getstate__(self) -> dict:
-        # A checkpoint holds the map, not the background thread: a pending mapping is
-        # finished first.
-        self.sync()
+        # A checkpoint holds the map, not the background thread. A pending mapping is waited
+        # for but stays pending: its finished result goes into the checkpoint and is applied
+        # at the frame where the uninterrupted run applies it (mapping_worker's rule), so a
+        # resumed run repeats an uninterrupted one with mapping.concurrent_lag too.
         state = dict(self.__dict__)
+        worker = state.pop("mapping_worker")
         state["mapping_worker"] = None
+        state["_pending_mapping"] = worker.snapshot() if worker is not None else None
         return state
 
     def __setstate__(self, state: dict) -> None:
+        pending = state.pop("_pending_mapping", None)
         self.__dict__.update(state)
         self.__dict__.setdefault("image_size", None)  # checkpoints before session 11 lack it
         if self.config.mapping.concurrent:
             self.mapping_worker = MappingWorker(self.device)
+            self.mapping_worker.restore(pending)
 
     def apply_correction(self, correction: Correction) -> list[int]:
         """A loop closure's correction: the map moves (keyframes, and the Gaussians with their
