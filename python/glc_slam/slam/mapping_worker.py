@@ -45,10 +45,15 @@ class MappingJob:
 
 
 class MappingWorker:
-    """A single background thread that runs SubmapOptimiser.run; one job at a time."""
+    """A single background thread that runs SubmapOptimiser.run; one job at a time. lag:
+    mapping.concurrent_lag, the frames after its keyframe at which a job is due (0: as soon
+    as it is done)."""
 
-    def __init__(self, device: torch.device):
+    def __init__(self, device: torch.device, lag: int = 0):
+        if lag < 0:
+            raise ValueError(f"MappingWorker: lag must be >= 0 frames, got {lag}")
         self.device = device
+        self.lag = lag
         self.executor = ThreadPoolExecutor(max_workers=1, thread_name_prefix="glc-mapping")
         self.stream = torch.cuda.Stream(device) if device.type == "cuda" else None
         self.job: MappingJob | None = None
@@ -83,12 +88,12 @@ class MappingWorker:
         """The pending job's thread has finished (its kernels may still be queued)."""
         return self.job is not None and self.job.future.done()
 
-    def due(self, frame: int, lag: int) -> bool:
+    def due(self, frame: int) -> bool:
         """Whether the main thread applies the pending job before tracking `frame`: lag 0,
         when the worker has finished; else at `lag` frames after the keyframe's."""
         if self.job is None:
             return False
-        return self.ready() if lag == 0 else frame - self.job.submitted_at >= lag
+        return self.ready() if self.lag == 0 else frame - self.job.submitted_at >= self.lag
 
     def snapshot(self) -> dict | None:
         """The pending job, finished, as plain state for a checkpoint (None when there is

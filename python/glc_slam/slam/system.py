@@ -171,7 +171,7 @@ class System:
         self.last_keyframe: int | None = None
         self.frames_since_keyframe = 0
         self.optimisers: dict[int, SubmapOptimiser] = {}
-        self.mapping_worker = MappingWorker(self.device) if config.mapping.concurrent else None
+        self.mapping_worker = self._new_mapping_worker()
         self.loop_closer = None
         self._final_search_done = False  # finish() searches for loops once
         self.image_size: tuple[int, int] | None = None  # (width, height) of the first frame
@@ -249,9 +249,7 @@ class System:
             )
         if index == 0:
             self.image_size = (frame.intrinsics.width, frame.intrinsics.height)
-        if self.mapping_worker is not None and self.mapping_worker.due(
-            index, self.config.mapping.concurrent_lag
-        ):
+        if self.mapping_worker is not None and self.mapping_worker.due(index):
             self._complete_mapping(timings)  # the last keyframe's mapping, done or due
         rgb = torch.from_numpy(rgb_np).to(self.device)
         depth = torch.from_numpy(depth_np).to(self.device)
@@ -598,9 +596,13 @@ class System:
         pending = state.pop("_pending_mapping", None)
         self.__dict__.update(state)
         self.__dict__.setdefault("image_size", None)  # checkpoints before session 11 lack it
-        if self.config.mapping.concurrent:
-            self.mapping_worker = MappingWorker(self.device)
+        self.mapping_worker = self._new_mapping_worker()
+        if self.mapping_worker is not None:
             self.mapping_worker.restore(pending)
+
+    def _new_mapping_worker(self) -> MappingWorker | None:
+        mapping = self.config.mapping
+        return MappingWorker(self.device, mapping.concurrent_lag) if mapping.concurrent else None
 
     def apply_correction(self, correction: Correction) -> list[int]:
         """A loop closure's correction: the map moves (keyframes, and the Gaussians with their
