@@ -2,6 +2,8 @@
 tests (test_slam_e2e.py), so a CUDA-only bug in tracking, mapping, seeding or loop closure
 shows as a failed bound. Runs on a GPU machine (`pytest -m cuda`); skipped elsewhere."""
 
+from pathlib import Path
+
 import pytest
 import torch
 
@@ -69,7 +71,7 @@ def test_mapping_iterations_do_not_synchronise_from_python():
     optimiser = system.optimisers[submap.id]
     assert len(submap.keyframes) >= 2 and config.mapping.selection == "uncertainty"
 
-    def syncs(iterations: int) -> int:
+    def syncs(iterations: int) -> list[str]:
         optimiser.run(submap, iterations)  # warm: caches, allocator
         with warnings.catch_warnings(record=True) as caught:
             warnings.simplefilter("always")
@@ -78,7 +80,9 @@ def test_mapping_iterations_do_not_synchronise_from_python():
                 optimiser.run(submap, iterations)
             finally:
                 torch.cuda.set_sync_debug_mode("default")
-        return sum("synchroniz" in str(w.message) for w in caught)
+        return sorted(
+            f"{Path(w.filename).name}:{w.lineno}" for w in caught if "synchroniz" in str(w.message)
+        )
 
     few, many = syncs(2), syncs(5)
     print(f"torch syncs in a mapping run: {few} with 2 iterations, {many} with 5")

@@ -86,7 +86,10 @@ def test_forward_and_gradients_match_reference(seed, count, width, height, devic
 @pytest.mark.parametrize("device", DEVICES)
 def test_pose_only_backward_matches_full_backward(device):
     """Tracking's pose-only mode computes no per-Gaussian gradient; the pose gradient must be
-    the full pass's (bitwise on the CPU; within float atomics' reordering on CUDA)."""
+    the full pass's (bitwise on the CPU; on CUDA within the reordering of its float atomics:
+    each entry sums thousands of terms of either sign, so the bound is relative to the
+    gradient's largest entry, not to each one — seen on an H200: 1e-3 on entries of 35 against
+    a largest of 2236, i.e. 4.5e-7 of it)."""
     scene = on_device(random_scene(200, 11, 64, 48), device)
     pose = scene["cam_from_world"].clone().requires_grad_(True)
     out = rasterize(**{**scene, "cam_from_world": pose})
@@ -101,7 +104,8 @@ def test_pose_only_backward_matches_full_backward(device):
     if device == "cpu":
         assert torch.equal(pose.grad, pose_only)
     else:
-        assert torch.allclose(pose.grad, pose_only, rtol=1e-5, atol=1e-5)
+        scale = float(pose_only.abs().max())
+        assert float((pose.grad - pose_only).abs().max()) <= 1e-5 * scale
     assert means.grad is not None and means.grad.abs().sum() > 0
 
 
