@@ -56,9 +56,12 @@ def test_seven_scenes_clip_on_cuda_with_loop_closure():
 
 def test_mapping_iterations_do_not_synchronise_from_python():
     # torch's sync debug mode reports every synchronising torch call (a read-back, a blocking
-    # copy); a mapping run of 5 iterations must report as many as one of 2: the set-up (window
-    # statistics, the poses' upload, the selection's grouping) synchronises, the iterations do
-    # not. (The rasterizer's own read-back of its tile count is the core's, not torch's.)
+    # copy). The set-up of a mapping run (window statistics, the poses' upload, the selection's
+    # grouping) synchronises, the iterations must not: a run of 8 iterations may report no
+    # more than two syncs beyond one of 2 (a sync every iteration, or every other one, would
+    # add at least 6 or 3). Not "exactly as many": on an H200 the set-up's count varied by one
+    # between runs (10 with 2 iterations, 9 with 5). (The rasterizer's own read-back of its
+    # tile count is the core's, not torch's.)
     import warnings
 
     config = SystemConfig.from_yaml(default_config_path(), ["loop.enabled=false", "device=cuda"])
@@ -84,6 +87,9 @@ def test_mapping_iterations_do_not_synchronise_from_python():
             f"{Path(w.filename).name}:{w.lineno}" for w in caught if "synchroniz" in str(w.message)
         )
 
-    few, many = syncs(2), syncs(5)
-    print(f"torch syncs in a mapping run: {few} with 2 iterations, {many} with 5")
-    assert many == few
+    few, many = syncs(2), syncs(8)
+    print(f"torch syncs in a mapping run: {len(few)} with 2 iterations, {len(many)} with 8")
+    assert len(many) - len(few) < 3, (
+        f"syncs with 2 iterations: {few}; with 8: {many} (a call site that repeats in the "
+        "second list is inside the iteration loop)"
+    )
