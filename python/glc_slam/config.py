@@ -143,13 +143,14 @@ class MappingConfig:
         "false: in sequence, reproducible (glc_slam.slam.mapping_worker)",
     )
     concurrent_lag: int = _f(
-        0,
+        2,
         low=0,
         high=1000,
         doc="with concurrent: a keyframe's mapping is applied this many frames after the "
         "keyframe (the main thread waits for it there), so that the run does not depend on "
-        "timing; 0: at the first frame that finds it done. Either way at the latest before "
-        "the next keyframe",
+        "timing; 0: at the first frame that finds it done (runs differ, and tracking sees "
+        "unoptimised Gaussians longer: less accurate in every run measured, BENCHMARKS.md). "
+        "Either way at the latest before the next keyframe",
     )
     # Adam steps; the upper bounds are ~100x the defaults (beyond, the map runs away within a
     # few iterations: Gaussians leave the view and the map empties).

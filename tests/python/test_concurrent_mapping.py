@@ -36,15 +36,17 @@ def _run(system: System, frames: int):
     return system.finish(), np.stack(gt)
 
 
+@pytest.mark.parametrize("lag", [0, 2])
 @pytest.mark.parametrize("device", DEVICES)
-def test_concurrent_mapping_tracks_as_well_as_sequential_mapping(device):
+def test_concurrent_mapping_tracks_as_well_as_sequential_mapping(device, lag):
     """Same sequence, both modes: the concurrent run maps every keyframe (the same keyframes
     and submaps here), its trajectory stays within 3 cm RMSE of the sequential one's and its
-    ATE within 1 cm of it (tracking sees each keyframe's map a frame or two later, and when
-    depends on the machine's timing, so the runs are not identical; measured on the 2-core
-    CPU: 1.3 cm apart, ATE 2.51 cm sequential, 2.62 concurrent)."""
+    ATE within 1 cm of it (tracking sees each keyframe's map a frame or two later — with lag
+    0 when depends on the machine's timing — so the runs are not identical; measured on the
+    2-core CPU: lag 0 1.2 cm apart, ATE 2.51 cm sequential, 2.62 concurrent; lag 2 1.2 cm
+    apart, ATE 2.45 concurrent)."""
     sequential, gt = _run(_system(device, False), 24)
-    concurrent, _ = _run(_system(device, True), 24)
+    concurrent, _ = _run(_system(device, True, [f"mapping.concurrent_lag={lag}"]), 24)
     assert concurrent.keyframe_frames == sequential.keyframe_frames
     assert len(concurrent.submaps) == len(sequential.submaps)
     for a, b in zip(concurrent.submaps, sequential.submaps, strict=True):

@@ -8,9 +8,9 @@ The rule for what each side sees:
 - Until a keyframe's mapping has been applied, tracking and the keyframe check see the
   submap as it was when that mapping started: with the keyframe's new Gaussians seeded, not
   yet optimised.
-- A keyframe's mapping is applied — and its loop search run — by the main thread at the
-  first frame that finds the worker done (`mapping.concurrent_lag: 0`) or, with a lag of L
-  frames, at the L-th frame after the keyframe, waiting for the worker there if need be; in
+- A keyframe's mapping is applied — and its loop search run — by the main thread at the L-th
+  frame after the keyframe (`mapping.concurrent_lag: L`, default 2), waiting for the worker
+  there if need be, or with L = 0 at the first frame that finds the worker done; in
   both cases at the latest before the next keyframe is seeded and before System.finish(). So
   at most one keyframe's mapping is in flight, and the loop search of keyframe k sees the same
   mapped submap as in sequential mode, only a few frames later.
@@ -49,7 +49,7 @@ class MappingWorker:
     mapping.concurrent_lag, the frames after its keyframe at which a job is due (0: as soon
     as it is done)."""
 
-    def __init__(self, device: torch.device, lag: int = 0):
+    def __init__(self, device: torch.device, lag: int = 2):
         if lag < 0:
             raise ValueError(f"MappingWorker: lag must be >= 0 frames, got {lag}")
         self.device = device
