@@ -17,8 +17,7 @@
 set -euo pipefail
 cd "$(git rev-parse --show-toplevel)"
 shared=../shared
-py=cp312  # the GPU image's Python (3.12 in session 13)
-wheel() {  # name -> its manylinux wheel for $py into $1's wheels/
+wheel() {  # names -> their manylinux wheels for the GPU image's Python (3.12) in $1/wheels
   local into=$1; shift
   pip download -q --no-deps --python-version 3.12 --only-binary=:all: \
     --platform manylinux_2_28_x86_64 --platform manylinux2014_x86_64 -d "$into/wheels" "$@"

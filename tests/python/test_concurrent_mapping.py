@@ -36,6 +36,14 @@ def _run(system: System, frames: int):
     return system.finish(), np.stack(gt)
 
 
+def _assert_same_trajectory_and_map(a, b) -> None:
+    """Two SlamOutputs agree to the last bit: trajectory and every submap tensor."""
+    assert np.array_equal(a.trajectory, b.trajectory)
+    for x, y in zip(a.submaps, b.submaps, strict=True):
+        assert x.count == y.count
+        assert all(torch.equal(x.tensors[k], y.tensors[k]) for k in x.tensors)
+
+
 @pytest.mark.parametrize("lag", [0, 2])
 @pytest.mark.parametrize("device", DEVICES)
 def test_concurrent_mapping_tracks_as_well_as_sequential_mapping(device, lag):
@@ -136,10 +144,7 @@ def test_with_a_lag_the_concurrent_run_does_not_depend_on_the_workers_speed(monk
     for k, (keyframe, at) in enumerate(zip(keyframes, applied[0], strict=True)):
         following = keyframes[k + 1] if k + 1 < len(keyframes) else len(fast.trajectory)
         assert at == min(keyframe + 2, following), (keyframes, applied[0])
-    assert np.array_equal(fast.trajectory, slow.trajectory)
-    for a, b in zip(fast.submaps, slow.submaps, strict=True):
-        assert a.count == b.count
-        assert all(torch.equal(a.tensors[k], b.tensors[k]) for k in a.tensors)
+    _assert_same_trajectory_and_map(fast, slow)
 
 
 def test_an_error_in_the_mapping_thread_reaches_the_caller(monkeypatch):
@@ -199,7 +204,4 @@ def test_a_run_resumed_from_a_checkpoint_taken_while_mapping_is_pending_repeats_
         restored.process(frame)
     for output in (system.finish(), restored.finish()):
         assert output.keyframe_frames == expected.keyframe_frames
-        assert np.array_equal(output.trajectory, expected.trajectory)
-        for a, b in zip(output.submaps, expected.submaps, strict=True):
-            assert a.count == b.count
-            assert all(torch.equal(a.tensors[k], b.tensors[k]) for k in a.tensors)
+        _assert_same_trajectory_and_map(output, expected)

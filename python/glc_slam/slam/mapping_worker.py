@@ -44,12 +44,17 @@ class MappingJob:
     done_event: object = None  # torch.cuda.Event recorded on the worker's stream
 
 
+# What a checkpoint keeps of a pending MappingJob besides its result (the future and the CUDA
+# event belong to this process).
+_SAVED_FIELDS = ("optimiser", "submap", "keyframe", "new_submap", "submitted_at")
+
+
 class MappingWorker:
     """A single background thread that runs SubmapOptimiser.run; one job at a time. lag:
     mapping.concurrent_lag, the frames after its keyframe at which a job is due (0: as soon
     as it is done)."""
 
-    def __init__(self, device: torch.device, lag: int = 2):
+    def __init__(self, device: torch.device, lag: int):
         if lag < 0:
             raise ValueError(f"MappingWorker: lag must be >= 0 frames, got {lag}")
         self.device = device
@@ -105,14 +110,7 @@ class MappingWorker:
         result = job.future.result()  # re-raises an exception of the worker here
         if job.done_event is not None:
             job.done_event.synchronize()  # the result's kernels, before it is serialised
-        return {
-            "optimiser": job.optimiser,
-            "submap": job.submap,
-            "keyframe": job.keyframe,
-            "new_submap": job.new_submap,
-            "submitted_at": job.submitted_at,
-            "result": result,
-        }
+        return {"result": result, **{name: getattr(job, name) for name in _SAVED_FIELDS}}
 
     def restore(self, snapshot: dict | None) -> None:
         """snapshot()'s job as this worker's pending one (already finished)."""
@@ -122,14 +120,7 @@ class MappingWorker:
             raise RuntimeError("MappingWorker.restore: a keyframe's mapping is pending")
         future = Future()
         future.set_result(snapshot["result"])
-        self.job = MappingJob(
-            future,
-            snapshot["optimiser"],
-            snapshot["submap"],
-            snapshot["keyframe"],
-            snapshot["new_submap"],
-            snapshot["submitted_at"],
-        )
+        self.job = MappingJob(future, **{name: snapshot[name] for name in _SAVED_FIELDS})
 
     def take(self) -> tuple[MappingJob, dict | None]:
         """Waits for the pending job; -> (job, SubmapOptimiser.run's result). The main stream

@@ -586,8 +586,8 @@ class System:
         # for but stays pending: its finished result goes into the checkpoint and is applied
         # at the frame where the uninterrupted run applies it (mapping_worker's rule), so a
         # resumed run repeats an uninterrupted one with mapping.concurrent_lag too.
+        worker = self.mapping_worker
         state = dict(self.__dict__)
-        worker = state.pop("mapping_worker")
         state["mapping_worker"] = None
         state["_pending_mapping"] = worker.snapshot() if worker is not None else None
         return state
