@@ -20,6 +20,7 @@ from collections import defaultdict
 
 import numpy as np
 import torch
+from torch.autograd import DeviceType
 from torch.profiler import ProfilerActivity, profile
 
 import glc_slam.ops.align as align_module
@@ -82,6 +83,27 @@ def breakdown():
             setattr(owner, attr, value)
 
 
+def gpu_busy_seconds(events) -> float:
+    """Seconds in which at least one kernel or copy ran: the union of the device intervals.
+    1 / (busy / wall) bounds what removing host-side waits (syncs, launch gaps) could gain."""
+    intervals = sorted(
+        (e.time_range.start, e.time_range.end)
+        for e in events
+        if e.device_type == DeviceType.CUDA and e.time_range.end > e.time_range.start
+    )
+    busy_us, current_start, current_end = 0.0, None, None
+    for begin, end in intervals:
+        if current_end is None or begin > current_end:
+            if current_end is not None:
+                busy_us += current_end - current_start
+            current_start, current_end = begin, end
+        else:
+            current_end = max(current_end, end)
+    if current_end is not None:
+        busy_us += current_end - current_start
+    return busy_us / 1e6
+
+
 def main() -> None:
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     parser.add_argument("config")
@@ -124,11 +146,14 @@ def main() -> None:
     tracking_ms = []
     start = args.warmup + args.frames
     with profile(activities=activities) as prof:
+        profiled_start = time.perf_counter()
         for i in range(start, start + args.frames):
             result = system.process(sequence[i])
             tracking_ms.append(1000 * result.timings.get("tracking", 0.0))
             ms = {k: round(v * 1000, 1) for k, v in result.timings.items()}
             print(f"frame {i}: keyframe={result.is_keyframe} {ms}")
+        _sync()
+        profiled_s = time.perf_counter() - profiled_start
     print(f"tracking stage without timers: {np.mean(tracking_ms):.2f} ms per frame (mean)")
     table = prof.key_averages()
     runtime = {e.key: e.count for e in table if e.key.startswith("cuda")}
@@ -137,6 +162,12 @@ def main() -> None:
     print(table.table(sort_by="cpu_time_total", row_limit=25, max_name_column_width=50))
     if system.device.type == "cuda":
         print(table.table(sort_by="cuda_time_total", row_limit=20, max_name_column_width=50))
+        busy_s = gpu_busy_seconds(prof.events())
+        print(
+            f"GPU busy (union of kernel and copy intervals): {1000 * busy_s / args.frames:.2f} "
+            f"of {1000 * profiled_s / args.frames:.2f} ms wall per frame "
+            f"({100 * busy_s / profiled_s:.0f}%; the wall time includes the profiler's overhead)"
+        )
 
 
 if __name__ == "__main__":

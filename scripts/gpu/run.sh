@@ -7,6 +7,7 @@
 #   seven     7-Scenes clip 640x480, loop closure on: sequential, concurrent lag 3 (x2)
 #   replica   Replica frames 1200x680, room0_realtime.yaml: sequential, concurrent lag 2
 #   memory    bench/memory_bench.py at 640x480 (a run and one 5x longer)
+#   profile   bench/profile_tracking.py on the 7-Scenes clip: launches, syncs, GPU-busy share
 #   previous  bench/compare_builds.py: the 7-Scenes run of the tree prepare.sh exported
 #             (.gpu-base/previous) against this one, alternating, on the same card
 #
@@ -72,6 +73,11 @@ for step in "$@"; do
   memory)
     timeout 250 python bench/memory_bench.py --device cuda data.width=640 data.height=480 \
       2>&1 | grep "^|" ;;
+  profile)
+    timeout 200 python bench/profile_tracking.py configs/sevenscenes/redkitchen.yaml \
+      --device cuda --frames 16 data.path=$seven data.width=640 data.height=480 \
+      > "$OUT/profile.log" 2>&1
+    grep -E "^\||^cuda|GPU busy|without timers|^frame" "$OUT/profile.log" ;;
   previous)
     python -m pip install -q --no-build-isolation --no-deps --target /tmp/glc/previous \
       -Ccmake.define.CMAKE_CUDA_ARCHITECTURES=90 /tmp/glc/previous_src 2>&1 | tail -5
