@@ -3,7 +3,7 @@
 #
 #   setup     C++ deps (deps.sh), the carried wheels the image lacks, the carried data
 #   build     the working tree, sm_90 (the image's pip belongs to another Python: python -m pip)
-#   tests     pytest -m cuda tests/python (full log: $OUT/cuda_tests.log)
+#   tests     pytest -m cuda tests/python (full log: $OUT/cuda_tests.log; TESTS_K=EXPR adds -k)
 #   seven     7-Scenes clip 640x480, loop closure on: sequential, concurrent lag 3 (x2)
 #   replica   Replica frames 1200x680, room0_realtime.yaml: sequential, concurrent lag 2
 #   memory    bench/memory_bench.py at 640x480 (a run and one 5x longer)
@@ -55,7 +55,7 @@ for step in "$@"; do
     python -c "import glc_slam._core as c; print(c.build_info())" ;;
   tests)
     timeout "${TESTS_TIMEOUT:-300}" python -m pytest -q -m cuda -rfE -p no:cacheprovider \
-      tests/python > "$OUT/cuda_tests.log" 2>&1
+      ${TESTS_K:+-k "$TESTS_K"} tests/python > "$OUT/cuda_tests.log" 2>&1
     echo "pytest rc $?"; tail -25 "$OUT/cuda_tests.log" ;;
   seven)
     for run in 1 2; do
