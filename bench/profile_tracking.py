@@ -5,7 +5,10 @@ frame, and torch.profiler's top operators. Not a test.
 Runs CONFIG for --warmup frames, then measures the next --frames frames twice: once with a
 CUDA-synchronising timer around each part of tracking (the parts then add up; the syncs
 shift time between parts but not the total much), once under torch.profiler (CUPTI sees
-every kernel launch and copy, the core's too) for the counts and operator tables.
+every kernel launch and copy, the core's too) for the counts and operator tables, and for
+the share of each frame's wall time in which the GPU ran anything (keyframes, which carry
+seeding and mapping, apart from the other frames): wall / busy bounds what removing host
+syncs and launch gaps (CUDA graphs) could gain.
 
     python bench/profile_tracking.py configs/sevenscenes/redkitchen.yaml --device cuda \
         data.path=PATH data.width=640 data.height=480 loop.enabled=false
@@ -21,7 +24,7 @@ from collections import defaultdict
 import numpy as np
 import torch
 from torch.autograd import DeviceType
-from torch.profiler import ProfilerActivity, profile
+from torch.profiler import ProfilerActivity, profile, record_function
 
 import glc_slam.ops.align as align_module
 import glc_slam.slam.tracking as tracking_module
@@ -83,16 +86,20 @@ def breakdown():
             setattr(owner, attr, value)
 
 
-def gpu_busy_seconds(events) -> float:
-    """Seconds in which at least one kernel or copy ran: the union of the device intervals.
-    1 / (busy / wall) bounds what removing host-side waits (syncs, launch gaps) could gain."""
+def gpu_busy_seconds(events, window: tuple[float, float] | None = None) -> float:
+    """Seconds in which at least one kernel or copy ran (the union of the device intervals),
+    within window = (start, end) in the events' microseconds if given. busy / wall bounds
+    what removing host-side waits (syncs, launch gaps) could gain: at most wall / busy."""
+    low, high = window if window is not None else (-np.inf, np.inf)
     intervals = sorted(
-        (e.time_range.start, e.time_range.end)
+        (max(e.time_range.start, low), min(e.time_range.end, high))
         for e in events
-        if e.device_type == DeviceType.CUDA and e.time_range.end > e.time_range.start
+        if e.device_type == DeviceType.CUDA
     )
     busy_us, current_start, current_end = 0.0, None, None
     for begin, end in intervals:
+        if end <= begin:
+            continue
         if current_end is None or begin > current_end:
             if current_end is not None:
                 busy_us += current_end - current_start
@@ -102,6 +109,29 @@ def gpu_busy_seconds(events) -> float:
     if current_end is not None:
         busy_us += current_end - current_start
     return busy_us / 1e6
+
+
+def print_gpu_busy(events, keyframe_of: dict) -> None:
+    """The GPU-busy share of each profiled frame's wall window (a record_function range per
+    frame, closed by a synchronisation, so that a frame's kernels end inside its window),
+    keyframes (tracking + seeding + mapping) and other frames (tracking) apart."""
+    windows = {
+        e.name: (e.time_range.start, e.time_range.end)
+        for e in events
+        if e.name in keyframe_of and e.device_type == DeviceType.CPU
+    }
+    for is_keyframe in (False, True):
+        names = [name for name, kf in keyframe_of.items() if kf == is_keyframe and name in windows]
+        if not names:
+            continue
+        wall = sum(windows[n][1] - windows[n][0] for n in names) / 1e6
+        busy = sum(gpu_busy_seconds(events, windows[n]) for n in names)
+        kind = "keyframes" if is_keyframe else "other frames"
+        print(
+            f"GPU busy, {kind} ({len(names)}): {1000 * busy / len(names):.2f} of "
+            f"{1000 * wall / len(names):.2f} ms wall per frame ({100 * busy / wall:.0f}%; the "
+            "wall time includes the profiler's overhead)"
+        )
 
 
 def main() -> None:
@@ -145,15 +175,17 @@ def main() -> None:
         activities.append(ProfilerActivity.CUDA)
     tracking_ms = []
     start = args.warmup + args.frames
+    keyframe_of = {}  # record_function label -> the frame was a keyframe
     with profile(activities=activities) as prof:
-        profiled_start = time.perf_counter()
         for i in range(start, start + args.frames):
-            result = system.process(sequence[i])
+            label = f"glc_slam frame {i}"
+            with record_function(label):
+                result = system.process(sequence[i])
+                _sync()
+            keyframe_of[label] = result.is_keyframe
             tracking_ms.append(1000 * result.timings.get("tracking", 0.0))
             ms = {k: round(v * 1000, 1) for k, v in result.timings.items()}
             print(f"frame {i}: keyframe={result.is_keyframe} {ms}")
-        _sync()
-        profiled_s = time.perf_counter() - profiled_start
     print(f"tracking stage without timers: {np.mean(tracking_ms):.2f} ms per frame (mean)")
     table = prof.key_averages()
     runtime = {e.key: e.count for e in table if e.key.startswith("cuda")}
@@ -162,12 +194,7 @@ def main() -> None:
     print(table.table(sort_by="cpu_time_total", row_limit=25, max_name_column_width=50))
     if system.device.type == "cuda":
         print(table.table(sort_by="cuda_time_total", row_limit=20, max_name_column_width=50))
-        busy_s = gpu_busy_seconds(prof.events())
-        print(
-            f"GPU busy (union of kernel and copy intervals): {1000 * busy_s / args.frames:.2f} "
-            f"of {1000 * profiled_s / args.frames:.2f} ms wall per frame "
-            f"({100 * busy_s / profiled_s:.0f}%; the wall time includes the profiler's overhead)"
-        )
+        print_gpu_busy(prof.events(), keyframe_of)
 
 
 if __name__ == "__main__":
