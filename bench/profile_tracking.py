@@ -94,7 +94,9 @@ def gpu_busy_seconds(events, window: tuple[float, float] | None = None) -> float
     intervals = sorted(
         (max(e.time_range.start, low), min(e.time_range.end, high))
         for e in events
-        if e.device_type == DeviceType.CUDA
+        # kernels and copies only: a record_function range (ours, the optimiser's step) also
+        # shows on the device as an annotation spanning its kernels and the gaps between them
+        if e.device_type == DeviceType.CUDA and not getattr(e, "is_user_annotation", False)
     )
     busy_us, current_start, current_end = 0.0, None, None
     for begin, end in intervals:
