@@ -86,20 +86,25 @@ def breakdown():
             setattr(owner, attr, value)
 
 
-def gpu_busy_seconds(events, window: tuple[float, float] | None = None) -> float:
-    """Seconds in which at least one kernel or copy ran (the union of the device intervals),
-    within window = (start, end) in the events' microseconds if given. busy / wall bounds
-    what removing host-side waits (syncs, launch gaps) could gain: at most wall / busy."""
-    low, high = window if window is not None else (-np.inf, np.inf)
-    intervals = sorted(
-        (max(e.time_range.start, low), min(e.time_range.end, high))
+def device_intervals(events) -> list[tuple[float, float]]:
+    """(start, end) microseconds of every kernel and copy, sorted. Not the device-side
+    annotations: a record_function range (ours, the optimiser's step) also shows on the device
+    as one interval spanning its kernels and the gaps between them."""
+    return sorted(
+        (e.time_range.start, e.time_range.end)
         for e in events
-        # kernels and copies only: a record_function range (ours, the optimiser's step) also
-        # shows on the device as an annotation spanning its kernels and the gaps between them
         if e.device_type == DeviceType.CUDA and not getattr(e, "is_user_annotation", False)
     )
+
+
+def gpu_busy_seconds(intervals, window: tuple[float, float]) -> float:
+    """Seconds of window = (start, end) in which at least one of the sorted intervals ran
+    (their union, clipped to the window). busy / wall bounds what removing host-side waits
+    (syncs, launch gaps) could gain: at most wall / busy."""
+    low, high = window
     busy_us, current_start, current_end = 0.0, None, None
     for begin, end in intervals:
+        begin, end = max(begin, low), min(end, high)
         if end <= begin:
             continue
         if current_end is None or begin > current_end:
@@ -117,6 +122,7 @@ def print_gpu_busy(events, keyframe_of: dict) -> None:
     """The GPU-busy share of each profiled frame's wall window (a record_function range per
     frame, closed by a synchronisation, so that a frame's kernels end inside its window),
     keyframes (tracking + seeding + mapping) and other frames (tracking) apart."""
+    intervals = device_intervals(events)
     windows = {
         e.name: (e.time_range.start, e.time_range.end)
         for e in events
@@ -127,7 +133,7 @@ def print_gpu_busy(events, keyframe_of: dict) -> None:
         if not names:
             continue
         wall = sum(windows[n][1] - windows[n][0] for n in names) / 1e6
-        busy = sum(gpu_busy_seconds(events, windows[n]) for n in names)
+        busy = sum(gpu_busy_seconds(intervals, windows[n]) for n in names)
         kind = "keyframes" if is_keyframe else "other frames"
         print(
             f"GPU busy, {kind} ({len(names)}): {1000 * busy / len(names):.2f} of "
