@@ -1,6 +1,7 @@
 // CUDA raster bindings (built only with the CUDA backend): the arguments of bind_raster.cc,
-// checked the same way, then `allocate(nbytes) -> int`, a Python callable that returns
-// torch-owned device memory (the caching allocator) and keeps it alive, and the stream.
+// checked the same way, then (forward only) the instance bound — capacity, 0 for none, and
+// its overflow flag, int32 (1,) — then `allocate(nbytes) -> int`, a Python callable that
+// returns torch-owned device memory (the caching allocator) and keeps it alive, and the stream.
 #include <pybind11/functional.h>
 #include <pybind11/pybind11.h>
 #include <pybind11/stl.h>
@@ -39,13 +40,16 @@ void BindRasterCuda(py::module_& m) {
       "raster_forward_cuda",
       [](const GaussianArgs& gaussians, const MaybeTensor& cam_from_world,
          const Intrinsics& fx_fy_cx_cy, int width, int height, const MaybeTensor& background,
-         const ImageArgs& images, const py::function& allocate, uintptr_t stream) {
+         const ImageArgs& images, int64_t instance_capacity, const MaybeTensor& overflow,
+         const py::function& allocate, uintptr_t stream) {
         TensorChecker check(kCuda);
         const auto g = GaussiansFrom(check, gaussians, true);
         const float* pose = check.Required<const float>(cam_from_world, "cam_from_world", {4, 4});
         const float* bg = check.Required<const float>(background, "background", {3});
+        const raster::cuda::InstanceBound bound{instance_capacity,
+                                                check.Optional<int32_t>(overflow, "overflow", {1})};
         return raster::cuda::ForwardCuda(g, CameraFrom(fx_fy_cx_cy, width, height, nullptr), pose,
-                                         bg, ImagesFrom(check, images, width, height),
+                                         bg, ImagesFrom(check, images, width, height), bound,
                                          WrapAllocator(allocate), stream);
       },
       py::call_guard<py::gil_scoped_release>());

@@ -152,6 +152,12 @@ class MappingConfig:
         "unoptimised Gaussians longer: less accurate in every run measured, BENCHMARKS.md). "
         "Either way at the latest before the next keyframe",
     )
+    bounded_binning: bool = _f(
+        False,
+        doc="on CUDA, renders of a keyframe after its first in a mapping run bin with a bound "
+        "learnt from that first one instead of reading the tile count back (no host sync per "
+        "render; an overflowing run is redone counted, glc_slam.ops.instance_bounds)",
+    )
     # Adam steps; the upper bounds are ~100x the defaults (beyond, the map runs away within a
     # few iterations: Gaussians leave the view and the map empties).
     lr_means: float = _f(1e-4, low=0.0, high=0.01, doc="Adam step, metres")

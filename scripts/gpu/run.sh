@@ -10,6 +10,10 @@
 #   profile   bench/profile_tracking.py on the 7-Scenes clip: launches, syncs, GPU-busy share
 #   previous  bench/compare_builds.py: the 7-Scenes run of the tree prepare.sh exported
 #             (.gpu-base/previous) against this one, alternating, on the same card
+#   bounded   7-Scenes clip 640x480 and (where carried) the Replica frames, sequential:
+#             mapping.bounded_binning false / true, alternating, twice
+#
+# PROFILE_SET="key=value ..." adds overrides to the profile step (log: profile$PROFILE_TAG.log).
 #
 #   bash scripts/gpu/run.sh setup build tests seven
 set -uo pipefail
@@ -74,10 +78,28 @@ for step in "$@"; do
     timeout 250 python bench/memory_bench.py --device cuda data.width=640 data.height=480 \
       2>&1 | grep "^|" ;;
   profile)
+    profile_log="$OUT/profile${PROFILE_TAG:-}.log"
     timeout 200 python bench/profile_tracking.py configs/sevenscenes/redkitchen.yaml \
       --device cuda --frames 16 data.path=$seven data.width=640 data.height=480 \
-      > "$OUT/profile.log" 2>&1
-    grep -E "^\||^cuda|GPU busy|without timers|^frame" "$OUT/profile.log" ;;
+      ${PROFILE_SET:-} > "$profile_log" 2>&1
+    grep -E "^\||^cuda|GPU busy|without timers|^frame" "$profile_log" ;;
+  bounded)
+    for run in 1 2; do
+      for flag in false true; do
+        log "7-Scenes $run mapping.bounded_binning=$flag"
+        bench configs/sevenscenes/redkitchen.yaml --device cuda --warmup 50 \
+          data.path=$seven data.width=640 data.height=480 mapping.bounded_binning=$flag
+      done
+    done
+    if [ -d $replica ]; then
+      for run in 1 2; do
+        for flag in false true; do
+          log "Replica $run mapping.bounded_binning=$flag"
+          bench configs/replica/room0_realtime.yaml --device cuda --warmup 20 \
+            data.path=$replica mapping.bounded_binning=$flag
+        done
+      done
+    fi ;;
   previous)
     python -m pip install -q --no-build-isolation --no-deps --target /tmp/glc/previous \
       -Ccmake.define.CMAKE_CUDA_ARCHITECTURES=90 /tmp/glc/previous_src 2>&1 | tail -5

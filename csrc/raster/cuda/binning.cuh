@@ -9,13 +9,14 @@ struct Binning {
   Projected<float>* projected = nullptr;  // (N,)
   int2* tile_ranges = nullptr;            // (tiles,)
   int32_t* tile_gaussians = nullptr;      // (instances,)
-  int64_t instances = 0;
+  int64_t instances = 0;                  // sorted slots: the count, or the bound's capacity
 };
 
 // Projects every Gaussian, sorts the (tile, depth) instances with cub and computes the
-// per-tile ranges. Reads the instance count back to the host once (the only synchronisation).
+// per-tile ranges. Without a bound (capacity 0) it reads the instance count back to the host
+// once (the only synchronisation); with one it does not synchronise (InstanceBound).
 Binning ProjectAndBinCuda(const GaussianParams<float>& gaussians, const Camera<float>& camera,
-                          const float* cam_from_world, const DeviceAllocator& allocate,
-                          cudaStream_t stream);
+                          const float* cam_from_world, const InstanceBound& bound,
+                          const DeviceAllocator& allocate, cudaStream_t stream);
 
 }  // namespace glc::raster::cuda

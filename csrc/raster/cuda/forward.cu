@@ -71,11 +71,12 @@ __global__ void __launch_bounds__(kBlockPixels)
 
 ForwardStateCuda ForwardCuda(const GaussianParams<float>& gaussians, const Camera<float>& camera,
                              const float* cam_from_world, const float* background,
-                             const Images<float>& out, const DeviceAllocator& allocate,
-                             uintptr_t stream_handle) {
+                             const Images<float>& out, const InstanceBound& bound,
+                             const DeviceAllocator& allocate, uintptr_t stream_handle) {
   ValidateCamera(camera);  // image size and intrinsics (the pose is on the device)
   cudaStream_t stream = reinterpret_cast<cudaStream_t>(stream_handle);
-  const Binning bins = ProjectAndBinCuda(gaussians, camera, cam_from_world, allocate, stream);
+  const Binning bins =
+      ProjectAndBinCuda(gaussians, camera, cam_from_world, bound, allocate, stream);
   ForwardStateCuda state;
   state.camera = camera;
   state.cam_from_world = cam_from_world;

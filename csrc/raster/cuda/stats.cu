@@ -83,7 +83,8 @@ void StatsCuda(const GaussianParams<float>& gaussians, const Camera<float>& came
     CheckCuda(cudaMemsetAsync(out.depth_error_sum, 0, n * 4, stream), "memset");
   if (out.dominated_valid)
     CheckCuda(cudaMemsetAsync(out.dominated_valid, 0, n * 4, stream), "memset");
-  const Binning bins = ProjectAndBinCuda(gaussians, camera, cam_from_world, allocate, stream);
+  const Binning bins =
+      ProjectAndBinCuda(gaussians, camera, cam_from_world, InstanceBound{}, allocate, stream);
   const dim3 grid(camera.TilesX(), camera.TilesY()), block(kTileSize, kTileSize);
   StatsKernel<<<grid, block, 0, stream>>>(camera.width, camera.height, bins.tile_ranges,
                                           bins.tile_gaussians, bins.projected, observed_depth, out);

@@ -13,6 +13,7 @@ import torch
 
 from glc_slam._ext import _core
 from glc_slam.ops._tensor_arg import tensor_arg
+from glc_slam.ops.instance_bounds import ViewBound
 from glc_slam.ops.render_checks import (
     check_background,
     check_camera,
@@ -139,12 +140,15 @@ def rasterize(
     height: int,
     background: torch.Tensor | None = None,  # (3,) RGB, default black
     backend: str = "auto",
+    instance_bound: ViewBound | None = None,
 ) -> RenderOutput:
     """Renders colour, depth, depth_sq and alpha of N Gaussians; see RenderOutput.
 
     Every tensor argument is differentiable (means, quats_wxyz, log_scales, opacity_logits,
     colors, cam_from_world, background). Inputs are float32; non-contiguous ones are copied.
     Raises ValueError/TypeError naming the argument for bad input, before any kernel runs.
+    instance_bound (InstanceBounds.view(key)): on CUDA, bin without the host read-back once
+    this view has been rendered counted (glc_slam.ops.instance_bounds); the CPU ignores it.
     """
     tensors = dict(
         means=means,
@@ -159,13 +163,19 @@ def rasterize(
     backend = _resolve_backend(backend, device)
     args = [t.contiguous() for t in tensors.values()]
     args += [cam_from_world.contiguous(), background.contiguous()]
+    if instance_bound is not None and not isinstance(instance_bound, ViewBound):
+        raise TypeError(
+            "instance_bound must be an InstanceBounds.view(key), got "
+            f"{type(instance_bound).__name__}"
+        )
     if backend == "cuda":
         from glc_slam.ops.render_cuda import RasterizeCuda
 
-        function = RasterizeCuda
+        color, depth, depth_sq, alpha = RasterizeCuda.apply(
+            *args, intrinsics, width, height, instance_bound
+        )
     else:
-        function = _RasterizeCpu
-    color, depth, depth_sq, alpha = function.apply(*args, intrinsics, width, height)
+        color, depth, depth_sq, alpha = _RasterizeCpu.apply(*args, intrinsics, width, height)
     return RenderOutput(color=color, depth=depth, depth_sq=depth_sq, alpha=alpha)
 
 

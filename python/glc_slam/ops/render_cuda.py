@@ -41,6 +41,7 @@ class RasterizeCuda(torch.autograd.Function):
         intrinsics,  # (fx, fy, cx, cy)
         width,
         height,
+        instance_bound,  # ViewBound or None (glc_slam.ops.instance_bounds)
     ):
         device = means.device
         options = dict(dtype=torch.float32, device=device)
@@ -50,6 +51,10 @@ class RasterizeCuda(torch.autograd.Function):
         alpha = torch.empty(height, width, **options)
         buffers = _DeviceBuffers(device)
         gaussians = (means, quats_wxyz, log_scales, opacity_logits, colors)
+        capacity, overflow = 0, None
+        if instance_bound is not None:
+            bounds = instance_bound.bounds
+            capacity, overflow = bounds.capacity(instance_bound.key), bounds.overflow
         state = _core.raster_forward_cuda(
             [tensor_arg(t) for t in gaussians],
             tensor_arg(cam_from_world),
@@ -58,9 +63,17 @@ class RasterizeCuda(torch.autograd.Function):
             height,
             tensor_arg(background),
             [tensor_arg(t) for t in (color, depth, depth_sq, alpha)],
+            capacity,
+            tensor_arg(overflow),
             buffers,
             current_stream(device),
         )
+        if instance_bound is not None:
+            if capacity == 0:
+                bounds.counted += 1
+                bounds.learn(instance_bound.key, state.instances)
+            else:
+                bounds.bounded += 1
         ctx.state, ctx.buffers, ctx.image_shape = state, buffers, (height, width)
         ctx.save_for_backward(*gaussians, cam_from_world, background)
         return color, depth, depth_sq, alpha
@@ -85,7 +98,7 @@ class RasterizeCuda(torch.autograd.Function):
             _DeviceBuffers(device),
             current_stream(device),
         )
-        return (*grads, grad_pose, grad_background, None, None, None)
+        return (*grads, grad_pose, grad_background, None, None, None, None)
 
 
 def gaussian_stats(gaussians, cam_from_world, intrinsics, width, height, observed_depth):

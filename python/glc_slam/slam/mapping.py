@@ -3,16 +3,21 @@ submap with the loss of Eq. 10-13 on k selected keyframes per iteration."""
 
 from __future__ import annotations
 
+import logging
+
 import numpy as np
 import torch
 from scipy.spatial import cKDTree
 
 from glc_slam.config import MappingConfig, SeedingConfig
+from glc_slam.ops.instance_bounds import InstanceBounds
 from glc_slam.ops.losses import mapping_color_depth_loss
 from glc_slam.ops.render import rasterize
 from glc_slam.ops.se3 import quat_wxyz_from_rotations
 from glc_slam.ops.ssim import ssim
 from glc_slam.slam.uncertainty import KeyframeSelector, window_statistics
+
+log = logging.getLogger("glc_slam")
 
 
 def densification_mask(out, depth: torch.Tensor, config: SeedingConfig) -> torch.Tensor:
@@ -172,6 +177,25 @@ class SubmapOptimiser:
         nu = visibility = None
         if cfg.selection == "uncertainty":
             nu, visibility = window_statistics(submap, keyframes, self.observed_weight)
+        # The selection does not depend on the parameters being optimised, so the whole run's
+        # is made first: a run redone (below) renders the same keyframes in the same order.
+        schedule = [self.choose(keyframes, nu, visibility) for _ in range(iterations)]
+        bounded = cfg.bounded_binning and submap.device.type == "cuda"
+        bounds = InstanceBounds(submap.device) if bounded else None
+        params = self._iterate(submap, keyframes, schedule, bounds)
+        if bounds is not None and bounds.overflowed():
+            log.info(
+                "mapping: a render exceeded its Gaussian-tile bound; the %d iterations redone "
+                "with exact counts",
+                iterations,
+            )
+            params = self._iterate(submap, keyframes, schedule, None)
+        return {"params": params, "iterations": iterations}
+
+    def _iterate(self, submap, keyframes, schedule, bounds: InstanceBounds | None) -> dict:
+        """Adam on copies of the submap's parameters, one iteration per entry of `schedule`
+        (the keyframe indices it renders). -> name -> optimised tensor (detached)."""
+        cfg = self.config
         params = {
             k: v.detach().clone().requires_grad_(True) for k, v in submap.render_args().items()
         }
@@ -191,8 +215,7 @@ class SubmapOptimiser:
             )
             for kf in keyframes
         ]
-        for _ in range(iterations):
-            chosen = self.choose(keyframes, nu, visibility)
+        for chosen in schedule:
             optimiser.zero_grad(set_to_none=True)
             # The loss is a mean over keyframes: each keyframe's term is back-propagated as
             # soon as it is rendered (gradients accumulate), so that only one render's
@@ -205,6 +228,7 @@ class SubmapOptimiser:
                     K=kf.K,
                     width=kf.depth.shape[1],
                     height=kf.depth.shape[0],
+                    instance_bound=None if bounds is None else bounds.view(index),
                 )
                 loss = mapping_loss(out, kf.rgb, kf.depth, params["log_scales"], cfg)
                 (loss / len(chosen)).backward()
@@ -212,7 +236,7 @@ class SubmapOptimiser:
                 if p.grad is not None:
                     p.grad.nan_to_num_(nan=0.0, posinf=0.0, neginf=0.0)
             optimiser.step()
-        return {"params": {k: v.detach() for k, v in params.items()}, "iterations": iterations}
+        return {k: v.detach() for k, v in params.items()}
 
     def apply(self, submap, result: dict | None, prune: bool = True) -> dict:
         """run()'s parameters into the submap, then the pruning. -> what was done."""

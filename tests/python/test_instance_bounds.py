@@ -1,0 +1,197 @@
+"""Binning with an instance bound (glc_slam.ops.instance_bounds): on CUDA a bounded render is
+the counted render's image exactly, an overflowing bound sets the flag without writing out of
+bounds, and a mapping run with bounds neither synchronises per render nor differs from a
+counted run (also when it must be redone). The CPU ignores the bounds."""
+
+import logging
+
+import pytest
+import torch
+
+from conftest import DEVICES, FAST, on_device
+from glc_slam import datasets
+from glc_slam.app.run import default_config_path
+from glc_slam.config import SystemConfig
+from glc_slam.ops.instance_bounds import InstanceBounds
+from glc_slam.ops.render import rasterize
+from glc_slam.slam import mapping
+from glc_slam.slam.system import System
+
+from scenes_for_tests import random_scene
+
+IMAGES = ("color", "depth", "depth_sq", "alpha")
+
+
+def _render(scene, bound=None):
+    return rasterize(**scene, instance_bound=bound)
+
+
+def test_bounds_learn_from_a_count_and_check_their_margin():
+    bounds = InstanceBounds(torch.device("cpu"), margin=1.5, slack=10)
+    assert bounds.capacity("a") == 0  # unknown: count exactly
+    bounds.learn("a", 100)
+    assert bounds.capacity("a") == 160 and bounds.capacity("b") == 0
+    bounds.learn("b", 2**40)
+    assert bounds.capacity("b") == 2**31 - 1  # the core's limit
+    assert not bounds.overflowed()  # no bounded render yet: the flag is not even read
+    with pytest.raises(ValueError, match="margin"):
+        InstanceBounds(torch.device("cpu"), margin=0.5)
+
+
+def test_instance_bound_must_be_a_view_bound():
+    scene = random_scene(50, 0, 32, 24)
+    with pytest.raises(TypeError, match="instance_bound"):
+        _render(scene, bound=1000)
+
+
+def test_cpu_ignores_the_bound():
+    scene = random_scene(2000, 1, 64, 48)
+    bounds = InstanceBounds(torch.device("cpu"))
+    bounds.learn("view", 1)  # far too small: would overflow on CUDA
+    bounded, counted = _render(scene, bounds.view("view")), _render(scene)
+    for name in IMAGES:
+        assert torch.equal(getattr(bounded, name), getattr(counted, name)), name
+    assert bounds.counted == bounds.bounded == 0 and not bounds.overflowed()
+
+
+@pytest.mark.cuda
+@pytest.mark.parametrize("seed,count,width,height", [(2, 5000, 160, 90), (3, 20000, 97, 203)])
+def test_bounded_render_is_the_counted_render(seed, count, width, height):
+    scene = on_device(random_scene(count, seed, width, height), "cuda")
+    bounds = InstanceBounds(torch.device("cuda"))
+    first = _render(scene, bounds.view(0))  # counts, learns the bound
+    assert bounds.counted == 1 and bounds.capacity(0) > 0
+    for name in IMAGES:  # counted with or without a bounds object: the same render
+        assert torch.equal(getattr(first, name), getattr(_render(scene), name)), name
+    second = _render(scene, bounds.view(0))
+    assert bounds.bounded == 1 and not bounds.overflowed()
+    for name in IMAGES:  # the real keys sort the same with the padding after them
+        assert torch.equal(getattr(second, name), getattr(first, name)), name
+
+
+@pytest.mark.cuda
+def test_bounded_render_gradients_match_the_counted_ones():
+    scene = on_device(random_scene(5000, 4, 160, 90), "cuda")
+    names = ("means", "quats_wxyz", "log_scales", "opacity_logits", "colors", "cam_from_world")
+    bounds = InstanceBounds(torch.device("cuda"))
+    _render(scene, bounds.view("v"))
+    grads = []
+    for bound in (None, bounds.view("v")):
+        leaves = {
+            k: (v.clone().requires_grad_(True) if k in names else v) for k, v in scene.items()
+        }
+        out = _render(leaves, bound)
+        (out.color.sum() + out.depth.sum() + out.alpha.sum()).backward()
+        grads.append({k: leaves[k].grad for k in names})
+    assert bounds.bounded == 1 and not bounds.overflowed()
+    for k in names:  # float atomics in another order: equal up to rounding
+        scale = grads[0][k].abs().max().clamp_min(1e-12)
+        assert ((grads[1][k] - grads[0][k]).abs().max() / scale) < 1e-4, k
+
+
+@pytest.mark.cuda
+def test_overflowing_bound_sets_the_flag_and_stays_in_bounds():
+    scene = on_device(random_scene(20000, 5, 160, 120), "cuda")
+    counted = _render(scene)
+    bounds = InstanceBounds(torch.device("cuda"), margin=1.0, slack=0)
+    bounds.learn("v", 1000)  # far fewer than the scene's pairs
+    dropped = _render(scene, bounds.view("v"))
+    torch.cuda.synchronize()  # an out-of-bounds write would raise here
+    assert bounds.overflowed()
+    assert all(torch.isfinite(getattr(dropped, k)).all() for k in IMAGES)
+    assert (dropped.alpha <= counted.alpha + 1e-5).all()  # Gaussians dropped, none added
+    assert (dropped.alpha < counted.alpha - 1e-3).any()
+
+
+@pytest.mark.cuda
+def test_core_rejects_a_capacity_out_of_range():
+    scene = on_device(random_scene(100, 6, 32, 24), "cuda")
+    bounds = InstanceBounds(torch.device("cuda"))
+    bounds._capacity["v"] = -1
+    with pytest.raises(ValueError, match="instance capacity"):
+        _render(scene, bounds.view("v"))
+
+
+def _mapping_system(device: str) -> System:
+    overrides = [o for o in FAST if not o.startswith("device=")] + [f"device={device}"]
+    system = System(SystemConfig.from_yaml(default_config_path(), overrides))
+    for frame in datasets.Synthetic(width=96, height=72, num_frames=100, max_frames=40):
+        system.process(frame)
+        if len(system.active_submap.keyframes) >= 3:
+            return system
+    raise AssertionError("no submap with 3 keyframes")
+
+
+def _run(system, bounded: bool, iterations: int = 6) -> dict:
+    submap = system.active_submap
+    optimiser = system.optimisers[submap.id]
+    optimiser.config.bounded_binning = bounded
+    state = optimiser.generator.get_state()
+    try:
+        return optimiser.run(submap, iterations)["params"]
+    finally:
+        optimiser.generator.set_state(state)  # the next run selects the same keyframes
+
+
+def _assert_params_close(a: dict, b: dict, relative: float) -> None:
+    for k in a:
+        scale = a[k].abs().max().clamp_min(1e-12)
+        assert ((a[k] - b[k]).abs().max() / scale) <= relative, k
+
+
+@pytest.mark.parametrize("device", DEVICES)
+def test_bounded_mapping_run_matches_a_counted_one(device):
+    system = _mapping_system(device)
+    system.config.mapping.selection = "random"  # selection state lives only in the generator
+    counted, bounded = _run(system, False), _run(system, True)
+    # CPU: the bounds are ignored, the run is the same run. CUDA: the same renders; Adam's
+    # inputs differ only by the order of the backward's float atomics.
+    _assert_params_close(counted, bounded, 0.0 if device == "cpu" else 1e-3)
+
+
+class _TightBounds(InstanceBounds):
+    """Bounds learnt at a tenth of the count: every bounded render overflows."""
+
+    def learn(self, key, instances):
+        super().learn(key, instances // 10)
+
+    def __init__(self, device):
+        super().__init__(device, margin=1.0, slack=0)
+
+
+@pytest.mark.cuda
+def test_overflowing_mapping_run_is_redone_counted(monkeypatch, caplog):
+    system = _mapping_system("cuda")
+    system.config.mapping.selection = "random"
+    counted = _run(system, False)
+    monkeypatch.setattr(mapping, "InstanceBounds", _TightBounds)
+    with caplog.at_level(logging.INFO, logger="glc_slam"):
+        redone = _run(system, True)
+    assert "redone with exact counts" in caplog.text
+    _assert_params_close(counted, redone, 1e-3)
+
+
+@pytest.mark.cuda
+def test_bounded_mapping_iterations_do_not_synchronise_in_the_core():
+    # The core's read-back (cudaStreamSynchronize) is invisible to torch's sync debug mode;
+    # CUPTI sees it. A counted run synchronises once per render (k per iteration); a bounded
+    # one only on each keyframe's first render, so 8 iterations add no more than 2 syncs to
+    # the count of 2 iterations (counted: at least 6 x k).
+    from torch.profiler import ProfilerActivity, profile
+
+    system = _mapping_system("cuda")
+    submap = system.active_submap
+    optimiser = system.optimisers[submap.id]
+
+    def stream_syncs(bounded: bool, iterations: int) -> int:
+        optimiser.config.bounded_binning = bounded
+        optimiser.run(submap, iterations)  # warm
+        with profile(activities=[ProfilerActivity.CPU, ProfilerActivity.CUDA]) as prof:
+            optimiser.run(submap, iterations)
+        return sum(e.count for e in prof.key_averages() if e.key == "cudaStreamSynchronize")
+
+    counted = stream_syncs(False, 8) - stream_syncs(False, 2)
+    bounded = stream_syncs(True, 8) - stream_syncs(True, 2)
+    print(f"core syncs added by 6 iterations: counted {counted}, bounded {bounded}")
+    assert counted >= 6  # the measurement sees the read-back at all
+    assert bounded <= 2
