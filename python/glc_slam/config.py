@@ -158,6 +158,11 @@ class MappingConfig:
         "learnt from that first one instead of reading the tile count back (no host sync per "
         "render; an overflowing run is redone counted, glc_slam.ops.instance_bounds)",
     )
+    cuda_graph: bool = _f(
+        False,
+        doc="on CUDA, a mapping run's iterations from the third on replay one captured CUDA "
+        "graph (implies bounded_binning; glc_slam.slam.mapping_graph)",
+    )
     # Adam steps; the upper bounds are ~100x the defaults (beyond, the map runs away within a
     # few iterations: Gaussians leave the view and the map empties).
     lr_means: float = _f(1e-4, low=0.0, high=0.01, doc="Adam step, metres")

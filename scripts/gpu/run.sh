@@ -11,7 +11,7 @@
 #   previous  bench/compare_builds.py: the 7-Scenes run of the tree prepare.sh exported
 #             (.gpu-base/previous) against this one, alternating, on the same card
 #   bounded   7-Scenes clip 640x480 and (where carried) the Replica frames, sequential:
-#             mapping.bounded_binning false / true, alternating, twice
+#             counted binning / mapping.bounded_binning / mapping.cuda_graph, in turn, twice
 #
 # PROFILE_SET="key=value ..." adds overrides to the profile step (log: profile$PROFILE_TAG.log).
 #
@@ -85,18 +85,18 @@ for step in "$@"; do
     grep -E "^\||^cuda|GPU busy|without timers|^frame" "$profile_log" ;;
   bounded)
     for run in 1 2; do
-      for flag in false true; do
-        log "7-Scenes $run mapping.bounded_binning=$flag"
+      for flag in bounded_binning=false bounded_binning=true cuda_graph=true; do
+        log "7-Scenes $run mapping.$flag"
         bench configs/sevenscenes/redkitchen.yaml --device cuda --warmup 50 \
-          data.path=$seven data.width=640 data.height=480 mapping.bounded_binning=$flag
+          data.path=$seven data.width=640 data.height=480 mapping.$flag
       done
     done
     if [ -d $replica ]; then
       for run in 1 2; do
-        for flag in false true; do
-          log "Replica $run mapping.bounded_binning=$flag"
+        for flag in bounded_binning=false bounded_binning=true cuda_graph=true; do
+          log "Replica $run mapping.$flag"
           bench configs/replica/room0_realtime.yaml --device cuda --warmup 20 \
-            data.path=$replica mapping.bounded_binning=$flag
+            data.path=$replica mapping.$flag
         done
       done
     fi ;;

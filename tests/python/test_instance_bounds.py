@@ -3,8 +3,10 @@ the counted render's image exactly, an overflowing bound sets the flag without w
 bounds, and a mapping run with bounds neither synchronises per render nor differs from a
 counted run (also when it must be redone). The CPU ignores the bounds."""
 
+import copy
 import logging
 
+import numpy as np
 import pytest
 import torch
 
@@ -126,11 +128,12 @@ def _run(system, bounded: bool, iterations: int = 6) -> dict:
     submap = system.active_submap
     optimiser = system.optimisers[submap.id]
     optimiser.config.bounded_binning = bounded
-    state = optimiser.generator.get_state()
+    state, selector = optimiser.generator.get_state(), copy.deepcopy(optimiser.selector)
     try:
         return optimiser.run(submap, iterations)["params"]
-    finally:
-        optimiser.generator.set_state(state)  # the next run selects the same keyframes
+    finally:  # the next run selects the same keyframes
+        optimiser.generator.set_state(state)
+        optimiser.selector = selector
 
 
 def _assert_params_close(a: dict, b: dict, relative: float) -> None:
@@ -142,7 +145,7 @@ def _assert_params_close(a: dict, b: dict, relative: float) -> None:
 @pytest.mark.parametrize("device", DEVICES)
 def test_bounded_mapping_run_matches_a_counted_one(device):
     system = _mapping_system(device)
-    system.config.mapping.selection = "random"  # selection state lives only in the generator
+    system.config.mapping.selection = "random"
     counted, bounded = _run(system, False), _run(system, True)
     # CPU: the bounds are ignored, the run is the same run. CUDA: the same renders; Adam's
     # inputs differ only by the order of the backward's float atomics.
@@ -195,3 +198,47 @@ def test_bounded_mapping_iterations_do_not_synchronise_in_the_core():
     print(f"core syncs added by 6 iterations: counted {counted}, bounded {bounded}")
     assert counted >= 6  # the measurement sees the read-back at all
     assert bounded <= 2
+
+
+def test_graph_ready_needs_one_camera_and_a_fixed_k():
+    from types import SimpleNamespace
+
+    from glc_slam.slam.mapping_graph import graph_ready
+
+    K = np.array([[50.0, 0, 31.5], [0, 50.0, 23.5], [0, 0, 1]])
+    frames = [SimpleNamespace(depth=torch.zeros(48, 64), K=K.copy()) for _ in range(3)]
+    assert graph_ready(frames, [[0, 1]] * 5)
+    assert not graph_ready(frames, [[0, 1]] * 2)  # nothing left after the eager warm-up
+    assert not graph_ready(frames, [[0, 1], [2], [0, 2], [1, 2]])  # k varies
+    frames[2].K = K * 1.01
+    assert not graph_ready(frames, [[0, 1]] * 5)
+    frames[2] = SimpleNamespace(depth=torch.zeros(48, 65), K=K)
+    assert not graph_ready(frames, [[0, 1]] * 5)
+
+
+def test_cpu_mapping_ignores_cuda_graph():
+    system = _mapping_system("cpu")
+    system.config.mapping.selection = "random"
+    eager = _run(system, False)
+    system.config.mapping.cuda_graph = True
+    try:
+        same = _run(system, False)
+    finally:
+        system.config.mapping.cuda_graph = False
+    _assert_params_close(eager, same, 0.0)
+
+
+@pytest.mark.cuda
+@pytest.mark.parametrize("selection", ["random", "uncertainty"])
+def test_graphed_mapping_run_matches_an_eager_one(selection):
+    from torch.profiler import ProfilerActivity, profile
+
+    system = _mapping_system("cuda")
+    system.config.mapping.selection = selection
+    eager = _run(system, False, iterations=8)
+    system.config.mapping.cuda_graph = True
+    with profile(activities=[ProfilerActivity.CPU, ProfilerActivity.CUDA]) as prof:
+        graphed = _run(system, False, iterations=8)
+    launches = sum(e.count for e in prof.key_averages() if e.key == "cudaGraphLaunch")
+    assert launches == 6  # iterations 3-8 replayed, the first two eager
+    _assert_params_close(eager, graphed, 1e-3)

@@ -43,6 +43,11 @@ class InstanceBounds:
         """Records a counted render's pair count as the view's bound."""
         self._capacity[key] = min(int(instances * self.margin) + self.slack, 2**31 - 1)
 
+    def share(self, key: Hashable, from_keys) -> None:
+        """Gives `key` the largest bound of `from_keys` (views rendered counted before), for
+        renders that may show any of those views (a CUDA graph replayed for each of them)."""
+        self._capacity[key] = max(self._capacity[k] for k in from_keys)
+
     def overflowed(self) -> bool:
         """True when a bounded render dropped pairs (reads the flag: a synchronisation)."""
         return self.bounded > 0 and bool(self.overflow.item())

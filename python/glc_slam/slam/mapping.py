@@ -15,6 +15,7 @@ from glc_slam.ops.losses import mapping_color_depth_loss
 from glc_slam.ops.render import rasterize
 from glc_slam.ops.se3 import quat_wxyz_from_rotations
 from glc_slam.ops.ssim import ssim
+from glc_slam.slam.mapping_graph import graph_ready, iterate_graphed
 from glc_slam.slam.uncertainty import KeyframeSelector, window_statistics
 
 log = logging.getLogger("glc_slam")
@@ -180,25 +181,38 @@ class SubmapOptimiser:
         # The selection does not depend on the parameters being optimised, so the whole run's
         # is made first: a run redone (below) renders the same keyframes in the same order.
         schedule = [self.choose(keyframes, nu, visibility) for _ in range(iterations)]
-        bounded = cfg.bounded_binning and submap.device.type == "cuda"
-        bounds = InstanceBounds(submap.device) if bounded else None
-        params = self._iterate(submap, keyframes, schedule, bounds)
+        cuda = submap.device.type == "cuda"
+        bounds = InstanceBounds(submap.device) if cuda and cfg.bounded_binning else None
+        graphed = cuda and cfg.cuda_graph and graph_ready(keyframes, schedule)
+        if cuda and cfg.cuda_graph and bounds is None:
+            bounds = InstanceBounds(submap.device)
+        try:
+            params = self._iterate(submap, keyframes, schedule, bounds, graphed)
+        except RuntimeError as error:
+            if not graphed:
+                raise
+            log.warning("mapping: CUDA graph capture failed (%s); the run redone eagerly", error)
+            bounds = InstanceBounds(submap.device)
+            params = self._iterate(submap, keyframes, schedule, bounds, False)
         if bounds is not None and bounds.overflowed():
             log.info(
                 "mapping: a render exceeded its Gaussian-tile bound; the %d iterations redone "
                 "with exact counts",
                 iterations,
             )
-            params = self._iterate(submap, keyframes, schedule, None)
+            params = self._iterate(submap, keyframes, schedule, None, False)
         return {"params": params, "iterations": iterations}
 
-    def _iterate(self, submap, keyframes, schedule, bounds: InstanceBounds | None) -> dict:
+    def _iterate(self, submap, keyframes, schedule, bounds, graphed: bool) -> dict:
         """Adam on copies of the submap's parameters, one iteration per entry of `schedule`
-        (the keyframe indices it renders). -> name -> optimised tensor (detached)."""
+        (the keyframe indices it renders), eagerly or (graphed) replayed from a CUDA graph.
+        bounds: an InstanceBounds, or None to count every render. -> name -> optimised
+        tensor (detached)."""
         cfg = self.config
         params = {
             k: v.detach().clone().requires_grad_(True) for k, v in submap.render_args().items()
         }
+        cuda = submap.device.type == "cuda"
         optimiser = torch.optim.Adam(
             [
                 {"params": [params["means"]], "lr": cfg.lr_means},
@@ -207,7 +221,8 @@ class SubmapOptimiser:
                 {"params": [params["log_scales"]], "lr": cfg.lr_scales},
                 {"params": [params["quats_wxyz"]], "lr": cfg.lr_quats},
             ],
-            fused=submap.device.type == "cuda",  # one kernel for all five tensors on a GPU
+            fused=cuda,  # one kernel for all five tensors on a GPU
+            capturable=graphed,
         )
         poses = [
             torch.as_tensor(
@@ -215,6 +230,12 @@ class SubmapOptimiser:
             )
             for kf in keyframes
         ]
+        if graphed:
+
+            def loss_of(out, rgb, depth):
+                return mapping_loss(out, rgb, depth, params["log_scales"], cfg)
+
+            return iterate_graphed(params, optimiser, loss_of, keyframes, poses, schedule, bounds)
         for chosen in schedule:
             optimiser.zero_grad(set_to_none=True)
             # The loss is a mean over keyframes: each keyframe's term is back-propagated as
