@@ -16,8 +16,9 @@ shapes static:
 The run's first two iterations run eagerly on a side stream (they create Adam's state and
 warm torch's caches, as torch.cuda.graphs asks), the third is captured and every iteration
 from the third on is a replay. The results are those of the eager run up to the order of
-the backward pass's float atomics (which differs between any two CUDA runs). The overflow
-flag is read once at the end by the caller, as for an eager bounded run.
+the backward pass's float atomics (which differs between any two CUDA runs). The run ends
+with one synchronisation (the graph's memory is released after it), and the caller reads
+the overflow flag, as for an eager bounded run.
 """
 
 from __future__ import annotations
@@ -97,6 +98,9 @@ def iterate_graphed(params, optimiser, loss_of, keyframes, poses, schedule, boun
     for it in range(WARMUP_ITERATIONS, len(schedule)):
         chosen.copy_(plan[it])
         graph.replay()
+    # The graph and its memory pool go when this returns: the replays must be done by then
+    # (the caller reads the overflow flag next, a synchronisation anyway).
+    torch.cuda.current_stream(device).synchronize()
     return {name: p.detach() for name, p in params.items()}
 
 
