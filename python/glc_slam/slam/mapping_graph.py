@@ -78,7 +78,8 @@ def iterate_graphed(params, optimiser, loss_of, keyframes, poses, schedule, boun
             depth = depth_stack.index_select(0, index)[0]
             (loss_of(out, rgb, depth) / k).backward()
         for p in params.values():  # a non-finite gradient never reaches Adam's moments
-            p.grad.nan_to_num_(nan=0.0, posinf=0.0, neginf=0.0)
+            if p.grad is not None:
+                p.grad.nan_to_num_(nan=0.0, posinf=0.0, neginf=0.0)
         optimiser.step()
 
     side = torch.cuda.Stream(device)
