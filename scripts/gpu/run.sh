@@ -10,8 +10,9 @@
 #   profile   bench/profile_tracking.py on the 7-Scenes clip: launches, syncs, GPU-busy share
 #   previous  bench/compare_builds.py: the 7-Scenes run of the tree prepare.sh exported
 #             (.gpu-base/previous) against this one, alternating, on the same card
-#   bounded   7-Scenes clip 640x480 and (where carried) the Replica frames, sequential:
-#             counted binning / mapping.bounded_binning / mapping.cuda_graph, in turn, twice
+#   bounded   7-Scenes clip 640x480, sequential: counted binning / mapping.bounded_binning /
+#             mapping.cuda_graph, in turn, twice
+#   boundedR  the same on the Replica frames (carried in .gpu-more)
 #
 # PROFILE_SET="key=value ..." adds overrides to the profile step (log: profile$PROFILE_TAG.log).
 #
@@ -90,16 +91,15 @@ for step in "$@"; do
         bench configs/sevenscenes/redkitchen.yaml --device cuda --warmup 50 \
           data.path=$seven data.width=640 data.height=480 mapping.$flag
       done
-    done
-    if [ -d $replica ]; then
-      for run in 1 2; do
-        for flag in bounded_binning=false bounded_binning=true cuda_graph=true; do
-          log "Replica $run mapping.$flag"
-          bench configs/replica/room0_realtime.yaml --device cuda --warmup 20 \
-            data.path=$replica mapping.$flag
-        done
+    done ;;
+  boundedR)
+    for run in 1 2; do
+      for flag in bounded_binning=false bounded_binning=true cuda_graph=true; do
+        log "Replica $run mapping.$flag"
+        bench configs/replica/room0_realtime.yaml --device cuda --warmup 20 \
+          data.path=$replica mapping.$flag
       done
-    fi ;;
+    done ;;
   previous)
     python -m pip install -q --no-build-isolation --no-deps --target /tmp/glc/previous \
       -Ccmake.define.CMAKE_CUDA_ARCHITECTURES=90 /tmp/glc/previous_src 2>&1 | tail -5

@@ -239,6 +239,6 @@ def test_graphed_mapping_run_matches_an_eager_one(selection):
     system.config.mapping.cuda_graph = True
     with profile(activities=[ProfilerActivity.CPU, ProfilerActivity.CUDA]) as prof:
         graphed = _run(system, False, iterations=8)
-    launches = sum(e.count for e in prof.key_averages() if e.key == "cudaGraphLaunch")
+    launches = sum(e.count for e in prof.key_averages() if e.key.startswith("cudaGraphLaunch"))
     assert launches == 6  # iterations 3-8 replayed, the first two eager
     _assert_params_close(eager, graphed, 1e-3)
