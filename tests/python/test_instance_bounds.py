@@ -136,10 +136,22 @@ def _run(system, bounded: bool, iterations: int = 6) -> dict:
         optimiser.selector = selector
 
 
-def _assert_params_close(a: dict, b: dict, relative: float) -> None:
+def _assert_runs_agree(system, a: dict, b: dict, exact: bool) -> None:
+    """Two mapping runs from the same submap agree: bit for bit (the CPU), or (CUDA) up to
+    the order of the backward pass's float atomics. Adam turns a gradient that rounding
+    flips in sign into a full step the other way, so entries may differ by a few learning
+    rates; but only the few whose gradient is at the rounding level: on average the runs
+    must differ by under 5 % of what they changed (a wrong render, e.g. dropped Gaussians,
+    changes most gradients and fails this)."""
+    initial = system.active_submap.render_args()
     for k in a:
-        scale = a[k].abs().max().clamp_min(1e-12)
-        assert ((a[k] - b[k]).abs().max() / scale) <= relative, k
+        if exact:
+            assert torch.equal(a[k], b[k]), k
+            continue
+        difference = (a[k] - b[k]).abs().mean()
+        update = (a[k] - initial[k]).abs().mean()
+        assert update > 0, k
+        assert difference <= 0.05 * update, (k, float(difference), float(update))
 
 
 @pytest.mark.parametrize("device", DEVICES)
@@ -149,7 +161,7 @@ def test_bounded_mapping_run_matches_a_counted_one(device):
     counted, bounded = _run(system, False), _run(system, True)
     # CPU: the bounds are ignored, the run is the same run. CUDA: the same renders; Adam's
     # inputs differ only by the order of the backward's float atomics.
-    _assert_params_close(counted, bounded, 0.0 if device == "cpu" else 1e-3)
+    _assert_runs_agree(system, counted, bounded, exact=device == "cpu")
 
 
 class _TightBounds(InstanceBounds):
@@ -171,7 +183,11 @@ def test_overflowing_mapping_run_is_redone_counted(monkeypatch, caplog):
     with caplog.at_level(logging.INFO, logger="glc_slam"):
         redone = _run(system, True)
     assert "redone with exact counts" in caplog.text
-    _assert_params_close(counted, redone, 1e-3)
+    _assert_runs_agree(system, counted, redone, exact=False)
+    # Not redone, the run with dropped Gaussians is told apart by the same comparison.
+    monkeypatch.setattr(_TightBounds, "overflowed", lambda self: False)
+    with pytest.raises(AssertionError):
+        _assert_runs_agree(system, counted, _run(system, True), exact=False)
 
 
 @pytest.mark.cuda
@@ -225,7 +241,7 @@ def test_cpu_mapping_ignores_cuda_graph():
         same = _run(system, False)
     finally:
         system.config.mapping.cuda_graph = False
-    _assert_params_close(eager, same, 0.0)
+    _assert_runs_agree(system, eager, same, exact=True)
 
 
 @pytest.mark.cuda
@@ -241,4 +257,4 @@ def test_graphed_mapping_run_matches_an_eager_one(selection):
         graphed = _run(system, False, iterations=8)
     launches = sum(e.count for e in prof.key_averages() if e.key.startswith("cudaGraphLaunch"))
     assert launches == 6  # iterations 3-8 replayed, the first two eager
-    _assert_params_close(eager, graphed, 1e-3)
+    _assert_runs_agree(system, eager, graphed, exact=False)
