@@ -61,7 +61,8 @@ def iterate_graphed(params, optimiser, loss_of, keyframes, poses, schedule, boun
     plan = torch.tensor(schedule, dtype=torch.int64, device=device)  # (iterations, k)
     chosen = plan[0].clone()  # (k,) the keyframes of the iteration being run
     k = plan.shape[1]
-    _learn_shared_bound(params, pose_stack, K, width, height, bounds)
+    used = sorted({index for chosen_k in schedule for index in chosen_k})
+    _learn_shared_bound(params, pose_stack, used, K, width, height, bounds)
 
     def iteration():
         for j in range(k):
@@ -105,11 +106,12 @@ def iterate_graphed(params, optimiser, loss_of, keyframes, poses, schedule, boun
     return {name: p.detach() for name, p in params.items()}
 
 
-def _learn_shared_bound(params, pose_stack, K, width, height, bounds: InstanceBounds) -> None:
-    """Counts every keyframe's render once (no gradient) and gives GRAPH_VIEW the largest
-    bound, so that one capacity holds for whichever keyframe a replay renders."""
+def _learn_shared_bound(params, pose_stack, used, K, width, height, bounds: InstanceBounds) -> None:
+    """Counts the render of every keyframe the schedule uses once (no gradient) and gives
+    GRAPH_VIEW the largest bound, so that one capacity holds whichever of them a replay
+    renders."""
     with torch.no_grad():
-        for i in range(pose_stack.shape[0]):
+        for i in used:
             rasterize(
                 **params,
                 cam_from_world=pose_stack[i],
@@ -118,4 +120,4 @@ def _learn_shared_bound(params, pose_stack, K, width, height, bounds: InstanceBo
                 height=height,
                 instance_bound=bounds.view(("probe", i)),
             )
-    bounds.share(GRAPH_VIEW, [("probe", i) for i in range(pose_stack.shape[0])])
+    bounds.share(GRAPH_VIEW, [("probe", i) for i in used])
