@@ -182,10 +182,9 @@ class SubmapOptimiser:
         # is made first: a run redone (below) renders the same keyframes in the same order.
         schedule = [self.choose(keyframes, nu, visibility) for _ in range(iterations)]
         cuda = submap.device.type == "cuda"
-        bounds = InstanceBounds(submap.device) if cuda and cfg.bounded_binning else None
+        bounded = cuda and (cfg.bounded_binning or cfg.cuda_graph)  # a graph needs the bound
+        bounds = InstanceBounds(submap.device) if bounded else None
         graphed = cuda and cfg.cuda_graph and graph_ready(keyframes, schedule)
-        if cuda and cfg.cuda_graph and bounds is None:
-            bounds = InstanceBounds(submap.device)
         try:
             params = self._iterate(submap, keyframes, schedule, bounds, graphed)
         except RuntimeError as error:
