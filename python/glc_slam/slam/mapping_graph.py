@@ -23,6 +23,8 @@ the overflow flag, as for an eager bounded run.
 
 from __future__ import annotations
 
+import contextlib
+
 import numpy as np
 import torch
 
@@ -94,9 +96,8 @@ def iterate_graphed(params, optimiser, loss_of, keyframes, poses, schedule, boun
 
     graph = torch.cuda.CUDAGraph()
     optimiser.zero_grad(set_to_none=True)  # the captured backward passes create the grads
-    # thread_local: with mapping.concurrent the main thread keeps tracking meanwhile.
-    with torch.cuda.graph(graph, capture_error_mode="thread_local"):
-        iteration()
+    _capture(graph, side, iteration)
+    torch.cuda.current_stream(device).wait_stream(side)
     for it in range(WARMUP_ITERATIONS, len(schedule)):
         chosen.copy_(plan[it])
         graph.replay()
@@ -104,6 +105,27 @@ def iterate_graphed(params, optimiser, loss_of, keyframes, poses, schedule, boun
     # (the caller reads the overflow flag next, a synchronisation anyway).
     torch.cuda.current_stream(device).synchronize()
     return {name: p.detach() for name, p in params.items()}
+
+
+def _capture(graph: torch.cuda.CUDAGraph, stream: torch.cuda.Stream, work) -> None:
+    """Captures `work()` on `stream` (one already warmed up by it) into `graph`.
+
+    capture_begin/capture_end, not the `torch.cuda.graph` context: that context first
+    synchronises the whole device and empties torch's allocator cache and host cache, once
+    per mapping run, which with mapping.concurrent stalls tracking and makes every cached
+    block be allocated again. Neither is needed here: the stream already follows the work
+    queued before (wait_stream), and the graph draws on its own memory pool.
+    thread_local: with mapping.concurrent the main thread keeps tracking (and may
+    synchronise) meanwhile; only this thread's calls are checked."""
+    with torch.cuda.stream(stream):
+        graph.capture_begin(capture_error_mode="thread_local")
+        try:
+            work()
+        except BaseException:
+            with contextlib.suppress(RuntimeError):  # the capture is broken; the cause matters
+                graph.capture_end()
+            raise
+        graph.capture_end()
 
 
 def _learn_shared_bound(params, pose_stack, used, K, width, height, bounds: InstanceBounds) -> None:
