@@ -1,5 +1,6 @@
 # Replica room0 at 1200x680 with a mapping schedule light enough for real time on one GPU
-# (issue 17's >= 5 fps; BENCHMARKS.md, session 9; its GPU speed is not measured yet):
+# (issue 17's >= 5 fps: 8.4 fps on an H200, 11.3 with mapping.concurrent; BENCHMARKS.md,
+# session 13):
 # room0.yaml with fewer mapping iterations and render-loss tracking steps. room0.yaml stays
 # the accuracy setting.
 inherit_from: room0.yaml
