@@ -96,8 +96,7 @@ def iterate_graphed(params, optimiser, loss_of, keyframes, poses, schedule, boun
 
     graph = torch.cuda.CUDAGraph()
     optimiser.zero_grad(set_to_none=True)  # the captured backward passes create the grads
-    _capture(graph, side, iteration)
-    torch.cuda.current_stream(device).wait_stream(side)
+    _capture(graph, side, iteration)  # records only: nothing new runs on `side`
     for it in range(WARMUP_ITERATIONS, len(schedule)):
         chosen.copy_(plan[it])
         graph.replay()
