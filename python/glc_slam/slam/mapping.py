@@ -15,6 +15,7 @@ from glc_slam.ops.losses import mapping_color_depth_loss
 from glc_slam.ops.render import rasterize
 from glc_slam.ops.se3 import quat_wxyz_from_rotations
 from glc_slam.ops.ssim import ssim
+from glc_slam.ops.sym3_eigen import symmetric_eigen_3x3
 from glc_slam.slam.mapping_graph import graph_ready, iterate_graphed
 from glc_slam.slam.uncertainty import KeyframeSelector, window_statistics
 
@@ -92,11 +93,10 @@ def seed_gaussians(
     mean_sq = (offsets**2).sum(-1).mean(1)
     spread = np.sqrt(mean_sq)  # typical neighbour distance
     centred = neighbours - neighbours.mean(1, keepdims=True)
-    cov = np.einsum("mki,mkj->mij", centred, centred) / k
-    eigenvalues, eigenvectors = np.linalg.eigh(cov)  # ascending: the normal first
+    cov = centred.transpose(0, 2, 1) @ centred / k
+    # Ascending, the normal first; the axes a right-handed frame, so a rotation.
+    eigenvalues, eigenvectors = symmetric_eigen_3x3(cov)
     scales = np.clip(np.sqrt(np.maximum(eigenvalues, 0)), 0.1 * spread[:, None], spread[:, None])
-    flip = np.linalg.det(eigenvectors) < 0
-    eigenvectors[flip, :, 0] *= -1
     quats = quat_wxyz_from_rotations(eigenvectors)
     logit = float(np.log(config.initial_opacity / (1 - config.initial_opacity)))
     new = dict(
