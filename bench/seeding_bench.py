@@ -3,8 +3,10 @@ native 1200x680 (or any dataset folder glc_slam.datasets.open reads), as SLAM ca
 first keyframe seeds an empty submap with seeding.first_points candidates, each later one
 seeds points_per_keyframe candidates where the submap's render (CPU rasterizer, not timed)
 leaves a gap. Poses are the ground truth, so the map does not depend on tracking. Prints one
-Markdown row per keyframe (median milliseconds over the repeats) and the Gaussians added.
-Not a test.
+Markdown row per keyframe (median milliseconds over the repeats) and the Gaussians added;
+then the neighbourhood fit alone on the covariances seeding produced in one pass:
+glc_slam.ops.sym3_eigen against np.linalg.eigh, their times and how far the Gaussian
+covariances V diag(lambda) V^T they give differ. Not a test.
 
     python bench/seeding_bench.py PATH/replica_room0_first20 [--keyframes 0,5,10,15] [--repeats 3]
 """
@@ -21,6 +23,7 @@ import torch
 from glc_slam import datasets
 from glc_slam.config import SeedingConfig
 from glc_slam.ops.render import rasterize
+from glc_slam.slam import mapping
 from glc_slam.slam.gaussians import Submap
 from glc_slam.slam.mapping import seed_gaussians
 
@@ -63,6 +66,31 @@ def seed_sequence(frames, config: SeedingConfig) -> tuple[list[float], list[int]
     return millis, added
 
 
+def seeding_covariances(frames, config: SeedingConfig) -> np.ndarray:
+    """The (M, 3, 3) neighbourhood covariances one pass hands to the eigen-decomposition."""
+    recorded, solver = [], mapping.symmetric_eigen_3x3
+
+    def recording(matrices):
+        recorded.append(np.array(matrices))
+        return solver(matrices)
+
+    mapping.symmetric_eigen_3x3 = recording
+    try:
+        seed_sequence(frames, config)
+    finally:
+        mapping.symmetric_eigen_3x3 = solver
+    return np.concatenate(recorded)
+
+
+def best_ms(function, argument, repeats: int) -> tuple[float, tuple]:
+    times = []
+    for _ in range(repeats):
+        start = time.perf_counter()
+        result = function(argument)
+        times.append((time.perf_counter() - start) * 1e3)
+    return min(times), result
+
+
 def main() -> None:
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     parser.add_argument("path", help="a dataset folder (Replica, 7-Scenes, TUM, ...)")
@@ -87,6 +115,23 @@ def main() -> None:
         total += ms
         print(f"| {k} | {index} | {first_added[k]} | {ms:.1f} |")
     print(f"| all | | {sum(first_added)} | {total:.1f} |")
+
+    if not hasattr(mapping, "symmetric_eigen_3x3"):  # code before session 17 (a baseline)
+        print("this glc_slam fits neighbourhoods with np.linalg.eigh itself; no fit comparison")
+        return
+    covariances = seeding_covariances(frames, config)
+    solver = mapping.symmetric_eigen_3x3
+    closed_ms, (values, vectors) = best_ms(solver, covariances, args.repeats)
+    lapack_ms, (ref_values, ref_vectors) = best_ms(np.linalg.eigh, covariances, args.repeats)
+    fitted = np.einsum("mij,mj,mkj->mik", vectors, values, vectors)
+    reference = np.einsum("mij,mj,mkj->mik", ref_vectors, ref_values, ref_vectors)
+    scale = np.abs(reference).max((1, 2))
+    relative = (np.abs(fitted - reference).max((1, 2)) / np.where(scale > 0, scale, 1)).max()
+    print(
+        f"fits of {len(covariances)} neighbourhoods (best of {args.repeats}): "
+        f"sym3_eigen {closed_ms:.1f} ms, np.linalg.eigh {lapack_ms:.1f} ms; "
+        f"V diag(lambda) V^T differ by at most {relative:.1e} relative"
+    )
 
 
 if __name__ == "__main__":

@@ -1,9 +1,9 @@
 """Eigen-decomposition of many symmetric 3x3 matrices at once, in closed form.
 
 Seeding fits a Gaussian to every new point's neighbourhood (20-40 k covariances a keyframe);
-LAPACK's per-matrix call behind np.linalg.eigh costs ~1.3 us a matrix there (27 ms for 20 k on
-the 2-core EPYC), which vectorised closed-form arithmetic does in a fraction of that
-(bench/seeding_bench.py). Derivation:
+LAPACK's per-matrix call behind np.linalg.eigh costs about a microsecond a matrix there, which
+vectorised closed-form arithmetic does in a fraction of that (bench/seeding_bench.py prints
+both). Derivation:
 
 Eigenvalues (trigonometric form of the characteristic cubic). With q = tr(A)/3, B = A - qI and
 p = sqrt(tr(B^2)/6), the matrix C = B/p has tr C = 0 and tr C^2 = 6, so its eigenvalues are
@@ -116,9 +116,8 @@ def symmetric_eigen_3x3(matrices: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
     Aw = times_a(w)
     t = 0.5 * np.arctan2(2 * _dot(u, Aw), _dot(u, times_a(u)) - _dot(w, Aw))
     cos_t, sin_t = np.cos(t), np.sin(t)
-    major = tuple(
-        cos_t * x + sin_t * y for x, y in zip(u, w, strict=True)
-    )  # the plane's larger eigenvalue
+    # The plane's eigenvectors: of its larger eigenvalue, then of its smaller one.
+    major = tuple(cos_t * x + sin_t * y for x, y in zip(u, w, strict=True))
     minor = tuple(cos_t * y - sin_t * x for x, y in zip(u, w, strict=True))
 
     v0 = _select(from_max, minor, end)
