@@ -7,7 +7,7 @@ import torch
 from glc_slam.config import SystemConfig
 from glc_slam.slam.gaussians import WIDTHS, Submap
 from glc_slam.slam.keyframes import overlap_ratio
-from glc_slam.slam.mapping import seed_gaussians
+from glc_slam.slam.mapping import _sample_indices, seed_gaussians
 from glc_slam.slam.uncertainty import KeyframeSelector, informative_scores
 
 from reference_se3 import se3_exp
@@ -98,6 +98,25 @@ def test_seeding_respects_the_radius_in_metres():
     scales = submap.tensors["log_scales"].exp().numpy()
     assert np.median(scales.min(1) / scales.max(1)) < 0.3
     assert set(submap.keyframe_ids.tolist()) <= {0, 1}
+
+
+def test_seeding_samples_distinct_candidates_uniformly_and_repeatably():
+    # Seeding keeps `size` of `count` candidate pixels: no pixel twice, every pixel equally
+    # likely (the candidates are in raster order, so a bias would favour rows of the image),
+    # and the same draw from the same seeded generator.
+    draws = [_sample_indices(10_000, 2_000, torch.Generator().manual_seed(s)) for s in range(50)]
+    for pick in draws:
+        assert pick.shape == (2_000,) and len(np.unique(pick)) == 2_000
+        assert pick.min() >= 0 and pick.max() < 10_000
+    hits = np.bincount(np.concatenate(draws) // 1_000, minlength=10)  # ten blocks of rows
+    expected = 50 * 2_000 / 10
+    assert np.abs(hits - expected).max() < 5 * np.sqrt(expected)  # 5 sigma
+    again = _sample_indices(10_000, 2_000, torch.Generator().manual_seed(0))
+    assert np.array_equal(again, draws[0]) and not np.array_equal(draws[0], draws[1])
+    gen = torch.Generator().manual_seed(7)
+    assert not np.array_equal(
+        _sample_indices(10_000, 2_000, gen), _sample_indices(10_000, 2_000, gen)
+    )
 
 
 def test_se3_exp_matches_rodrigues_and_is_differentiable_at_zero():

@@ -45,6 +45,15 @@ def _kd_tree(points: np.ndarray) -> cKDTree:
     return cKDTree(points, balanced_tree=False, compact_nodes=False)
 
 
+def _sample_indices(count: int, size: int, generator: torch.Generator) -> np.ndarray:
+    """`size` distinct indices of range(count), each subset equally likely, drawn from
+    `generator` (a seeded run repeats). NumPy's choice without replacement and without the
+    final shuffle is a partial Fisher-Yates shuffle, `size` draws; torch.randperm permutes all
+    `count` (a one-off check, 816 k candidates, 20 k drawn: 17.8 against 0.5 ms)."""
+    seed = int(torch.randint(2**62, (1,), generator=generator))
+    return np.random.default_rng(seed).choice(count, size, replace=False, shuffle=False)
+
+
 def seed_gaussians(
     submap,
     rgb,
@@ -66,7 +75,7 @@ def seed_gaussians(
     if len(v) == 0:
         return 0
     if len(v) > max_points:
-        pick = torch.randperm(len(v), generator=generator)[:max_points].to(v.device)
+        pick = torch.from_numpy(_sample_indices(len(v), max_points, generator)).to(v.device)
         v, u = v[pick], u[pick]
     z = depth[v, u].double().cpu().numpy()
     un, vn = u.cpu().numpy(), v.cpu().numpy()
