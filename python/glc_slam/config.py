@@ -108,6 +108,12 @@ class TrackingConfig:
     inlier_factor: float = _f(20.0, low=1.0, doc="M_inlier: |depth error| < factor x median")
     failure_ratio: float = _f(5.0, low=1.0, doc="initial loss > ratio x running median = failure")
     failure_extra_iterations: float = _f(2.0, low=1.0, doc="iterations multiplier on failure")
+    bounded_binning: bool = _f(
+        False,
+        doc="on CUDA, a render-loss run's renders after its first bin with a bound learnt "
+        "from it instead of reading the tile count back (one host sync per iteration fewer; "
+        "an overflowing run is redone counted, glc_slam.ops.instance_bounds)",
+    )
 
 
 @dataclass

@@ -258,3 +258,71 @@ def test_graphed_mapping_run_matches_an_eager_one(selection):
     launches = sum(e.count for e in prof.key_averages() if e.key.startswith("cudaGraphLaunch"))
     assert launches == 6  # iterations 3-8 replayed, the first two eager
     _assert_runs_agree(system, eager, graphed, exact=False)
+
+
+def _render_tracking(system, bounded: bool, iterations: int = 6):
+    """The render-loss tracker's Adam run against the active submap, for its newest keyframe
+    from a pose 2 cm and ~1 degree off -> (pose, initial loss, best loss)."""
+    from reference_se3 import se3_exp
+
+    keyframe = system.active_submap.keyframes[-1]
+    tracker = system.tracker
+    tracker.config.bounded_binning = bounded
+    offset = se3_exp(torch.tensor([0.02, -0.01, 0.0, 0.01, 0.015, 0.0], dtype=torch.float64))
+    start = offset.numpy() @ np.linalg.inv(keyframe.world_from_cam)
+    return tracker._optimise(
+        system.active_submap, keyframe.rgb, keyframe.depth, keyframe.K, start, iterations
+    )
+
+
+def _assert_tracking_agrees(a, b, exact: bool) -> None:
+    assert a[2] < a[1] and b[2] < b[1]  # the runs did improve the fit: they compare something
+    if exact:
+        assert np.array_equal(a[0], b[0]) and a[1:] == b[1:]
+        return
+    # CUDA: the same renders, gradients up to the order of float atomics. Adam's first steps
+    # are about lr x sign(gradient) (5e-3 m, 2e-3 rad): the poses must agree to half a step.
+    assert np.abs(a[0] - b[0]).max() < 2.5e-3, np.abs(a[0] - b[0]).max()
+    assert a[1] == pytest.approx(b[1], rel=1e-4) and a[2] == pytest.approx(b[2], rel=2e-2)
+
+
+@pytest.mark.parametrize("device", DEVICES)
+def test_bounded_render_tracking_matches_a_counted_one(device):
+    system = _mapping_system(device)
+    counted, bounded = _render_tracking(system, False), _render_tracking(system, True)
+    _assert_tracking_agrees(counted, bounded, exact=device == "cpu")
+
+
+@pytest.mark.cuda
+def test_overflowing_render_tracking_is_redone_counted(monkeypatch, caplog):
+    from glc_slam.slam import tracking
+
+    system = _mapping_system("cuda")
+    counted = _render_tracking(system, False)
+    monkeypatch.setattr(tracking, "InstanceBounds", _TightBounds)
+    with caplog.at_level(logging.INFO, logger="glc_slam"):
+        redone = _render_tracking(system, True)
+    assert "redone counted" in caplog.text
+    _assert_tracking_agrees(counted, redone, exact=False)
+
+
+@pytest.mark.cuda
+def test_bounded_render_tracking_synchronises_once_per_iteration():
+    # Counted, an iteration synchronises in the core (the tile count) and for its gradient
+    # (torch's device-to-host copy, which may or may not show as a stream sync); bounded, only
+    # for the gradient: 6 more iterations add 6 syncs fewer, and at most one each.
+    from torch.profiler import ProfilerActivity, profile
+
+    system = _mapping_system("cuda")
+
+    def stream_syncs(bounded: bool, iterations: int) -> int:
+        _render_tracking(system, bounded, iterations)  # warm
+        with profile(activities=[ProfilerActivity.CPU, ProfilerActivity.CUDA]) as prof:
+            _render_tracking(system, bounded, iterations)
+        return sum(e.count for e in prof.key_averages() if e.key == "cudaStreamSynchronize")
+
+    counted = stream_syncs(False, 8) - stream_syncs(False, 2)
+    bounded = stream_syncs(True, 8) - stream_syncs(True, 2)
+    print(f"core syncs added by 6 tracking iterations: counted {counted}, bounded {bounded}")
+    assert counted - bounded >= 6
+    assert bounded <= 7

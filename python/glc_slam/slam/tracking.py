@@ -40,6 +40,7 @@ only when its final loss is below 0.7 x the other's.
 from __future__ import annotations
 
 import dataclasses
+import logging
 from dataclasses import dataclass, field
 
 import numpy as np
@@ -47,11 +48,14 @@ import torch
 
 from glc_slam.config import TrackingConfig
 from glc_slam.ops.align import Alignment, AlignSettings, View, align
+from glc_slam.ops.instance_bounds import InstanceBounds
 from glc_slam.ops.losses import tracking_loss
 from glc_slam.ops.pose_optim import Adam, twist_gradient
 from glc_slam.ops.render import rasterize
 from glc_slam.ops.se3 import orthonormalised, relative_motion, se3_exp
 from glc_slam.slam.feature_registration import RgbdImage, register_features
+
+log = logging.getLogger("glc_slam")
 
 
 @dataclass
@@ -154,13 +158,28 @@ class Tracker:
 
     # --- the paper's render-loss tracker --------------------------------------------------
     def _optimise(self, submap, rgb, depth, K, init: np.ndarray, iterations: int):
-        """init (4, 4) float64 cam_from_world. The twist, its exponential map, the gradient
-        w.r.t. the twist and Adam are float64 NumPy on the host (glc_slam.ops.pose_optim, closed
-        forms checked against autograd): on a GPU they were ~50 small torch operations per
-        iteration, more host time than the rasterizer's GPU time (BENCHMARKS.md). Only the
-        4x4 pose crosses to the device and its 4x4 gradient back."""
+        """init (4, 4) float64 cam_from_world -> (best pose, initial loss, best loss). With
+        bounded_binning on CUDA, the renders after the first bin with a bound learnt from it
+        (the pose moves little), so an iteration synchronises once (its gradient) instead of
+        twice; a run whose bound overflowed is redone with exact counts."""
+        bounds = None
+        if self.config.bounded_binning and rgb.device.type == "cuda":
+            bounds = InstanceBounds(rgb.device)
+        result = self._adam(submap, rgb, depth, K, init, iterations, bounds)
+        if bounds is not None and bounds.overflowed():
+            log.info("tracking: a render exceeded its Gaussian-tile bound; redone counted")
+            result = self._adam(submap, rgb, depth, K, init, iterations, None)
+        return result
+
+    def _adam(self, submap, rgb, depth, K, init, iterations, bounds):
+        """The twist, its exponential map, the gradient w.r.t. the twist and Adam are float64
+        NumPy on the host (glc_slam.ops.pose_optim, closed forms checked against autograd): on
+        a GPU they were ~50 small torch operations per iteration, more host time than the
+        rasterizer's GPU time (BENCHMARKS.md). Only the 4x4 pose crosses to the device and its
+        4x4 gradient back."""
         cfg = self.config
         device = rgb.device
+        view = bounds.view("frame") if bounds is not None else None
         adam = Adam([cfg.translation_lr] * 3 + [cfg.rotation_lr] * 3)
         gaussians = {k: v.detach() for k, v in submap.render_args().items()}
         height, width = depth.shape
@@ -173,7 +192,12 @@ class Tracker:
             cam_from_world = torch.tensor(pose, dtype=torch.float32).to(device)
             cam_from_world.requires_grad_(step < iterations)
             out = rasterize(
-                **gaussians, cam_from_world=cam_from_world, K=K, width=width, height=height
+                **gaussians,
+                cam_from_world=cam_from_world,
+                K=K,
+                width=width,
+                height=height,
+                instance_bound=view,
             )
             loss, _ = tracking_loss(
                 out,
