@@ -12,7 +12,8 @@
 #             (.gpu-base/previous) against this one, alternating, on the same card
 #   bounded   7-Scenes clip 640x480, sequential: counted binning / mapping.bounded_binning /
 #             mapping.cuda_graph, in turn, twice
-#   boundedR  the same on the Replica frames (carried in .gpu-more)
+#   boundedR  the same on the Replica frames (carried in .gpu-more), and with
+#             tracking.bounded_binning (room0_realtime's render-loss refinement)
 #
 # PROFILE_SET="key=value ..." adds overrides to the profile step (log: profile$PROFILE_TAG.log).
 #
@@ -94,10 +95,12 @@ for step in "$@"; do
     done ;;
   boundedR)
     for run in 1 2; do
-      for flag in bounded_binning=false bounded_binning=true cuda_graph=true; do
-        log "Replica $run mapping.$flag"
+      for flags in mapping.bounded_binning=false "mapping.bounded_binning=true" \
+          "mapping.bounded_binning=true tracking.bounded_binning=true" \
+          "mapping.cuda_graph=true tracking.bounded_binning=true"; do
+        log "Replica $run $flags"
         bench configs/replica/room0_realtime.yaml --device cuda --warmup 20 \
-          data.path=$replica mapping.$flag
+          data.path=$replica $flags
       done
     done ;;
   previous)
