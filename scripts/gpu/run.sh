@@ -15,6 +15,9 @@
 #   boundedR  the same on the Replica frames (carried in .gpu-more), and with
 #             tracking.bounded_binning (room0_realtime's render-loss refinement)
 #
+#   profileR  the profile on the Replica frames (room0_realtime), tracking.bounded_binning
+#             off and on: the render-loss refinement's syncs per frame
+#
 # PROFILE_SET="key=value ..." adds overrides to the profile step (log: profile$PROFILE_TAG.log).
 #
 #   bash scripts/gpu/run.sh setup build tests seven
@@ -85,6 +88,14 @@ for step in "$@"; do
       --device cuda --frames 16 data.path=$seven data.width=640 data.height=480 \
       ${PROFILE_SET:-} > "$profile_log" 2>&1
     grep -E "^\||^cuda|GPU busy|without timers|^frame" "$profile_log" ;;
+  profileR)
+    for flag in false true; do
+      log "Replica profile tracking.bounded_binning=$flag"
+      timeout 200 python bench/profile_tracking.py configs/replica/room0_realtime.yaml \
+        --device cuda --warmup 6 --frames 8 data.path=$replica tracking.bounded_binning=$flag \
+        > "$OUT/profileR_$flag.log" 2>&1
+      grep -E "^cuda|GPU busy|without timers|^frame" "$OUT/profileR_$flag.log"
+    done ;;
   bounded)
     for run in 1 2; do
       for flag in bounded_binning=false bounded_binning=true cuda_graph=true; do
