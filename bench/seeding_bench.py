@@ -4,7 +4,8 @@ first keyframe seeds an empty submap with seeding.first_points candidates, each 
 seeds points_per_keyframe candidates where the submap's render (CPU rasterizer, not timed)
 leaves a gap. Poses are the ground truth, so the map does not depend on tracking. Prints one
 Markdown row per keyframe (median milliseconds over the repeats) and the Gaussians added;
-then the neighbourhood fit alone on the covariances seeding produced in one pass:
+then the first keyframe's candidate draw alone (the partial shuffle against a full
+torch.randperm), and the neighbourhood fit alone on the covariances seeding produced in one pass:
 glc_slam.ops.sym3_eigen against np.linalg.eigh, their times and how far the Gaussian
 covariances V diag(lambda) V^T they give differ. Not a test.
 
@@ -91,6 +92,27 @@ def best_ms(function, argument, repeats: int) -> tuple[float, tuple]:
     return min(times), result
 
 
+def print_draw_times(frame, config: SeedingConfig, repeats: int) -> None:
+    """The first keyframe's candidate draw alone: seeding.first_points of its valid pixels,
+    by mapping._sample_indices (session 18) and by a full torch.randperm (before)."""
+    if not hasattr(mapping, "_sample_indices"):
+        print("this glc_slam draws candidates with torch.randperm; no draw comparison")
+        return
+    candidates = int(mapping.densification_mask(None, torch.from_numpy(frame.depth), config).sum())
+    size = min(config.first_points, candidates)
+    generator = torch.Generator().manual_seed(0)
+    partial_ms, _ = best_ms(
+        lambda n: mapping._sample_indices(n, size, generator), candidates, repeats
+    )
+    full_ms, _ = best_ms(
+        lambda n: torch.randperm(n, generator=generator)[:size], candidates, repeats
+    )
+    print(
+        f"candidate draw, {size} of {candidates} (best of {repeats}): partial shuffle "
+        f"{partial_ms:.2f} ms, torch.randperm {full_ms:.2f} ms"
+    )
+
+
 def main() -> None:
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     parser.add_argument("path", help="a dataset folder (Replica, 7-Scenes, TUM, ...)")
@@ -116,6 +138,7 @@ def main() -> None:
         print(f"| {k} | {index} | {first_added[k]} | {ms:.1f} |")
     print(f"| all | | {sum(first_added)} | {total:.1f} |")
 
+    print_draw_times(frames[0], config, max(args.repeats, 10))
     if not hasattr(mapping, "symmetric_eigen_3x3"):  # code before session 17 (a baseline)
         print("this glc_slam fits neighbourhoods with np.linalg.eigh itself; no fit comparison")
         return
