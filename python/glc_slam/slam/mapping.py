@@ -49,7 +49,7 @@ def _sample_indices(count: int, size: int, generator: torch.Generator) -> np.nda
     """`size` distinct indices of range(count), each subset equally likely, drawn from
     `generator` (a seeded run repeats). NumPy's choice without replacement and without the
     final shuffle is a partial Fisher-Yates shuffle, `size` draws; torch.randperm permutes all
-    `count` (a one-off check, 816 k candidates, 20 k drawn: 17.8 against 0.5 ms)."""
+    `count` (bench/seeding_bench.py times both)."""
     seed = int(torch.randint(2**62, (1,), generator=generator))
     return np.random.default_rng(seed).choice(count, size, replace=False, shuffle=False)
 
