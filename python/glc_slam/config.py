@@ -111,7 +111,7 @@ class TrackingConfig:
     bounded_binning: bool = _f(
         False,
         doc="on CUDA, a render-loss run's renders after its first bin with a bound learnt "
-        "from it instead of reading the tile count back (one host sync per iteration fewer; "
+        "from it instead of reading the tile count back (one host wait per iteration fewer; "
         "an overflowing run is redone counted, glc_slam.ops.instance_bounds)",
     )
 

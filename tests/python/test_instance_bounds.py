@@ -307,7 +307,7 @@ def test_overflowing_render_tracking_is_redone_counted(monkeypatch, caplog):
 
 
 @pytest.mark.cuda
-def test_bounded_render_tracking_synchronises_once_per_iteration():
+def test_bounded_render_tracking_does_not_synchronise_in_the_core():
     # Counted, an iteration synchronises in the core (the tile count) and in torch's copies
     # (the pose up, its gradient down); bounded, only in the copies: the six renders that 6
     # more iterations add synchronise in the core counted, never bounded.
@@ -323,5 +323,5 @@ def test_bounded_render_tracking_synchronises_once_per_iteration():
 
     counted = stream_syncs(False, 8) - stream_syncs(False, 2)
     bounded = stream_syncs(True, 8) - stream_syncs(True, 2)
-    print(f"core syncs added by 6 tracking iterations: counted {counted}, bounded {bounded}")
+    print(f"stream syncs added by 6 tracking iterations: counted {counted}, bounded {bounded}")
     assert counted - bounded >= 6

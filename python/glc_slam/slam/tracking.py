@@ -160,8 +160,9 @@ class Tracker:
     def _optimise(self, submap, rgb, depth, K, init: np.ndarray, iterations: int):
         """init (4, 4) float64 cam_from_world -> (best pose, initial loss, best loss). With
         bounded_binning on CUDA, the renders after the first bin with a bound learnt from it
-        (the pose moves little), so an iteration synchronises once (its gradient) instead of
-        twice; a run whose bound overflowed is redone with exact counts."""
+        (the pose moves little), so a render no longer waits for its tile count (the 4x4
+        gradient is still read back each iteration); a run whose bound overflowed is redone
+        with exact counts."""
         bounds = None
         if self.config.bounded_binning and rgb.device.type == "cuda":
             bounds = InstanceBounds(rgb.device)
