@@ -16,6 +16,7 @@ from glc_slam.app import cli
 from glc_slam.app.run import default_config_path, run
 from glc_slam.config import SystemConfig
 from glc_slam.io.tum import read_tum
+from pickle_scan import pickled_globals
 
 OVERRIDES = [
     "data.max_frames=12",
@@ -49,8 +50,9 @@ def _kill_after_first_checkpoint(out_dir) -> int:
     finally:
         process.send_signal(signal.SIGKILL)
         process.wait()
-    state = torch.load(checkpoint, weights_only=False)
-    return state["progress"].next_position
+    from glc_slam.app.run import load_checkpoint
+
+    return load_checkpoint(out_dir)[1].next_position
 
 
 def test_a_killed_run_resumes_to_the_result_of_an_uninterrupted_one(tmp_path):
@@ -112,6 +114,21 @@ def test_a_crafted_or_damaged_checkpoint_is_refused_without_running_code(tmp_pat
         load_checkpoint(tmp_path / "cut")
 
 
+def test_a_checkpoint_holds_plain_data_only(tmp_path):
+    """No glc_slam object is pickled into it (glc_slam.io.plain_state): its pickle names only
+    torch's and collections' globals, which torch.load(weights_only=True) admits with nothing
+    added; the place recognizer's backbone, the package's own weights, is not repeated in it."""
+    from glc_slam.app.run import load_checkpoint
+
+    folder = _checkpointed(tmp_path)
+    path = folder / "checkpoint.pt"
+    names = pickled_globals(path.read_bytes())
+    assert names and all(n.startswith(("torch.", "collections.")) for n in names), names
+    assert path.stat().st_size < 4e6, path.stat().st_size  # 20 MB with the backbone in it
+    system, progress = load_checkpoint(folder)
+    assert progress.next_position == 6 and system.loop_closer.recognizer.vlad.initialised
+
+
 def _checkpointed(tmp_path, name="first", *extra):
     """A run stopped after its checkpoint at frame 6 (what a kill leaves)."""
     config = SystemConfig.from_yaml(default_config_path(), [*OVERRIDES, *extra])
@@ -155,7 +172,7 @@ def test_a_checkpoint_of_another_format_is_refused(tmp_path):
     from glc_slam.app.run import load_checkpoint
 
     folder = _checkpointed(tmp_path)
-    state = torch.load(folder / "checkpoint.pt", weights_only=False)
+    state = torch.load(folder / "checkpoint.pt", weights_only=True)
     state["format"] = 1
     torch.save(state, folder / "checkpoint.pt")
     with pytest.raises(ValueError, match="checkpoint format 1 .* start the run again"):

@@ -22,7 +22,6 @@ from contextlib import closing
 from dataclasses import dataclass, field
 from pathlib import Path
 
-import numpy as np
 import torch
 
 from glc_slam.app import run_folder as rf
@@ -35,6 +34,7 @@ from glc_slam.evaluation.guarded import (
     trajectory_metrics,
     valid_ground_truth,
 )
+from glc_slam.io.plain_state import PlainDecoder, PlainEncoder
 
 log = logging.getLogger("glc_slam")
 SPILL_DIR = rf.SPILL
@@ -99,7 +99,8 @@ class _Progress:
 
 
 # Bumped whenever what a checkpoint holds changes shape; another format is refused on resume.
-CHECKPOINT_FORMAT = 5
+# 6: plain data (glc_slam.io.plain_state) instead of pickled glc_slam objects.
+CHECKPOINT_FORMAT = 6
 
 
 def save_checkpoint(out_dir: Path, system, progress: _Progress) -> Path:
@@ -107,12 +108,13 @@ def save_checkpoint(out_dir: Path, system, progress: _Progress) -> Path:
 
     path = Path(out_dir) / rf.CHECKPOINT
     partial = path.with_suffix(".partial")
+    encoder = PlainEncoder(_checkpoint_classes())
     state = {
         "format": CHECKPOINT_FORMAT,
         "glc_slam_version": __version__,
         "config": system.config.to_dict(),
-        "system": system,
-        "progress": progress,
+        "system": encoder.encode(system, "system"),
+        "progress": encoder.encode(progress, "progress"),
     }
     torch.save(state, partial)
     os.replace(partial, path)  # atomic: a kill mid-write keeps the previous checkpoint
@@ -128,8 +130,7 @@ def load_checkpoint(out_dir: Path):
     import pickle
 
     try:
-        with torch.serialization.safe_globals(_checkpoint_classes()):
-            state = torch.load(path, weights_only=True)
+        state = torch.load(path, weights_only=True)  # plain data: torch's allow-list only
     except (pickle.UnpicklingError, RuntimeError, EOFError) as error:
         raise ValueError(
             f"{path}: not a glc_slam checkpoint, or a damaged one; it was not loaded "
@@ -143,10 +144,16 @@ def load_checkpoint(out_dir: Path):
             f"{state.get('glc_slam_version', 'before 0.2')}), this glc_slam reads format "
             f"{CHECKPOINT_FORMAT}: start the run again"
         )
-    system = state["system"]
+    decoder = PlainDecoder(_checkpoint_classes())
+    try:
+        system, progress = decoder.decode(state["system"]), decoder.decode(state["progress"])
+    except ValueError as error:
+        raise ValueError(f"{path}: a damaged glc_slam checkpoint ({error})") from None
+    if not isinstance(progress, _Progress) or type(system).__name__ != "System":
+        raise ValueError(f"{path}: not a glc_slam checkpoint (no System and progress in it)")
     # The run folder may have been moved or copied since: its frozen submaps are here now.
     system.move_spill_dir(Path(out_dir) / SPILL_DIR)
-    return system, state["progress"]
+    return system, progress
 
 
 def config_differences(a: dict, b: dict, prefix: str = "") -> list[str]:
@@ -162,79 +169,38 @@ def config_differences(a: dict, b: dict, prefix: str = "") -> list[str]:
 
 
 def _checkpoint_classes() -> list:
-    """What a checkpoint may construct when it is read (torch.load with weights_only): the
-    System's own classes and the data types they hold, nothing that runs code on its own. A
-    class missing here makes resume fail with an error naming it (tests/python/
-    test_checkpoint.py), never silently."""
-    import importlib
-    import pathlib
+    """The classes a checkpoint may rebuild (glc_slam.io.plain_state): the System's own and
+    its config's. Everything else in it is plain data; a class missing here makes saving fail
+    with an error naming where it sits (tests/python/test_checkpoint.py), never silently."""
+    import glc_slam.config as config_module
+    from glc_slam.ops.posegraph import PoseGraph
+    from glc_slam.slam import gaussians, mapping, slam_map, system, tracking, uncertainty
+    from glc_slam.slam.loop import closer, descriptors, netvlad_vgg16
 
-    from efficientnet_lite_pytorch import model as effnet_model
-    from efficientnet_lite_pytorch import utils as effnet_utils
-
-    names = {
-        "glc_slam.config": [
-            "DataConfig",
-            "KeyframeConfig",
-            "LoopConfig",
-            "MappingConfig",
-            "OutputConfig",
-            "SeedingConfig",
-            "SubmapConfig",
-            "SystemConfig",
-            "TrackingConfig",
-        ],
-        "glc_slam.slam.gaussians": ["Keyframe", "Submap"],
-        "glc_slam.slam.loop.closer": ["LoopCloser", "_Pending", "Loop"],
-        "glc_slam.slam.slam_map": ["SlamMap"],
-        "glc_slam.slam.loop.descriptors": ["KeyframeDatabase", "NetVLAD", "PlaceRecognizer"],
-        "glc_slam.slam.mapping": ["SubmapOptimiser"],
-        "glc_slam.ops.posegraph": ["PoseGraph"],
-        "glc_slam.app.run": ["_Progress"],
-        "glc_slam.slam.system": ["System", "_PoseRecord"],
-        "glc_slam.slam.tracking": ["Tracker"],
-        "glc_slam.slam.uncertainty": ["KeyframeSelector"],
-    }
-    classes = [
-        getattr(importlib.import_module(module), name)
-        for module, members in names.items()
-        for name in members
-        if hasattr(importlib.import_module(module), name)
+    configs = [
+        getattr(config_module, name)
+        for name in dir(config_module)
+        if name.endswith("Config") and dataclasses.is_dataclass(getattr(config_module, name))
     ]
-    nn = torch.nn
-    classes += [
-        nn.ReLU6,
-        nn.BatchNorm2d,
-        nn.ModuleList,
-        nn.Dropout,
-        nn.Linear,
-        nn.ZeroPad2d,
-        nn.AdaptiveAvgPool2d,
-        nn.Conv2d,
-        nn.Sequential,
-        nn.Identity,
-        nn.ReLU,
-        torch.Generator,
-        effnet_model.EfficientNet,
-        effnet_model.MBConvBlock,
-        effnet_utils.BlockArgs,
-        effnet_utils.Conv2dStaticSamePadding,
-        effnet_utils.GlobalParams,
-        effnet_utils.Identity,
-        set,
-        pathlib.PosixPath,
-        pathlib.WindowsPath,
-        np.ndarray,
-        np.dtype,
-        np._core.multiarray._reconstruct
-        if hasattr(np, "_core")
-        else np.core.multiarray._reconstruct,
+    return [
+        *configs,
+        gaussians.Keyframe,
+        gaussians.Submap,
+        closer.LoopCloser,
+        closer._Pending,
+        closer.Loop,
+        slam_map.SlamMap,
+        descriptors.KeyframeDatabase,
+        descriptors.PlaceRecognizer,
+        netvlad_vgg16.OfficialRecognizer,
+        mapping.SubmapOptimiser,
+        PoseGraph,
+        _Progress,
+        system.System,
+        system._PoseRecord,
+        tracking.Tracker,
+        uncertainty.KeyframeSelector,
     ]
-    classes += [
-        type(np.dtype(t))
-        for t in ("float16", "float32", "float64", "int64", "bool", "uint8", "int32")
-    ]
-    return classes
 
 
 def run(

@@ -128,6 +128,27 @@ class PlaceRecognizer:
     def state(self) -> dict:
         return {"centres": self.vlad.centres.detach().cpu()}
 
+    def __getstate__(self) -> dict:
+        # A checkpoint keeps what the run fitted (the centres), not the backbone: that is the
+        # package's fixed ImageNet model (4.7 M weights, ~19 MB a checkpoint need not repeat,
+        # and a module is not plain data), built again from the package on resume.
+        return {
+            "device": self.device,
+            "input_width": self.input_width,
+            "clusters": self.vlad.centres.shape[0],
+            "alpha": self.vlad.alpha,
+            "centres": self.vlad.centres.detach(),
+            "initialised": self.vlad.initialised,
+            "pending": self._pending,
+        }
+
+    def __setstate__(self, state: dict) -> None:
+        self.__init__(state["clusters"], state["device"], state["input_width"])
+        self.vlad.alpha = state["alpha"]
+        self.vlad.centres.data = state["centres"].to(self.device)
+        self.vlad.initialised = state["initialised"]
+        self._pending = state["pending"]
+
     def load_state(self, state: dict) -> None:
         self.vlad.centres.data = state["centres"].to(self.device)
         self.vlad.initialised = True

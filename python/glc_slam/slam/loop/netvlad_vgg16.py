@@ -99,6 +99,7 @@ class OfficialRecognizer:
 
     def __init__(self, checkpoint, device="cpu", input_width: int = 640):
         self.device = torch.device(device)
+        self.checkpoint = Path(checkpoint)
         self.model = OfficialNetVLAD.from_checkpoint(checkpoint).to(self.device)
         self.input_width = input_width
 
@@ -106,6 +107,14 @@ class OfficialRecognizer:
             initialised = True
 
         self.vlad = _Ready()
+
+    def __getstate__(self) -> dict:
+        # A run's checkpoint names the weights file (the run's config does too) instead of
+        # repeating its ~60 MB; resume reads it again, as the run did.
+        return {"checkpoint": self.checkpoint, "device": self.device, "width": self.input_width}
+
+    def __setstate__(self, state: dict) -> None:
+        self.__init__(state["checkpoint"], state["device"], state["width"])
 
     def fit(self, images, seed: int = 0) -> None:  # the checkpoint's centroids are trained
         return None
