@@ -4,8 +4,8 @@ checkpoints, and the run folder described in glc_slam.app.run_folder.
 A frame that cannot be read (a corrupt or missing image) is skipped and logged with its
 index, as are the frames System.process refuses (duplicate or decreasing timestamps); the
 run goes on. Every `outputs.checkpoint_every` frames the whole System state is written to
-checkpoint.pt (atomically: a kill while writing leaves the previous checkpoint); `resume=True`
-continues from it.
+checkpoint.pt as plain data (glc_slam.io.plain_state; atomically: a kill while writing leaves
+the previous checkpoint); `resume=True` continues from it.
 """
 
 from __future__ import annotations

@@ -1,0 +1,66 @@
+"""A run's checkpoint: its size on disk, and the time to write and to read it back. Not a test.
+
+Runs the default config (the synthetic loop) for --frames frames, then writes checkpoint.pt
+(glc_slam.app.run.save_checkpoint) and reads it (load_checkpoint, which rebuilds the System,
+the place recognizer's backbone from the package included) --repeats times each into a
+temporary run folder; prints the size and the fastest and slowest of each.
+
+    python bench/checkpoint_bench.py [--frames 30] [--repeats 3] [--device cpu] [key=value ...]
+"""
+
+from __future__ import annotations
+
+import argparse
+import tempfile
+import time
+from pathlib import Path
+
+from glc_slam.app.run import (
+    _Progress,
+    default_config_path,
+    load_checkpoint,
+    open_sequence,
+    save_checkpoint,
+)
+from glc_slam.config import SystemConfig
+from glc_slam.slam.system import System
+
+
+def _timed(function, repeats: int) -> tuple[list[float], object]:
+    times, result = [], None
+    for _ in range(repeats):
+        start = time.perf_counter()
+        result = function()
+        times.append(1000 * (time.perf_counter() - start))
+    return times, result
+
+
+def main() -> None:
+    parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    parser.add_argument("--frames", type=int, default=30)
+    parser.add_argument("--repeats", type=int, default=3)
+    parser.add_argument("--device", default="cpu", choices=("auto", "cpu", "cuda"))
+    parser.add_argument("overrides", nargs="*")
+    args = parser.parse_intermixed_args()
+    overrides = [*args.overrides, f"data.max_frames={args.frames}", f"device={args.device}"]
+    config = SystemConfig.from_yaml(default_config_path(), overrides)
+    sequence = open_sequence(config)
+    system = System(config)
+    for i in range(len(sequence)):
+        system.process(sequence[i])
+    with tempfile.TemporaryDirectory(prefix="glc_checkpoint_bench_") as folder:
+        saves, path = _timed(
+            lambda: save_checkpoint(Path(folder), system, _Progress()), args.repeats
+        )
+        loads, _ = _timed(lambda: load_checkpoint(Path(folder)), args.repeats)
+        size = path.stat().st_size / 2**20
+    keyframes, gaussians = len(system.map.keyframes), sum(s.count for s in system.submaps)
+    print(
+        f"{len(sequence)} frames, {keyframes} keyframes, {gaussians} Gaussians: checkpoint "
+        f"{size:.2f} MiB, written in {min(saves):.0f}-{max(saves):.0f} ms, read in "
+        f"{min(loads):.0f}-{max(loads):.0f} ms ({args.repeats} each)"
+    )
+
+
+if __name__ == "__main__":
+    main()
