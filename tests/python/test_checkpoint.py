@@ -158,6 +158,22 @@ def test_a_copied_run_folder_resumes_into_itself_and_leaves_the_original_alone(t
     assert {p: p.stat().st_mtime_ns for p in original.rglob("*")} == before  # untouched
 
 
+@pytest.mark.cuda
+def test_a_cuda_runs_checkpoint_is_plain_data_and_resumes_on_the_gpu(tmp_path):
+    """The same plain data with the tensors on the GPU: read back there, and the run resumes."""
+    from glc_slam.app.run import load_checkpoint
+
+    folder = _checkpointed(tmp_path, "gpu", "device=cuda")
+    names = pickled_globals((folder / "checkpoint.pt").read_bytes())
+    assert all(n.startswith(("torch.", "collections.")) for n in names), names
+    system, progress = load_checkpoint(folder)
+    assert system.device.type == "cuda" and progress.next_position == 6
+    assert all(t.is_cuda for t in system.active_submap.render_args().values())
+    assert system.loop_closer.recognizer.vlad.centres.is_cuda
+    assert cli.main(["run", "--resume", str(folder)]) == 0
+    assert json.loads((folder / "metrics.json").read_text())["frames"] == 12
+
+
 def test_resume_refuses_an_edited_config_naming_the_key(tmp_path):
     folder = _checkpointed(tmp_path)
     path = folder / "config.yaml"
