@@ -60,7 +60,7 @@ class PlainEncoder:
             return {KIND: "dtype", "value": str(value).removeprefix("torch.")}
         if isinstance(value, torch.Generator):
             return {KIND: "generator", "device": str(value.device), "state": value.get_state()}
-        if isinstance(value, tuple) and type(value) is tuple:
+        if type(value) is tuple:  # a named tuple is a class: registered or refused
             items = [self.encode(v, f"{where}[{i}]") for i, v in enumerate(value)]
             return {KIND: "tuple", "items": items}
         number = len(self._numbers)
