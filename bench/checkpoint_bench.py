@@ -3,7 +3,8 @@
 Runs the default config (the synthetic loop) for --frames frames, then writes checkpoint.pt
 (glc_slam.app.run.save_checkpoint) and reads it (load_checkpoint, which rebuilds the System,
 the place recognizer's backbone from the package included) --repeats times each into a
-temporary run folder; prints the size and the fastest and slowest of each.
+temporary run folder; prints the size and the fastest and slowest of each, and the time
+that building the place recognizer (what a read spends most on) takes alone.
 
     python bench/checkpoint_bench.py [--frames 30] [--repeats 3] [--device cpu] [key=value ...]
 """
@@ -23,6 +24,7 @@ from glc_slam.app.run import (
     save_checkpoint,
 )
 from glc_slam.config import SystemConfig
+from glc_slam.slam.loop.descriptors import PlaceRecognizer
 from glc_slam.slam.system import System
 
 
@@ -60,6 +62,11 @@ def main() -> None:
         f"{size:.2f} MiB, written in {min(saves):.0f}-{max(saves):.0f} ms, read in "
         f"{min(loads):.0f}-{max(loads):.0f} ms ({args.repeats} each)"
     )
+    # What a read spends on rebuilding the place recognizer (its backbone from the package).
+    recognizer = system.loop_closer.recognizer if system.loop_closer is not None else None
+    if isinstance(recognizer, PlaceRecognizer):
+        builds, _ = _timed(lambda: PlaceRecognizer(device=recognizer.device), args.repeats)
+        print(f"of which PlaceRecognizer(): {min(builds):.0f}-{max(builds):.0f} ms")
 
 
 if __name__ == "__main__":

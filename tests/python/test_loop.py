@@ -54,15 +54,7 @@ def test_a_checkpointed_recognizer_keeps_its_centres_and_rebuilds_its_backbone()
     recognizer.fit([f.rgb for f in frames[:5]], seed=3)
     encoded = PlainEncoder(_checkpoint_classes()).encode(recognizer)
     stored = dict((key, value) for key, value in encoded["state"]["items"])
-    assert set(stored) == {
-        "device",
-        "input_width",
-        "clusters",
-        "alpha",
-        "centres",
-        "initialised",
-        "pending",
-    }
+    assert set(stored) == {"device", "input_width", "centres", "initialised"}
     resumed = PlainDecoder(_checkpoint_classes()).decode(encoded)
     assert resumed.backbone is not recognizer.backbone and resumed.vlad.initialised
     assert torch.equal(resumed.describe(frames[5].rgb), recognizer.describe(frames[5].rgb))

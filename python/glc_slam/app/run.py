@@ -144,12 +144,14 @@ def load_checkpoint(out_dir: Path):
             f"{state.get('glc_slam_version', 'before 0.2')}), this glc_slam reads format "
             f"{CHECKPOINT_FORMAT}: start the run again"
         )
+    from glc_slam.slam.system import System
+
     decoder = PlainDecoder(_checkpoint_classes())
     try:
         system, progress = decoder.decode(state["system"]), decoder.decode(state["progress"])
     except ValueError as error:
         raise ValueError(f"{path}: a damaged glc_slam checkpoint ({error})") from None
-    if not isinstance(progress, _Progress) or type(system).__name__ != "System":
+    if not isinstance(progress, _Progress) or not isinstance(system, System):
         raise ValueError(f"{path}: not a glc_slam checkpoint (no System and progress in it)")
     # The run folder may have been moved or copied since: its frozen submaps are here now.
     system.move_spill_dir(Path(out_dir) / SPILL_DIR)

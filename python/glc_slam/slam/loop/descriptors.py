@@ -95,7 +95,6 @@ class PlaceRecognizer:
         self.backbone.eval().to(self.device)
         self.vlad = NetVLAD(clusters).to(self.device)
         self.input_width = input_width
-        self._pending: list[torch.Tensor] = []
 
     @torch.no_grad()
     def features(self, rgb: np.ndarray | torch.Tensor) -> torch.Tensor:  # (H, W, 3) -> (1, D, h, w)
@@ -135,19 +134,14 @@ class PlaceRecognizer:
         return {
             "device": self.device,
             "input_width": self.input_width,
-            "clusters": self.vlad.centres.shape[0],
-            "alpha": self.vlad.alpha,
             "centres": self.vlad.centres.detach(),
             "initialised": self.vlad.initialised,
-            "pending": self._pending,
         }
 
     def __setstate__(self, state: dict) -> None:
-        self.__init__(state["clusters"], state["device"], state["input_width"])
-        self.vlad.alpha = state["alpha"]
-        self.vlad.centres.data = state["centres"].to(self.device)
-        self.vlad.initialised = state["initialised"]
-        self._pending = state["pending"]
+        self.__init__(len(state["centres"]), state["device"], state["input_width"])
+        if state["initialised"]:
+            self.load_state(state)
 
     def load_state(self, state: dict) -> None:
         self.vlad.centres.data = state["centres"].to(self.device)
