@@ -59,6 +59,7 @@ add_library(glc_core STATIC
   csrc/align/pyramid.cc
   csrc/align/cpu/pyramid_cpu.cc
   csrc/posegraph/pose_graph.cc
+  csrc/pose/pose_adam.cc
 )
 target_include_directories(glc_core PUBLIC ${CMAKE_CURRENT_SOURCE_DIR}/csrc)
 target_link_libraries(glc_core PUBLIC Eigen3::Eigen Ceres::ceres)
@@ -78,6 +79,7 @@ if(GLC_HAS_CUDA)
     csrc/loss/cuda/mapping_loss.cu
     csrc/align/cuda/align.cu
     csrc/align/cuda/pyramid.cu
+    csrc/pose/cuda/pose_adam.cu
   )
   # Exact IEEE multiply-add ordering (no FMA contraction) keeps the CUDA results within float
   # rounding of the CPU reference, which the parity tests check.
@@ -100,16 +102,18 @@ if(SKBUILD)
     csrc/bindings/raster_args.cc
     csrc/bindings/loss_args.cc
     csrc/bindings/align_args.cc
+    csrc/bindings/pose_args.cc
     csrc/bindings/bind_tensor_arg.cc
     csrc/bindings/bind_build_info.cc
     csrc/bindings/bind_raster.cc
     csrc/bindings/bind_posegraph.cc
     csrc/bindings/bind_loss.cc
     csrc/bindings/bind_align.cc
+    csrc/bindings/bind_pose.cc
   )
   if(GLC_HAS_CUDA)
     target_sources(_core PRIVATE csrc/bindings/bind_raster_cuda.cc csrc/bindings/bind_loss_cuda.cc
-                                csrc/bindings/bind_align_cuda.cc)
+                                csrc/bindings/bind_align_cuda.cc csrc/bindings/bind_pose_cuda.cc)
   endif()
   target_link_libraries(_core PRIVATE glc_core)
   install(TARGETS _core LIBRARY DESTINATION glc_slam)
@@ -132,4 +136,5 @@ if(GLC_BUILD_TESTS)
   glc_add_test(pose_graph_test tests/cpp/pose_graph_test.cc)
   glc_add_test(tracking_loss_cpu_test tests/cpp/tracking_loss_cpu_test.cc)
   glc_add_test(align_test tests/cpp/align_test.cc)
+  glc_add_test(pose_adam_test tests/cpp/pose_adam_test.cc)
 endif()

@@ -1,10 +1,12 @@
-"""Host cost of one tracking pose step, side by side in the same process: the previous torch
+"""Host cost of one tracking pose step, side by side in the same process: the first torch
 formulation (twist tensors, autograd through the torch exponential map of
-tests/python/reference_se3.py, torch.optim.Adam) against glc_slam.ops.pose_optim (closed-form
-twist gradient and Adam in NumPy). The rasterizer is left out: dL/dpose is a fixed random
+tests/python/reference_se3.py, torch.optim.Adam), the NumPy closed forms tracking used next
+(tests/python/reference_pose_optim.py) and the core's step that tracking uses now
+(glc_slam.ops.pose_adam, here on CPU tensors; with --device cuda the time to queue it on the
+GPU, synchronised once at the end). The rasterizer is left out: dL/dpose is a fixed random
 4x4, as it would come back from the render. Not a test.
 
-    python bench/pose_step_bench.py [--repeats 2000]
+    python bench/pose_step_bench.py [--repeats 2000] [--device cuda]
 """
 
 from __future__ import annotations
@@ -17,9 +19,12 @@ from pathlib import Path
 import numpy as np
 import torch
 
-from glc_slam.ops import pose_optim, se3
+from glc_slam.ops import se3
+from glc_slam.ops.pose_adam import PoseAdam
 
 sys.path.insert(0, str(Path(__file__).resolve().parents[1] / "tests" / "python"))
+import reference_pose_optim as pose_optim  # noqa: E402
+
 from reference_se3 import se3_exp  # noqa: E402
 
 
@@ -47,24 +52,38 @@ def numpy_steps(init, grad_pose, repeats: int) -> float:
     return (time.perf_counter() - start) / repeats * 1e6
 
 
+def core_steps(init, grad_pose, repeats: int, device: str) -> float:
+    adam = PoseAdam(init, [5e-3] * 3 + [2e-3] * 3, device, repeats)
+    grad = torch.tensor(grad_pose, dtype=torch.float32, device=device)
+    start = time.perf_counter()
+    for step in range(repeats):
+        adam.step(grad, step)
+    if device == "cuda":
+        torch.cuda.synchronize()
+    return (time.perf_counter() - start) / repeats * 1e6
+
+
 def main() -> None:
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     parser.add_argument("--repeats", type=int, default=2000)
+    parser.add_argument("--device", default="cpu", help="the core step's device: cpu or cuda")
     args = parser.parse_args()
     rng = np.random.default_rng(0)
     init = se3.se3_exp(rng.normal(size=6))
     grad_pose = rng.normal(size=(4, 4)) * 1e-3
     torch.set_num_threads(1)
+    core_steps(init, grad_pose, 10, args.device)  # warm (CUDA context, kernel load)
     old, new = (
         torch_steps(init, grad_pose, args.repeats),
         numpy_steps(init, grad_pose, args.repeats),
     )
+    core = core_steps(init, grad_pose, args.repeats, args.device)
     print(f"torch {torch.__version__}, numpy {np.__version__}; {args.repeats} steps each")
     print("| pose step | µs per iteration |")
     print("|---|---|")
     print(f"| torch autograd + torch.optim.Adam | {old:.1f} |")
-    print(f"| glc_slam.ops.pose_optim (NumPy) | {new:.1f} |")
-    print(f"| ratio | {new / old:.2f} |")
+    print(f"| closed forms in NumPy (reference_pose_optim) | {new:.1f} |")
+    print(f"| the core's step, glc_slam.ops.pose_adam ({args.device}) | {core:.1f} |")
 
 
 if __name__ == "__main__":

@@ -14,6 +14,7 @@
 #include <limits>
 
 #include "common/check.h"
+#include "pose/se3_impl.h"
 
 namespace glc::align {
 namespace {
@@ -100,29 +101,9 @@ void ValidateAlignProblem(const AlignProblem& problem) {
 }
 
 std::array<double, 16> Se3Exp(const std::array<double, 6>& twist) {
-  // R = I + a W + b W^2, t = (I + b W + c W^2) v with a = sin t / t, b = (1 - cos t) / t^2,
-  // c = (t - sin t) / t^3 (Taylor series below 1e-4 rad).
-  const Eigen::Vector3d v(twist[0], twist[1], twist[2]);
-  const Eigen::Vector3d w(twist[3], twist[4], twist[5]);
-  const double theta = w.norm();
-  Eigen::Matrix3d W;
-  W << 0, -w.z(), w.y(), w.z(), 0, -w.x(), -w.y(), w.x(), 0;
-  double a, b, c;
-  if (theta < 1e-4) {
-    const double t2 = theta * theta;
-    a = 1.0 - t2 / 6.0;
-    b = 0.5 - t2 / 24.0;
-    c = 1.0 / 6.0 - t2 / 120.0;
-  } else {
-    a = std::sin(theta) / theta;
-    b = (1.0 - std::cos(theta)) / (theta * theta);
-    c = (theta - std::sin(theta)) / (theta * theta * theta);
-  }
-  const Eigen::Matrix3d I = Eigen::Matrix3d::Identity();
-  Matrix4 m = Matrix4::Identity();
-  m.topLeftCorner<3, 3>() = I + a * W + b * W * W;
-  m.topRightCorner<3, 1>() = (I + b * W + c * W * W) * v;
-  return FromMatrix(m);
+  std::array<double, 16> out;
+  pose::Se3Exp(twist.data(), out.data());
+  return out;
 }
 
 std::array<RigidTransform<float>, kMaxReferences> RefFromLive(const AlignProblem& problem,

@@ -11,9 +11,11 @@ PYBIND11_MODULE(_core, m) {
   glc::bindings::BindPoseGraph(m);
   glc::bindings::BindLoss(m);
   glc::bindings::BindAlign(m);
+  glc::bindings::BindPose(m);
 #if GLC_WITH_CUDA
   glc::bindings::BindRasterCuda(m);
   glc::bindings::BindLossCuda(m);
   glc::bindings::BindAlignCuda(m);
+  glc::bindings::BindPoseCuda(m);
 #endif
 }

@@ -34,6 +34,7 @@ template <typename T>
 const char* DtypeName() {
   using Element = std::remove_const_t<T>;
   if constexpr (std::is_same_v<Element, float>) return "float32";
+  if constexpr (std::is_same_v<Element, double>) return "float64";
   if constexpr (std::is_same_v<Element, int32_t>) return "int32";
   if constexpr (std::is_same_v<Element, uint8_t>) return "uint8";
 }
@@ -91,6 +92,8 @@ template float* TensorChecker::Required<float>(const MaybeTensor&, const char*,
                                                std::initializer_list<int64_t>);
 template const float* TensorChecker::Required<const float>(const MaybeTensor&, const char*,
                                                            std::initializer_list<int64_t>);
+template double* TensorChecker::Required<double>(const MaybeTensor&, const char*,
+                                                 std::initializer_list<int64_t>);
 template int32_t* TensorChecker::Required<int32_t>(const MaybeTensor&, const char*,
                                                    std::initializer_list<int64_t>);
 template float* TensorChecker::Optional<float>(const MaybeTensor&, const char*,

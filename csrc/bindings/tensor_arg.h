@@ -18,7 +18,7 @@ namespace glc::bindings {
 struct TensorArg {
   uintptr_t data = 0;
   std::vector<int64_t> shape;
-  std::string dtype;  // "float32", "int32" or "uint8"
+  std::string dtype;  // "float32", "float64", "int32" or "uint8"
   int device = -1;    // -1: host memory; k >= 0: CUDA device k
   bool contiguous = false;
 

@@ -148,9 +148,9 @@ TEST(AlignMath, ExponentialMapOfRotationAndTranslation) {
   EXPECT_NEAR(t(0, 3), 0.1, 1e-15);
   EXPECT_NEAR(t(2, 3), 0.3, 1e-15);
   // Small angles use the series: continuous across the switch.
-  const Matrix4 a = ToMatrix(Se3Exp({0.1, 0.2, 0.3, 0.0, 0.99e-4, 0.0}));
-  const Matrix4 b = ToMatrix(Se3Exp({0.1, 0.2, 0.3, 0.0, 1.01e-4, 0.0}));
-  EXPECT_LT((a - b).norm(), 1e-5);
+  const Matrix4 a = ToMatrix(Se3Exp({0.1, 0.2, 0.3, 0.0, 0.999999e-2, 0.0}));
+  const Matrix4 b = ToMatrix(Se3Exp({0.1, 0.2, 0.3, 0.0, 1.000001e-2, 0.0}));
+  EXPECT_LT((a - b).norm(), 1e-7);
 }
 
 TEST(AlignMath, HuberValueAndWeight) {

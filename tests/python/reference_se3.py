@@ -1,7 +1,7 @@
 """The SE(3) exponential map in torch, differentiable everywhere: the autograd reference
-that glc_slam.ops.pose_optim's closed-form twist gradient is tested against (tracking used it
-until the pose step moved to NumPy). xi = (rho, phi): translation part first, metres;
-rotation part, radians.
+that the closed-form twist gradient of reference_pose_optim.py is tested against (tracking
+used it until the pose step moved to NumPy, then into the core). xi = (rho, phi):
+translation part first, metres; rotation part, radians.
 
     exp(xi) = [R  V rho; 0 1],  R = I + a [phi]x + b [phi]x^2,  V = I + b [phi]x + c [phi]x^2
     a = sin(t)/t, b = (1 - cos t)/t^2, c = (t - sin t)/t^3,  t = |phi|

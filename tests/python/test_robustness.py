@@ -14,7 +14,7 @@ from glc_slam import datasets
 from glc_slam.app.run import default_config_path, run
 from glc_slam.config import SystemConfig
 from glc_slam.evaluation import ate_rmse
-from glc_slam.ops import pose_optim
+from glc_slam.ops.pose_adam import PoseAdam
 from glc_slam.slam.system import System
 
 
@@ -171,16 +171,19 @@ def test_no_non_finite_value_reaches_an_optimiser(monkeypatch):
         steps[0] += 1
         return original(self, *args, **kwargs)
 
-    pose_steps, original_pose_step = [0], pose_optim.Adam.step
+    pose_steps, original_pose_step = [0], PoseAdam.step
 
-    def checked_pose_step(self, params, grad):  # tracking's Adam on the twist
-        if not (np.isfinite(params).all() and np.isfinite(grad).all()):
-            bad.append("twist")
+    def checked_pose_step(self, grad_pose, step):  # tracking's Adam on the twist
+        pose = original_pose_step(self, grad_pose, step)
+        # The core's step refuses a non-finite gradient itself (the run stops there): what
+        # must never happen is a non-finite pose.
+        if not torch.isfinite(pose).all():
+            bad.append("pose")
         pose_steps[0] += 1
-        return original_pose_step(self, params, grad)
+        return pose
 
     monkeypatch.setattr(torch.optim.Adam, "step", checked_step)
-    monkeypatch.setattr(pose_optim.Adam, "step", checked_pose_step)
+    monkeypatch.setattr(PoseAdam, "step", checked_pose_step)
     frames = _frames(6)
     for i in (1, 3, 5):
         depth, rgb = frames[i].depth.copy(), frames[i].rgb.copy()

@@ -6,7 +6,7 @@ projective point-to-plane ICP on depth (divided by the Kinect depth noise sigma(
 photometric term on intensity with image gradients, Huber IRLS weights on both. The pose
 update is a twist (translation, rotation) on the left of cam_from_world, so the returned
 information matrix (the Gauss-Newton Hessian at the result) is in the coordinates of
-glc_slam.ops.pose_optim and of the pose graph.
+the tracker's pose step (glc_slam.ops.pose_adam) and of the pose graph.
 
 A reference's pixels with alpha below `min_alpha` count as "not covered" (the map has nothing
 there yet); a live pixel that lands there is matched against the next reference instead (the

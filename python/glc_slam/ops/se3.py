@@ -9,7 +9,8 @@ and Eigen's coeffs(), `quat_wxyz` the order of our Gaussians and 3DGS PLY files.
 exponential map: exp(xi^) = [R V rho; 0 1], R = I + a K + b K^2, V = I + b K + c K^2,
 K = phi^, with a, b, c below; its left Jacobian J(xi) = [[J_so3, Q], [0, J_so3]], J_so3 = V,
 Q as in Barfoot, "State Estimation for Robotics" (2017), eq. 7.86. Taylor series replace the
-closed forms below |phi| = 1e-2, where their cancellations lose digits.
+closed forms below |phi| = 1e-2, where their cancellations lose digits. The core has the same
+math for its backends (csrc/pose/se3_impl.h: the aligner's steps, the tracker's pose step).
 """
 
 from __future__ import annotations
@@ -28,13 +29,14 @@ def _coefficients(theta: float) -> tuple[float, float, float, float, float]:
     """a = sin t / t, b = (1 - cos t) / t^2, c = (t - sin t) / t^3,
     d = (t^2 + 2 cos t - 2) / (2 t^4), e = (2 t - 3 sin t + t cos t) / (2 t^5)."""
     t2 = theta * theta
-    if theta < _SMALL_ANGLE:
+    if theta < _SMALL_ANGLE:  # to t^6: exact to float64 rounding below the switch
+        t4, t6 = t2 * t2, t2 * t2 * t2
         return (
-            1.0 - t2 / 6.0,
-            0.5 - t2 / 24.0,
-            1.0 / 6.0 - t2 / 120.0,
-            1.0 / 24.0 - t2 / 720.0,
-            1.0 / 120.0 - t2 / 2520.0,
+            1.0 - t2 / 6.0 + t4 / 120.0 - t6 / 5040.0,
+            0.5 - t2 / 24.0 + t4 / 720.0 - t6 / 40320.0,
+            1.0 / 6.0 - t2 / 120.0 + t4 / 5040.0 - t6 / 362880.0,
+            1.0 / 24.0 - t2 / 720.0 + t4 / 40320.0 - t6 / 3628800.0,
+            1.0 / 120.0 - t2 / 2520.0 + t4 / 120960.0 - t6 / 9979200.0,
         )
     s, c = np.sin(theta), np.cos(theta)
     return (

@@ -50,7 +50,7 @@ from glc_slam.config import TrackingConfig
 from glc_slam.ops.align import Alignment, AlignSettings, View, align
 from glc_slam.ops.instance_bounds import InstanceBounds
 from glc_slam.ops.losses import tracking_loss
-from glc_slam.ops.pose_optim import Adam, twist_gradient
+from glc_slam.ops.pose_adam import PoseAdam
 from glc_slam.ops.render import rasterize
 from glc_slam.ops.se3 import orthonormalised, relative_motion, se3_exp
 from glc_slam.slam.feature_registration import RgbdImage, register_features
@@ -160,9 +160,8 @@ class Tracker:
     def _optimise(self, submap, rgb, depth, K, init: np.ndarray, iterations: int):
         """init (4, 4) float64 cam_from_world -> (best pose, initial loss, best loss). With
         bounded_binning on CUDA, the renders after the first bin with a bound learnt from it
-        (the pose moves little), so a render no longer waits for its tile count (the 4x4
-        gradient is still read back each iteration); a run whose bound overflowed is redone
-        with exact counts."""
+        (the pose moves little), so that no iteration waits for the host (the pose step runs
+        on the device too); a run whose bound overflowed is redone with exact counts."""
         bounds = None
         if self.config.bounded_binning and rgb.device.type == "cuda":
             bounds = InstanceBounds(rgb.device)
@@ -173,24 +172,21 @@ class Tracker:
         return result
 
     def _adam(self, submap, rgb, depth, K, init, iterations, bounds):
-        """The twist, its exponential map, the gradient w.r.t. the twist and Adam are float64
-        NumPy on the host (glc_slam.ops.pose_optim, closed forms checked against autograd): on
-        a GPU they were ~50 small torch operations per iteration, more host time than the
-        rasterizer's GPU time (BENCHMARKS.md). Only the 4x4 pose crosses to the device and its
-        4x4 gradient back."""
+        """Adam on the twist of cam_from_world = exp(xi^) init, stepped in the core where the
+        images are (glc_slam.ops.pose_adam): the gradient the rasterizer writes is read there
+        and the next pose written there, so the loop queues work and never waits for it. The
+        losses and twists are read back once, after the loop."""
         cfg = self.config
         device = rgb.device
         view = bounds.view("frame") if bounds is not None else None
-        adam = Adam([cfg.translation_lr] * 3 + [cfg.rotation_lr] * 3)
+        optimiser = PoseAdam(
+            init, [cfg.translation_lr] * 3 + [cfg.rotation_lr] * 3, device, iterations
+        )
         gaussians = {k: v.detach() for k, v in submap.render_args().items()}
         height, width = depth.shape
         losses = torch.empty(iterations + 1, device=device)
-        twists = np.zeros((iterations + 1, 6))
-        xi = np.zeros(6)
+        cam_from_world = optimiser.first_pose()
         for step in range(iterations + 1):
-            twists[step] = xi
-            pose = se3_exp(xi) @ init
-            cam_from_world = torch.tensor(pose, dtype=torch.float32).to(device)
             cam_from_world.requires_grad_(step < iterations)
             out = rasterize(
                 **gaussians,
@@ -212,13 +208,12 @@ class Tracker:
             if step == iterations:
                 break
             (grad_pose,) = torch.autograd.grad(loss, [cam_from_world])
-            grad = twist_gradient(xi, pose, grad_pose.cpu().numpy().astype(np.float64))
-            if not np.isfinite(grad).all():
-                losses[step + 1 :] = float("inf")  # stop here; a later pose never wins
-                break
-            xi = adam.step(xi, grad)
-        # One read-back of the losses, after the loop; a non-finite loss never wins.
-        best = int(torch.argmin(torch.nan_to_num(losses, nan=float("inf"))))
+            cam_from_world = optimiser.step(grad_pose, step)
+        losses = losses.cpu().numpy().astype(np.float64)
+        twists, stopped = optimiser.finish()
+        if stopped is not None:  # a gradient was not finite: no later pose is trusted
+            losses[stopped + 1 :] = np.inf
+        best = int(np.argmin(np.nan_to_num(losses, nan=np.inf)))  # a NaN loss never wins
         return se3_exp(twists[best]) @ init, float(losses[0]), float(losses[best])
 
     def _track_render(self, submap, rgb, depth, K, init, previous, has_velocity):

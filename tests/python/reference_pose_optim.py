@@ -1,27 +1,11 @@
-"""Pose optimisation on six numbers without autograd: the gradient of a loss w.r.t. the twist
-and Adam, in float64 NumPy (the exponential map and its left Jacobian: glc_slam.ops.se3).
+"""The pose step in float64 NumPy: the closed-form gradient of a loss w.r.t. the twist and
+Adam, the reference that glc_slam.ops.pose_adam (the core's step, csrc/pose/pose_adam_impl.h,
+where the derivation is written) is tested against. Tracking ran this on the host until the
+step moved into the core (session 20); it is itself checked against autograd through the
+torch exponential map (reference_se3.py) and torch.optim.Adam (test_pose_adam.py).
 
-Tracking optimises a twist xi = (rho, phi) (translation first, metres; rotation, radians)
-with cam_from_world(xi) = exp(xi^) T0. The rasterizer returns G = dL/dT for the 4x4 pose T.
-The gradient w.r.t. xi follows from the left Jacobian J(xi) of SE(3),
-
-    exp((xi + d)^) = exp((J(xi) d)^) exp(xi^) + O(|d|^2),
-
-so that L(xi + d) = L(exp((J d)^) T) and, with the generators E_k of se(3) (d^ = sum d_k E_k),
-
-    dL/dxi = J(xi)^T w,    w_k = <G, E_k T> = <G T^T, E_k>.
-
-For E_k of the translation part <A, E_k> = A[k, 3]; for the rotation part it is the
-component of the skew part of A[:3, :3]. J(xi) = [[J_so3, Q], [0, J_so3]] with J_so3 = V of
-exp and Q as in Barfoot, "State Estimation for Robotics" (2017), eq. 7.86. Taylor series
-replace the closed forms below |phi| = 1e-2, where their cancellations lose digits.
-
-tests/python/test_pose_optim.py checks the gradient against autograd through the torch
-exponential map (tests/python/reference_se3.py), and Adam against torch.optim.Adam step for
-step.
-This replaces autograd through the torch exponential map and torch.optim.Adam on two
-3-vectors (Adam's step alone took 0.48 ms per tracking iteration in the H100 profile of
-BENCHMARKS.md): 828 -> 73 us per iteration on the dev CPU (bench/pose_step_bench.py).
+dL/dxi = J(xi)^T w with w_k = <G T^T, E_k> for G = dL/dT at the rendered pose T = exp(xi^) T0
+and the generators E_k of se(3).
 """
 
 from __future__ import annotations

@@ -1,0 +1,29 @@
+// CUDA backend of the pose step: the step of pose_adam_impl.h in one thread. It is six numbers
+// of work; what it saves is the host's wait for the gradient and the upload of the next pose
+// in every iteration of the render-loss tracker.
+#include "common/check.h"
+#include "pose/pose_adam.h"
+#include "raster/cuda/common.cuh"
+
+namespace glc::pose::cuda {
+namespace {
+
+__global__ void PoseAdamStepKernel(double* state, const float* grad_pose, int step,
+                                   PoseAdamSettings settings, float* next_pose,
+                                   double* next_twist) {
+  PoseAdamStep(state, grad_pose, step, settings, next_pose, next_twist);
+}
+
+}  // namespace
+
+void PoseAdamStepCuda(double* state, const float* grad_pose, int step,
+                      const PoseAdamSettings& settings, float* next_pose, double* next_twist,
+                      uintptr_t stream) {
+  ValidatePoseAdamSettings(settings);
+  GLC_CHECK_ARG(step >= 0, "pose Adam: step must be >= 0, got ", step);
+  PoseAdamStepKernel<<<1, 1, 0, reinterpret_cast<cudaStream_t>(stream)>>>(
+      state, grad_pose, step, settings, next_pose, next_twist);
+  raster::cuda::CheckCuda(cudaGetLastError(), "pose Adam step");
+}
+
+}  // namespace glc::pose::cuda
