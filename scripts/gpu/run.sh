@@ -17,6 +17,9 @@
 #
 #   profileR  the profile on the Replica frames (room0_realtime), tracking.bounded_binning
 #             off and on: the render-loss refinement's syncs per frame
+#   stepR     bench/compare_builds.py on the Replica frames (room0_realtime, tracking.
+#             bounded_binning off and on): the tree before the pose step moved into the core
+#             (.gpu-more/before_step, STEP_REV in prepare.sh) against this one
 #
 # PROFILE_SET="key=value ..." adds overrides to the profile step (log: profile$PROFILE_TAG.log).
 #
@@ -43,6 +46,7 @@ for step in "$@"; do
       [ -d "$folder/wheels" ] && cp "$folder"/wheels/*.whl /tmp/glc/wheels/ 2>/dev/null
       [ -d "$folder/data" ] && cp -r "$folder"/data/. /tmp/glc/data/
       [ -d "$folder/previous" ] && rm -rf /tmp/glc/previous_src && cp -r "$folder/previous" /tmp/glc/previous_src
+      [ -d "$folder/before_step" ] && rm -rf /tmp/glc/before_step_src && cp -r "$folder/before_step" /tmp/glc/before_step_src
     done
     for pair in yaml:pyyaml scipy:scipy PIL:pillow cv2:opencv_python_headless \
         pycolmap:pycolmap evo:evo torchmetrics:torchmetrics tqdm:tqdm pytest:pytest \
@@ -120,6 +124,15 @@ for step in "$@"; do
     timeout 300 python bench/compare_builds.py --baseline-tree /tmp/glc/previous_src \
       --baseline-site /tmp/glc/previous --repeats 2 configs/sevenscenes/redkitchen.yaml \
       --device cuda --warmup 50 data.path=$seven data.width=640 data.height=480 2>&1 | tail -25 ;;
+  stepR)
+    python -m pip install -q --no-build-isolation --no-deps --target /tmp/glc/before_step \
+      -Ccmake.define.CMAKE_CUDA_ARCHITECTURES=90 /tmp/glc/before_step_src 2>&1 | tail -5
+    for flag in false true; do
+      log "Replica before/after the core pose step, tracking.bounded_binning=$flag"
+      timeout 250 python bench/compare_builds.py --baseline-tree /tmp/glc/before_step_src \
+        --baseline-site /tmp/glc/before_step --repeats 2 configs/replica/room0_realtime.yaml \
+        --device cuda --warmup 20 data.path=$replica tracking.bounded_binning=$flag 2>&1 | tail -12
+    done ;;
   *) echo "unknown step: $step" ;;
   esac
 done
