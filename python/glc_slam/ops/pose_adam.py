@@ -48,7 +48,8 @@ class PoseAdam:
         state[start : start + 16] = torch.from_numpy(init.reshape(-1))
         self._state = state.to(self._device)  # (36,) float64, the layout of pose_adam_impl.h
         self._twists = torch.zeros(iterations + 1, 6, dtype=torch.float64, device=self._device)
-        self._first_pose = torch.tensor(init, dtype=torch.float32).to(self._device)
+        # T0 as float32, cast on the device from the state: one upload per run.
+        self._first_pose = self._state[start : start + 16].view(4, 4).float()
         self._iterations = iterations
 
     def first_pose(self) -> torch.Tensor:  # (4, 4) float32 T0, on the device
