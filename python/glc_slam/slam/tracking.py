@@ -24,7 +24,8 @@ kept, and the outcome, with the reason, is in the result (status "tracked", "rec
 "lost"). A lost frame keeps the best pose found, and says so.
 
 render: a twist xi applied on the left, cam_from_world = exp(xi) cam_from_world_init, is
-optimised with Adam (separate steps for rotation and translation) on
+optimised with Adam (separate steps for rotation and translation; the step runs in the core
+on the images' device, glc_slam.ops.pose_adam, so the loop never waits for the GPU) on
 
     L = sum M_inlier M_alpha (lambda_c |C_hat - C|_1 + (1 - lambda_c) |D_hat - D|_1) / (H W)
 
