@@ -14,7 +14,7 @@
 #include <limits>
 
 #include "common/check.h"
-#include "pose/se3_impl.h"
+#include "common/se3_impl.h"
 
 namespace glc::align {
 namespace {

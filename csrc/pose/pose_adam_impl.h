@@ -29,7 +29,7 @@
 #include <cmath>
 
 #include "common/host_device.h"
-#include "pose/se3_impl.h"
+#include "common/se3_impl.h"
 
 namespace glc::pose {
 

@@ -10,7 +10,7 @@ exponential map: exp(xi^) = [R V rho; 0 1], R = I + a K + b K^2, V = I + b K + c
 K = phi^, with a, b, c below; its left Jacobian J(xi) = [[J_so3, Q], [0, J_so3]], J_so3 = V,
 Q as in Barfoot, "State Estimation for Robotics" (2017), eq. 7.86. Taylor series replace the
 closed forms below |phi| = 1e-2, where their cancellations lose digits. The core has the same
-math for its backends (csrc/pose/se3_impl.h: the aligner's steps, the tracker's pose step).
+math for its backends (csrc/common/se3_impl.h: the aligner's steps, the tracker's pose step).
 """
 
 from __future__ import annotations
