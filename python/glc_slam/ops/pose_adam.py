@@ -3,9 +3,9 @@ its derivation: csrc/pose/pose_adam_impl.h).
 
 The render-loss tracker optimises cam_from_world(xi) = exp(xi^) T0 over the twist xi. Each
 iteration the rasterizer writes dL/dpose (4, 4) where the images are; `step` reads it there
-and writes the next pose there, so on a GPU no iteration waits for the host or copies
-anything across: the host only queues work. The twist of every step and whether a gradient
-was not finite are read back once, by `finish`, after the last iteration.
+and writes the next pose there, so on a GPU the step adds no wait for the device and no copy
+across: the host only queues it. The twist of every step and whether a gradient was not
+finite are read back once, by `finish`, after the last iteration.
 """
 
 from __future__ import annotations
@@ -57,8 +57,8 @@ class PoseAdam:
 
     def step(
         self,
-        grad_pose: torch.Tensor,  # (4, 4) float32 dL/dpose at the pose of the previous step
-        step: int,  # 0-based: the gradient is that of the pose `step` returned (0: first_pose)
+        grad_pose: torch.Tensor,  # (4, 4) float32 dL/dpose at the latest pose handed out
+        step: int,  # 0, 1, ...: step 0 takes the gradient at first_pose(), step s at step s-1's
     ) -> torch.Tensor:  # (4, 4) float32 the next pose, on the device
         if not 0 <= step < self._iterations:
             raise ValueError(f"step must be in [0, {self._iterations}), got {step}")

@@ -25,7 +25,8 @@ kept, and the outcome, with the reason, is in the result (status "tracked", "rec
 
 render: a twist xi applied on the left, cam_from_world = exp(xi) cam_from_world_init, is
 optimised with Adam (separate steps for rotation and translation; the step runs in the core
-on the images' device, glc_slam.ops.pose_adam, so the loop never waits for the GPU) on
+on the images' device, glc_slam.ops.pose_adam, so that an iteration waits for the GPU only
+for the rasterizer's tile count, and not at all with tracking.bounded_binning) on
 
     L = sum M_inlier M_alpha (lambda_c |C_hat - C|_1 + (1 - lambda_c) |D_hat - D|_1) / (H W)
 
@@ -175,8 +176,8 @@ class Tracker:
     def _adam(self, submap, rgb, depth, K, init, iterations, bounds):
         """Adam on the twist of cam_from_world = exp(xi^) init, stepped in the core where the
         images are (glc_slam.ops.pose_adam): the gradient the rasterizer writes is read there
-        and the next pose written there, so the loop queues work and never waits for it. The
-        losses and twists are read back once, after the loop."""
+        and the next pose written there, so the step adds no wait for the GPU. The losses and
+        twists are read back once, after the loop."""
         cfg = self.config
         device = rgb.device
         view = bounds.view("frame") if bounds is not None else None
