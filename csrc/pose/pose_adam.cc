@@ -6,7 +6,7 @@
 
 namespace glc::pose {
 
-void ValidatePoseAdamSettings(const PoseAdamSettings& settings) {
+void ValidatePoseAdamStep(const PoseAdamSettings& settings, int step) {
   for (int k = 0; k < 6; ++k)
     GLC_CHECK_ARG(std::isfinite(settings.learning_rates[k]) && settings.learning_rates[k] >= 0,
                   "pose Adam: learning rate ", k, " must be finite and >= 0, got ",
@@ -17,12 +17,12 @@ void ValidatePoseAdamSettings(const PoseAdamSettings& settings) {
                 "pose Adam: beta2 must be in [0, 1), got ", settings.beta2);
   GLC_CHECK_ARG(settings.eps > 0 && std::isfinite(settings.eps),
                 "pose Adam: eps must be finite and > 0, got ", settings.eps);
+  GLC_CHECK_ARG(step >= 0, "pose Adam: step must be >= 0, got ", step);
 }
 
 void PoseAdamStepCpu(double* state, const float* grad_pose, int step,
                      const PoseAdamSettings& settings, float* next_pose, double* next_twist) {
-  ValidatePoseAdamSettings(settings);
-  GLC_CHECK_ARG(step >= 0, "pose Adam: step must be >= 0, got ", step);
+  ValidatePoseAdamStep(settings, step);
   PoseAdamStep(state, grad_pose, step, settings, next_pose, next_twist);
 }
 

@@ -8,8 +8,8 @@
 
 namespace glc::pose {
 
-// Throws std::invalid_argument naming the setting when one is out of range.
-void ValidatePoseAdamSettings(const PoseAdamSettings& settings);
+// Throws std::invalid_argument naming the setting (or the step) when one is out of range.
+void ValidatePoseAdamStep(const PoseAdamSettings& settings, int step);
 
 // Arrays: state (kStateSize) float64, grad_pose (16) float32, next_pose (16) float32,
 // next_twist (6) float64, all in host memory for the CPU and on one GPU for CUDA.

@@ -1,7 +1,6 @@
 // CUDA backend of the pose step: the step of pose_adam_impl.h in one thread. It is six numbers
 // of work; what it saves is the host's wait for the gradient and the upload of the next pose
 // in every iteration of the render-loss tracker.
-#include "common/check.h"
 #include "pose/pose_adam.h"
 #include "raster/cuda/common.cuh"
 
@@ -19,8 +18,7 @@ __global__ void PoseAdamStepKernel(double* state, const float* grad_pose, int st
 void PoseAdamStepCuda(double* state, const float* grad_pose, int step,
                       const PoseAdamSettings& settings, float* next_pose, double* next_twist,
                       uintptr_t stream) {
-  ValidatePoseAdamSettings(settings);
-  GLC_CHECK_ARG(step >= 0, "pose Adam: step must be >= 0, got ", step);
+  ValidatePoseAdamStep(settings, step);
   PoseAdamStepKernel<<<1, 1, 0, reinterpret_cast<cudaStream_t>(stream)>>>(
       state, grad_pose, step, settings, next_pose, next_twist);
   raster::cuda::CheckCuda(cudaGetLastError(), "pose Adam step");

@@ -9,12 +9,7 @@ import torch
 
 from glc_slam._ext import _core
 
-_DTYPES = {
-    torch.float32: "float32",
-    torch.float64: "float64",
-    torch.int32: "int32",
-    torch.uint8: "uint8",
-}
+_DTYPES = {torch.float32: "float32", torch.int32: "int32", torch.uint8: "uint8"}
 
 
 def tensor_arg(tensor: torch.Tensor | None):

@@ -48,20 +48,19 @@ class PoseAdam:
         state[start : start + 16] = torch.from_numpy(init.reshape(-1))
         self._state = state.to(self._device)  # (36,) float64, the layout of pose_adam_impl.h
         self._twists = torch.zeros(iterations + 1, 6, dtype=torch.float64, device=self._device)
-        # T0 as float32, cast on the device from the state: one upload per run.
-        self._first_pose = self._state[start : start + 16].view(4, 4).float()
-        self._iterations = iterations
 
     def first_pose(self) -> torch.Tensor:  # (4, 4) float32 T0, on the device
-        return self._first_pose.clone()
+        start = self._layout["init"]  # cast on the device from the state: one upload per run
+        return self._state[start : start + 16].view(4, 4).float()
 
     def step(
         self,
         grad_pose: torch.Tensor,  # (4, 4) float32 dL/dpose at the latest pose handed out
         step: int,  # 0, 1, ...: step 0 takes the gradient at first_pose(), step s at step s-1's
     ) -> torch.Tensor:  # (4, 4) float32 the next pose, on the device
-        if not 0 <= step < self._iterations:
-            raise ValueError(f"step must be in [0, {self._iterations}), got {step}")
+        iterations = len(self._twists) - 1
+        if not 0 <= step < iterations:
+            raise ValueError(f"step must be in [0, {iterations}), got {step}")
         grad_pose = grad_pose.detach().contiguous()
         next_pose = torch.empty(4, 4, dtype=torch.float32, device=self._device)
         # Each tensor stays referenced until the core returns (it reads their memory).
