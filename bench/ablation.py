@@ -4,51 +4,104 @@ estimated pose against its input depth) and, where the dataset has a ground-trut
 synthetic scene), the F1 of the TSDF mesh of the rendered depth. Each row is one
 `glc_slam.app.run.run` (its run folder is kept under --out). Not a test.
 
-    .venv/bin/python bench/ablation.py [CONFIG] [--out DIR] [key=value ...]
+One run per cell cannot tell apart differences smaller than what the run's random draws
+(seeding's candidate pixels, the place recognizer's centres, random keyframe selection) move
+it by; `--seeds 0 1 2` runs every cell once per `seed` and adds a table of each cell's median
+and range over the seeds.
+
+    .venv/bin/python bench/ablation.py [CONFIG] [--out DIR] [--seeds S ...] [key=value ...]
 """
 
 from __future__ import annotations
 
 import argparse
+import statistics
 import tempfile
 from pathlib import Path
 
 from glc_slam.app.run import default_config_path, run
 from glc_slam.config import SystemConfig
 
+CELLS = [(loop, selection) for loop in (False, True) for selection in ("random", "uncertainty")]
+# (metrics.json key, column, scale): the numbers the summary gives a median and range of
+SUMMARISED = (("ate_rmse_m", "ATE cm", 100.0), ("depth_l1_m", "depth L1 cm", 100.0))
+
+
+def _f1(m: dict) -> str:
+    if m.get("mesh_f1") is None:
+        return "–"
+    return f"{m['mesh_f1'] * 100:.1f} ({m['mesh_threshold'] * 100:.0f} cm)"
+
+
+def _cm(value) -> str:  # metres (None where the evaluation could not compute it) -> cm
+    return "–" if value is None else f"{value * 100:.2f}"
+
+
+def _spread(values: list[float]) -> str:
+    if not values:
+        return "–"
+    if len(values) == 1:
+        return f"{values[0]:.2f}"
+    return f"{statistics.median(values):.2f} ({min(values):.2f}–{max(values):.2f})"
+
 
 def main() -> None:
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     parser.add_argument("config", nargs="?", default=str(default_config_path()))
     parser.add_argument("--out", type=Path, default=None)
+    parser.add_argument(
+        "--seeds", type=int, nargs="+", default=None, help="run every cell once per seed"
+    )
     parser.add_argument("overrides", nargs="*")
     args, extra = parser.parse_known_args()
     overrides = [*args.overrides, *extra]
     if "=" in args.config and not args.config.endswith((".yaml", ".yml")):
         overrides.insert(0, args.config)  # no config file given, only overrides
         args.config = str(default_config_path())
+    if args.seeds is not None and any(o.startswith("seed=") for o in overrides):
+        parser.error("give the seeds either as --seeds or as seed=, not both")
+    seeds = args.seeds or [None]
     out = args.out or Path(tempfile.mkdtemp(prefix="glc_slam_ablation_"))
     print(f"config {args.config} {' '.join(overrides)}; run folders in {out}")
-    print("| LC | KF selection | ATE cm | depth L1 cm | F1 % (threshold) | loops accepted | fps |")
-    print("|---|---|---|---|---|---|---|")
-    for loop in (False, True):
-        for selection in ("random", "uncertainty"):
-            config = SystemConfig.from_yaml(
-                args.config,
-                [*overrides, f"loop.enabled={str(loop).lower()}", f"mapping.selection={selection}"],
-            )
-            m = run(config, out / f"lc_{loop}_{selection}", progress=None)
-            f1 = (
-                f"{m['mesh_f1'] * 100:.1f} ({m['mesh_threshold'] * 100:.0f} cm)"
-                if "mesh_f1" in m
-                else "–"
-            )
+    print(
+        "| LC | KF selection | seed | ATE cm | depth L1 cm | F1 % (threshold) "
+        "| loops accepted | fps |"
+    )
+    print("|---|---|---|---|---|---|---|---|")
+    results: dict[tuple, list[dict]] = {cell: [] for cell in CELLS}
+    for seed in seeds:
+        for loop, selection in CELLS:
+            cell_overrides = [
+                *overrides,
+                f"loop.enabled={str(loop).lower()}",
+                f"mapping.selection={selection}",
+            ]
+            name = f"lc_{loop}_{selection}"
+            if seed is not None:
+                cell_overrides.append(f"seed={seed}")
+                name += f"_seed{seed}"
+            m = run(SystemConfig.from_yaml(args.config, cell_overrides), out / name, progress=None)
+            results[(loop, selection)].append(m)
             accepted = sum(lp["accepted"] for lp in m["loops"])
             print(
-                f"| {'yes' if loop else 'no'} | {selection} | {m['ate_rmse_m'] * 100:.2f} | "
-                f"{m['depth_l1_m'] * 100:.2f} | {f1} | {accepted} | {m['fps']:.2f} |",
+                f"| {'yes' if loop else 'no'} | {selection} | {'–' if seed is None else seed} | "
+                f"{_cm(m.get('ate_rmse_m'))} | {_cm(m.get('depth_l1_m'))} | {_f1(m)} | "
+                f"{accepted} | {m['fps']:.2f} |",
                 flush=True,
             )
+    if len(seeds) < 2:
+        return
+    print(f"\nmedian (range) over seeds {' '.join(str(s) for s in seeds)}:\n")
+    print("| LC | KF selection | " + " | ".join(c for _, c, _ in SUMMARISED) + " | F1 % |")
+    print("|---|---|" + "---|" * (len(SUMMARISED) + 1))
+    for (loop, selection), runs in results.items():
+        columns = [
+            _spread([m[key] * scale for m in runs if m.get(key) is not None])
+            for key, _, scale in SUMMARISED
+        ]
+        f1s = [m["mesh_f1"] * 100 for m in runs if m.get("mesh_f1") is not None]
+        columns.append(_spread(f1s) if len(f1s) == len(runs) else "–")
+        print(f"| {'yes' if loop else 'no'} | {selection} | " + " | ".join(columns) + " |")
 
 
 if __name__ == "__main__":
