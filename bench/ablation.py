@@ -4,10 +4,11 @@ estimated pose against its input depth) and, where the dataset has a ground-trut
 synthetic scene), the F1 of the TSDF mesh of the rendered depth. Each row is one
 `glc_slam.app.run.run` (its run folder is kept under --out). Not a test.
 
-One run per cell cannot tell apart differences smaller than what the run's random draws
-(seeding's candidate pixels, the place recognizer's centres, random keyframe selection) move
-it by; `--seeds 0 1 2` runs every cell once per `seed` and adds a table of each cell's median
-and range over the seeds.
+One run per cell cannot tell apart differences smaller than what the run's random draws move
+it by; `--seeds 0 1 2` runs every cell once per `seed` (the System's generator: which candidate
+pixels seeding picks, and the keyframes random selection picks; the place recognizer's
+centres follow `loop.seed`, not changed here) and adds a table of each cell's median and
+range over the seeds.
 
     .venv/bin/python bench/ablation.py [CONFIG] [--out DIR] [--seeds S ...] [key=value ...]
 """
@@ -23,8 +24,13 @@ from glc_slam.app.run import default_config_path, run
 from glc_slam.config import SystemConfig
 
 CELLS = [(loop, selection) for loop in (False, True) for selection in ("random", "uncertainty")]
-# (metrics.json key, column, scale): the numbers the summary gives a median and range of
-SUMMARISED = (("ate_rmse_m", "ATE cm", 100.0), ("depth_l1_m", "depth L1 cm", 100.0))
+# (metrics.json key, column, scale, decimals): what the summary gives a median and range of,
+# printed as the per-run rows print it
+SUMMARISED = (
+    ("ate_rmse_m", "ATE cm", 100.0, 2),
+    ("depth_l1_m", "depth L1 cm", 100.0, 2),
+    ("mesh_f1", "F1 %", 100.0, 1),
+)
 
 
 def _f1(m: dict) -> str:
@@ -37,12 +43,13 @@ def _cm(value) -> str:  # metres (None where the evaluation could not compute it
     return "–" if value is None else f"{value * 100:.2f}"
 
 
-def _spread(values: list[float]) -> str:
+def _spread(values: list[float], decimals: int) -> str:
     if not values:
         return "–"
     if len(values) == 1:
-        return f"{values[0]:.2f}"
-    return f"{statistics.median(values):.2f} ({min(values):.2f}–{max(values):.2f})"
+        return f"{values[0]:.{decimals}f}"
+    median, low, high = statistics.median(values), min(values), max(values)
+    return f"{median:.{decimals}f} ({low:.{decimals}f}–{high:.{decimals}f})"
 
 
 def main() -> None:
@@ -92,15 +99,14 @@ def main() -> None:
     if len(seeds) < 2:
         return
     print(f"\nmedian (range) over seeds {' '.join(str(s) for s in seeds)}:\n")
-    print("| LC | KF selection | " + " | ".join(c for _, c, _ in SUMMARISED) + " | F1 % |")
-    print("|---|---|" + "---|" * (len(SUMMARISED) + 1))
+    print("| LC | KF selection | " + " | ".join(c for _, c, _, _ in SUMMARISED) + " |")
+    print("|---|---|" + "---|" * len(SUMMARISED))
     for (loop, selection), runs in results.items():
-        columns = [
-            _spread([m[key] * scale for m in runs if m.get(key) is not None])
-            for key, _, scale in SUMMARISED
-        ]
-        f1s = [m["mesh_f1"] * 100 for m in runs if m.get("mesh_f1") is not None]
-        columns.append(_spread(f1s) if len(f1s) == len(runs) else "–")
+        columns = []
+        for key, _, scale, decimals in SUMMARISED:
+            values = [m[key] * scale for m in runs if m.get(key) is not None]
+            # a metric some run could not compute has no honest median
+            columns.append(_spread(values, decimals) if len(values) == len(runs) else "–")
         print(f"| {'yes' if loop else 'no'} | {selection} | " + " | ".join(columns) + " |")
 
 
