@@ -13,7 +13,7 @@ from glc_slam.camera import Intrinsics
 class Frame:
     index: int
     timestamp: float  # seconds (or the frame index where a dataset has no clock)
-    rgb: np.ndarray  # (H, W, 3) float32 in [0, 1]
+    rgb: np.ndarray  # (H, W, 3) float32 in [0, 1] (COLOUR_RANGE refused beyond)
     depth: np.ndarray  # (H, W) float32 metres, 0 = invalid
     intrinsics: Intrinsics
     world_from_cam: np.ndarray | None = None  # (4, 4) float64 ground truth, OpenCV camera
@@ -30,6 +30,7 @@ class Frame:
                 f"frame {self.index}: depth must be float32 ({h}, {w}), "
                 f"got {self.depth.dtype} {self.depth.shape}"
             )
+        _check_colour_range(self.index, self.rgb)
         if self.world_from_cam is not None:
             self.world_from_cam = np.asarray(self.world_from_cam, dtype=np.float64)
             if self.world_from_cam.shape != (4, 4):
@@ -71,6 +72,29 @@ class Frame:
         z = self.depth[v, u].astype(np.float64)
         k = self.intrinsics
         return np.stack([(u - k.cx) / k.fx * z, (v - k.cy) / k.fy * z, z], -1)
+
+
+# Colour is in [0, 1]. Resampling may overshoot that a little (cubic kernels); 8-bit or
+# 16-bit colour passed as is (0-255, 0-65535) does not fit this margin, and would otherwise
+# run as a white image without a word.
+COLOUR_RANGE = (-0.5, 1.5)
+
+
+def _check_colour_range(index: int, rgb: np.ndarray) -> None:
+    """Raises ValueError for colour far outside [0, 1]; non-finite pixels are left to
+    System.process (they become "no measurement" there, with a warning)."""
+    low, high = float(rgb.min()), float(rgb.max())  # NaN when any pixel is NaN
+    if not (np.isfinite(low) and np.isfinite(high)):
+        finite = rgb[np.isfinite(rgb)]
+        if finite.size == 0:
+            return
+        low, high = float(finite.min()), float(finite.max())
+    if COLOUR_RANGE[0] <= low and high <= COLOUR_RANGE[1]:
+        return
+    hint = " (8-bit colour: divide by 255)" if 1.5 < high <= 255.0 else ""
+    raise ValueError(
+        f"frame {index}: rgb must be in [0, 1], got values from {low:.4g} to {high:.4g}{hint}"
+    )
 
 
 def transform_points(b_from_a: np.ndarray, points_a: np.ndarray) -> np.ndarray:

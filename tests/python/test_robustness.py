@@ -15,7 +15,7 @@ from glc_slam.app.run import default_config_path, run
 from glc_slam.config import SystemConfig
 from glc_slam.evaluation import ate_rmse
 from glc_slam.ops.pose_adam import PoseAdam
-from glc_slam.slam.system import System
+from glc_slam.slam.system import System, _sanitised
 
 
 def _config(*extra):
@@ -59,6 +59,43 @@ def test_frames_with_nan_empty_or_zero_depth_are_logged_and_kept_out_of_the_map(
     _assert_finite(system)
     gt = np.stack([f.world_from_cam for f in frames])
     assert ate_rmse(system.trajectory(), gt) < 0.06  # the CPU e2e bound still holds
+
+
+def test_negative_depth_and_infinite_colour_take_the_masked_path():
+    """_sanitised's shortcut (finite extremes, no negative depth: the frame as it is) must
+    not let through what only the per-pixel masks catch."""
+    frame = _frames(1)[0]
+    rgb, depth, usable = _sanitised(frame)
+    assert rgb is frame.rgb and depth is frame.depth  # a clean frame is not copied
+    assert usable == pytest.approx(float((frame.depth > 0).mean()))
+    depth = frame.depth.copy()
+    depth[0, :5] = -0.5
+    rgb = frame.rgb.copy()
+    rgb[1, 2, 0] = -np.inf
+    rgb_out, depth_out, _ = _sanitised(_replace(frame, depth=depth, rgb=rgb))
+    assert (depth_out[0, :5] == 0).all() and depth_out[1, 2] == 0
+    assert (rgb_out[1, 2] == 0).all() and np.isfinite(rgb_out).all()
+    untouched = np.ones_like(depth, dtype=bool)
+    untouched[0, :5] = untouched[1, 2] = False
+    assert np.array_equal(depth_out[untouched], frame.depth[untouched])
+
+
+def test_colour_far_outside_0_1_is_refused_with_the_frame_and_the_likely_fix():
+    frame = _frames(1)[0]
+    with pytest.raises(ValueError, match=r"frame 0: rgb must be in \[0, 1\].*divide by 255"):
+        _replace(frame, rgb=(frame.rgb * 255).astype(np.float32))
+    negative = np.full_like(frame.rgb, 0.5)
+    negative[3, 4, 1] = -1.0
+    with pytest.raises(ValueError, match=r"got values from -1 to 0.5$") as refused:
+        _replace(frame, rgb=negative)
+    assert "255" not in str(refused.value)
+    # A resampling overshoot and non-finite pixels (process() masks those) are accepted.
+    _replace(frame, rgb=np.clip(frame.rgb * 1.2 - 0.1, -0.2, 1.2).astype(np.float32))
+    rgb = frame.rgb.copy()
+    rgb[0, 0] = np.nan
+    rgb[0, 1] = np.inf
+    _replace(frame, rgb=rgb)
+    _replace(frame, rgb=np.full_like(frame.rgb, np.nan))
 
 
 def test_a_first_frame_without_depth_is_skipped_with_its_index():

@@ -81,6 +81,13 @@ def _sanitised(frame: Frame) -> tuple[np.ndarray, np.ndarray, float]:
     pixels with depth."""
     rgb = np.ascontiguousarray(frame.rgb, dtype=np.float32)
     depth = np.ascontiguousarray(frame.depth, dtype=np.float32)
+    # The common case first: finite extremes (NaN propagates into min and max) and no
+    # negative depth mean a clean frame. Four reductions take 0.16 ms at 640x480 on a 2-core
+    # EPYC; the per-pixel masks below took 6 ms there, on every frame.
+    # (A Frame's images are never empty: Intrinsics refuses a 0 size.)
+    depth_min = depth.min()
+    if np.isfinite([rgb.min(), rgb.max(), depth_min, depth.max()]).all() and depth_min >= 0:
+        return rgb, depth, float((depth > 0).mean())
     bad_rgb = ~np.isfinite(rgb).all(-1)
     bad_depth = ~np.isfinite(depth) | (depth < 0)
     if bad_rgb.any() or bad_depth.any():
@@ -93,8 +100,7 @@ def _sanitised(frame: Frame) -> tuple[np.ndarray, np.ndarray, float]:
         )
         rgb = np.where(bad_rgb[..., None], 0.0, rgb).astype(np.float32)
         depth = np.where(bad_depth | bad_rgb, 0.0, depth).astype(np.float32)
-    usable = float((depth > 0).mean()) if depth.size else 0.0
-    return rgb, depth, usable
+    return rgb, depth, float((depth > 0).mean())
 
 
 def _return_freed_memory() -> None:
