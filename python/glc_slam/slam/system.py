@@ -82,8 +82,8 @@ def _sanitised(frame: Frame) -> tuple[np.ndarray, np.ndarray, float]:
     rgb = np.ascontiguousarray(frame.rgb, dtype=np.float32)
     depth = np.ascontiguousarray(frame.depth, dtype=np.float32)
     # The common case first: finite extremes (NaN propagates into min and max) and no
-    # negative depth mean a clean frame. Four reductions take 0.16 ms at 640x480 on a 2-core
-    # EPYC; the per-pixel masks below took 6 ms there, on every frame.
+    # negative depth mean a clean frame. At 640x480 the check costs 0.36 ms so, the per-pixel
+    # masks below 6.4 ms, which every frame paid before (bench/input_check_bench.py).
     # (A Frame's images are never empty: Intrinsics refuses a 0 size.)
     depth_min = depth.min()
     if np.isfinite([rgb.min(), rgb.max(), depth_min, depth.max()]).all() and depth_min >= 0:
