@@ -61,6 +61,26 @@ def test_frames_with_nan_empty_or_zero_depth_are_logged_and_kept_out_of_the_map(
     assert ate_rmse(system.trajectory(), gt) < 0.06  # the CPU e2e bound still holds
 
 
+def test_a_caller_that_refills_one_pair_of_arrays_gets_the_same_run():
+    """A camera loop often reuses its image buffers; on the CPU the System once kept views of
+    them, so every keyframe showed the newest image."""
+    frames = _frames(6)
+    fresh = System(_config())
+    for frame in frames:
+        fresh.process(frame)
+    reused = System(_config())
+    rgb, depth = np.empty_like(frames[0].rgb), np.empty_like(frames[0].depth)
+    for frame in frames:
+        np.copyto(rgb, frame.rgb)
+        np.copyto(depth, frame.depth)
+        reused.process(_replace(frame, rgb=rgb, depth=depth))
+    assert np.array_equal(fresh.trajectory(), reused.trajectory())
+    kept = [(k.rgb, k.depth) for k in reused.map.keyframes.values()]
+    assert len(kept) >= 2
+    for (rgb_a, depth_a), keyframe in zip(kept, fresh.map.keyframes.values(), strict=True):
+        assert torch.equal(rgb_a, keyframe.rgb) and torch.equal(depth_a, keyframe.depth)
+
+
 def test_negative_depth_and_infinite_colour_take_the_masked_path():
     """_sanitised's shortcut (finite extremes, no negative depth: the frame as it is) must
     not let through what only the per-pixel masks catch."""

@@ -82,24 +82,27 @@ def _sanitised(frame: Frame) -> tuple[np.ndarray, np.ndarray, float]:
     rgb = np.ascontiguousarray(frame.rgb, dtype=np.float32)
     depth = np.ascontiguousarray(frame.depth, dtype=np.float32)
     # The common case first: finite extremes (NaN propagates into min and max) and no
-    # negative depth mean a clean frame. At 640x480 the check costs 0.36 ms so, the per-pixel
-    # masks below 6.4 ms, which every frame paid before (bench/input_check_bench.py).
-    # (A Frame's images are never empty: Intrinsics refuses a 0 size.)
+    # negative depth mean a clean frame, returned as it is. (A Frame's images are never
+    # empty: Intrinsics refuses a 0 size.)
     depth_min = depth.min()
     if np.isfinite([rgb.min(), rgb.max(), depth_min, depth.max()]).all() and depth_min >= 0:
         return rgb, depth, float((depth > 0).mean())
-    bad_rgb = ~np.isfinite(rgb).all(-1)
+    # A pixel's channel sum is non-finite exactly when one of its channels is: Frame bounds
+    # finite colour to COLOUR_RANGE, so no finite sum overflows. np.isfinite(rgb).all(-1)
+    # gives the same mask, slowly: it made most of the old check's time (the last row of
+    # bench/input_check_bench.py).
+    bad_rgb = ~np.isfinite(rgb[..., 0] + rgb[..., 1] + rgb[..., 2])
     bad_depth = ~np.isfinite(depth) | (depth < 0)
-    if bad_rgb.any() or bad_depth.any():
-        log.warning(
-            "frame %d: %d non-finite colour and %d invalid (non-finite or negative) depth "
-            "pixels treated as unmeasured",
-            frame.index,
-            int(bad_rgb.sum()),
-            int(bad_depth.sum()),
-        )
-        rgb = np.where(bad_rgb[..., None], 0.0, rgb).astype(np.float32)
-        depth = np.where(bad_depth | bad_rgb, 0.0, depth).astype(np.float32)
+    log.warning(
+        "frame %d: %d non-finite colour and %d invalid (non-finite or negative) depth "
+        "pixels treated as unmeasured",
+        frame.index,
+        int(bad_rgb.sum()),
+        int(bad_depth.sum()),
+    )
+    rgb, depth = rgb.copy(), depth.copy()  # the caller's arrays stay as they were
+    rgb[bad_rgb] = 0.0
+    depth[bad_depth | bad_rgb] = 0.0
     return rgb, depth, float((depth > 0).mean())
 
 
@@ -257,8 +260,10 @@ class System:
             self.image_size = (frame.intrinsics.width, frame.intrinsics.height)
         if self.mapping_worker is not None and self.mapping_worker.due(index):
             self._complete_mapping(timings)  # the last keyframe's mapping, done or due
-        rgb = torch.from_numpy(rgb_np).to(self.device)
-        depth = torch.from_numpy(depth_np).to(self.device)
+        # Copied (on the CPU, .to would alias them): keyframes and the previous-frame reference
+        # keep these images, and a caller may refill the same arrays for its next frame.
+        rgb = torch.from_numpy(rgb_np).to(self.device, copy=True)
+        depth = torch.from_numpy(depth_np).to(self.device, copy=True)
         K = frame.intrinsics.K
         self.timestamps.append(frame.timestamp)
 
