@@ -43,11 +43,7 @@ def _cm(value) -> str:  # metres (None where the evaluation could not compute it
     return "–" if value is None else f"{value * 100:.2f}"
 
 
-def _spread(values: list[float], decimals: int) -> str:
-    if not values:
-        return "–"
-    if len(values) == 1:
-        return f"{values[0]:.{decimals}f}"
+def _spread(values: list[float], decimals: int) -> str:  # one value per seed, >= 2 seeds
     median, low, high = statistics.median(values), min(values), max(values)
     return f"{median:.{decimals}f} ({low:.{decimals}f}–{high:.{decimals}f})"
 
