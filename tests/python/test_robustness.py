@@ -15,7 +15,7 @@ from glc_slam.app.run import default_config_path, run
 from glc_slam.config import SystemConfig
 from glc_slam.evaluation import ate_rmse
 from glc_slam.ops.pose_adam import PoseAdam
-from glc_slam.slam.system import System, _sanitised
+from glc_slam.slam.system import FLAWED_FRAMES_LOGGED, System, _sanitised
 
 
 def _config(*extra):
@@ -61,6 +61,31 @@ def test_frames_with_nan_empty_or_zero_depth_are_logged_and_kept_out_of_the_map(
     assert ate_rmse(system.trajectory(), gt) < 0.06  # the CPU e2e bound still holds
 
 
+def test_a_source_with_nan_depth_in_every_frame_is_logged_a_few_times_then_counted(caplog):
+    """ROS float depth marks missing depth with NaN: every frame has such pixels. The first
+    FLAWED_FRAMES_LOGGED frames are logged, the rest counted, the total given by finish()."""
+    frames = []
+    for frame in _frames(6):
+        depth = frame.depth.copy()
+        depth[:2] = np.nan  # 2 rows of 64 pixels
+        frames.append(_replace(frame, depth=depth))
+    system = System(_config())
+    with caplog.at_level(logging.WARNING, logger="glc_slam"):
+        for frame in frames:
+            system.process(frame)
+        system.finish()
+    flawed = [r.getMessage() for r in caplog.records if "treated as unmeasured" in r.getMessage()]
+    logged = FLAWED_FRAMES_LOGGED
+    assert [m.split(":")[0] for m in flawed[:logged]] == [f"frame {i}" for i in range(logged)]
+    assert all("0 non-finite colour and 128 invalid" in m for m in flawed[:logged])
+    assert "counted, not logged" in flawed[logged - 1]
+    assert flawed[logged:] == [
+        f"6 of 6 frames had non-finite colour or invalid depth pixels, treated as unmeasured "
+        f"(the first {logged} were logged)"
+    ]
+    _assert_finite(system)
+
+
 def test_a_caller_that_refills_one_pair_of_arrays_gets_the_same_run():
     """A camera loop often reuses its image buffers; on the CPU the System once kept views of
     them, so every keyframe showed the newest image."""
@@ -85,14 +110,16 @@ def test_negative_depth_and_infinite_colour_take_the_masked_path():
     """_sanitised's shortcut (finite extremes, no negative depth: the frame as it is) must
     not let through what only the per-pixel masks catch."""
     frame = _frames(1)[0]
-    rgb, depth, usable = _sanitised(frame)
+    rgb, depth, usable, flaws = _sanitised(frame)
+    assert flaws is None
     assert rgb is frame.rgb and depth is frame.depth  # a clean frame is not copied
     assert usable == pytest.approx(float((frame.depth > 0).mean()))
     depth = frame.depth.copy()
     depth[0, :5] = -0.5
     rgb = frame.rgb.copy()
     rgb[1, 2, 0] = -np.inf
-    rgb_out, depth_out, _ = _sanitised(_replace(frame, depth=depth, rgb=rgb))
+    rgb_out, depth_out, _, flaws = _sanitised(_replace(frame, depth=depth, rgb=rgb))
+    assert (flaws.colour, flaws.depth) == (1, 5)
     assert (depth_out[0, :5] == 0).all() and depth_out[1, 2] == 0
     assert (rgb_out[1, 2] == 0).all() and np.isfinite(rgb_out).all()
     untouched = np.ones_like(depth, dtype=bool)

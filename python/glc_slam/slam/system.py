@@ -75,10 +75,22 @@ class _PoseRecord:
 MIN_DEPTH_FRACTION = 0.01
 
 
-def _sanitised(frame: Frame) -> tuple[np.ndarray, np.ndarray, float]:
+# A source that marks missing depth with NaN (ROS float depth) has flawed pixels in every
+# frame: the first frames with flaws are logged in full, the rest counted for finish().
+FLAWED_FRAMES_LOGGED = 3
+
+
+@dataclass(frozen=True)
+class _Flaws:
+    frame_index: int
+    colour: int  # pixels with a non-finite colour channel
+    depth: int  # pixels with non-finite or negative depth
+
+
+def _sanitised(frame: Frame) -> tuple[np.ndarray, np.ndarray, float, _Flaws | None]:
     """Non-finite colour or depth and negative depth become "no measurement" (depth 0,
     colour 0), so that nothing non-finite reaches an optimiser. -> rgb, depth, share of
-    pixels with depth."""
+    pixels with depth, what was masked (None for a clean frame)."""
     rgb = np.ascontiguousarray(frame.rgb, dtype=np.float32)
     depth = np.ascontiguousarray(frame.depth, dtype=np.float32)
     # The common case first: finite extremes (NaN propagates into min and max) and no
@@ -86,24 +98,18 @@ def _sanitised(frame: Frame) -> tuple[np.ndarray, np.ndarray, float]:
     # empty: Intrinsics refuses a 0 size.)
     depth_min = depth.min()
     if np.isfinite([rgb.min(), rgb.max(), depth_min, depth.max()]).all() and depth_min >= 0:
-        return rgb, depth, float((depth > 0).mean())
+        return rgb, depth, float((depth > 0).mean()), None
     # A pixel's channel sum is non-finite exactly when one of its channels is: Frame bounds
     # finite colour to COLOUR_RANGE, so no finite sum overflows. np.isfinite(rgb).all(-1)
     # gives the same mask, slowly: it made most of the old check's time (the last row of
     # bench/input_check_bench.py).
     bad_rgb = ~np.isfinite(rgb[..., 0] + rgb[..., 1] + rgb[..., 2])
     bad_depth = ~np.isfinite(depth) | (depth < 0)
-    log.warning(
-        "frame %d: %d non-finite colour and %d invalid (non-finite or negative) depth "
-        "pixels treated as unmeasured",
-        frame.index,
-        int(bad_rgb.sum()),
-        int(bad_depth.sum()),
-    )
+    flaws = _Flaws(frame.index, int(bad_rgb.sum()), int(bad_depth.sum()))
     rgb, depth = rgb.copy(), depth.copy()  # the caller's arrays stay as they were
     rgb[bad_rgb] = 0.0
     depth[bad_depth | bad_rgb] = 0.0
-    return rgb, depth, float((depth > 0).mean())
+    return rgb, depth, float((depth > 0).mean()), flaws
 
 
 def _return_freed_memory() -> None:
@@ -183,6 +189,7 @@ class System:
         self.mapping_worker = self._new_mapping_worker()
         self.loop_closer = None
         self._final_search_done = False  # finish() searches for loops once
+        self._flawed_frames = 0  # frames with pixels _sanitised masked
         self.image_size: tuple[int, int] | None = None  # (width, height) of the first frame
         if config.loop.enabled:
             from glc_slam.slam.loop.closer import LoopCloser
@@ -249,7 +256,9 @@ class System:
         refusal = self._refusal(frame)
         if refusal:
             return self._skipped(index, refusal)
-        rgb_np, depth_np, usable = _sanitised(frame)
+        rgb_np, depth_np, usable, flaws = _sanitised(frame)
+        if flaws is not None:
+            self._report(flaws)
         if index == 0:
             _warn_if_depth_looks_misscaled(frame)
         if index == 0 and usable < MIN_DEPTH_FRACTION:
@@ -354,6 +363,14 @@ class System:
         """The result. With loop closure, a last loop search first (the sequence may end
         during a revisit, before any new submap would have triggered the global search)."""
         self.sync()
+        if self._flawed_frames > FLAWED_FRAMES_LOGGED:
+            log.warning(
+                "%d of %d frames had non-finite colour or invalid depth pixels, treated as "
+                "unmeasured (the first %d were logged)",
+                self._flawed_frames,
+                len(self.records),
+                FLAWED_FRAMES_LOGGED,
+            )
         if self.loop_closer is not None and not self._final_search_done:
             self._final_search_done = True
             search = self.loop_closer.final_search(self.map)
@@ -376,6 +393,21 @@ class System:
         )
 
     # --- internals --------------------------------------------------------------------------
+    def _report(self, flaws: _Flaws) -> None:
+        self._flawed_frames += 1
+        if self._flawed_frames > FLAWED_FRAMES_LOGGED:
+            return
+        log.warning(
+            "frame %d: %d non-finite colour and %d invalid (non-finite or negative) depth "
+            "pixels treated as unmeasured%s",
+            flaws.frame_index,
+            flaws.colour,
+            flaws.depth,
+            "; further frames with such pixels are counted, not logged (finish() gives the total)"
+            if self._flawed_frames == FLAWED_FRAMES_LOGGED
+            else "",
+        )
+
     def _velocity_step(self, before, previous, frame) -> np.ndarray:
         """Eq. 6, constant velocity: the last motion (previous_from_next = before_from_previous)
         again, scaled by the ratio of the time steps when frames were dropped or the clock is
