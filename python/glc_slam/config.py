@@ -299,6 +299,15 @@ class SystemConfig:
         path.write_text(yaml.safe_dump(self.to_dict(), sort_keys=False))
         return path
 
+    def checked_copy(self) -> SystemConfig:
+        """An independent copy with every value checked as from_dict checks it: a config
+        built or changed in Python (`config.tracking.iterations = -1`) gets the errors a
+        YAML file would, and a System's config stays as it was when the caller changes theirs.
+        An attribute no section declares (a typo: `config.traking`) is refused too, rather
+        than dropped without a word."""
+        _refuse_stray_attributes(self, "")
+        return SystemConfig.from_dict(self.to_dict())
+
     def with_overrides(self, overrides: list[str]) -> SystemConfig:
         values = self.to_dict()
         for item in overrides:
@@ -381,6 +390,17 @@ def _update(obj, values: dict, prefix: str) -> None:
             _update(current, value, name + ".")
             continue
         setattr(obj, key, _check(name, value, hints[key], fields[key].metadata))
+
+
+def _refuse_stray_attributes(obj, prefix: str) -> None:
+    fields = {f.name for f in dataclasses.fields(obj)}
+    for key, value in vars(obj).items():
+        if key not in fields:
+            raise ValueError(
+                f"unknown config key {prefix + key!r} (known: {', '.join(sorted(fields))})"
+            )
+        if dataclasses.is_dataclass(value):
+            _refuse_stray_attributes(value, prefix + key + ".")
 
 
 def _check(name: str, value: Any, kind, meta: dict) -> Any:

@@ -61,6 +61,24 @@ def test_frames_with_nan_empty_or_zero_depth_are_logged_and_kept_out_of_the_map(
     assert ate_rmse(system.trajectory(), gt) < 0.06  # the CPU e2e bound still holds
 
 
+def test_changing_a_result_pose_in_place_leaves_the_run_alone():
+    """A keyframe's FrameResult once held the map's own pose array: a caller that moved the
+    result into its own frame in place moved the keyframe, and every later frame with it."""
+    frames = _frames(6)
+    untouched = System(_config())
+    for frame in frames:
+        untouched.process(frame)
+    edited = System(_config())
+    keyframes = 0
+    for frame in frames:
+        result = edited.process(frame)
+        keyframes += result.is_keyframe
+        result.world_from_cam[:3, 3] += 10.0
+        result.world_from_cam[:3, :3] = result.world_from_cam[:3, :3].T
+    assert keyframes >= 2  # the case that aliased
+    assert np.array_equal(untouched.trajectory(), edited.trajectory())
+
+
 def test_a_source_with_nan_depth_in_every_frame_is_logged_a_few_times_then_counted(caplog):
     """ROS float depth marks missing depth with NaN: every frame has such pixels. The first
     FLAWED_FRAMES_LOGGED frames are logged, the rest counted, the total given by finish()."""

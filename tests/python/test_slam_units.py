@@ -180,6 +180,33 @@ def test_config_validation_names_the_key(tmp_path):
     assert SystemConfig.from_yaml(written).to_dict() == config.to_dict()
 
 
+def test_a_config_built_in_python_is_checked_and_copied_by_the_system():
+    """A SystemConfig built or changed in Python once reached the System unchecked and
+    shared: a bad value failed deep in a run, a typo was dropped, and changing the caller's
+    object afterwards changed the running system."""
+    from glc_slam import System
+
+    config = SystemConfig()
+    config.device = "cpu"
+    config.tracking.iterations = 0
+    with pytest.raises(ValueError, match="tracking.iterations must be >= 1"):
+        System(config)
+    config.tracking.iterations = 5
+    config.tracking.iteratons = 9  # a typo Python lets through
+    with pytest.raises(ValueError, match="unknown config key 'tracking.iteratons'"):
+        System(config)
+    del config.tracking.iteratons
+    with pytest.raises(TypeError, match="config must be a SystemConfig"):
+        System(["tracking.iterations=5"])
+
+    system = System(config)
+    assert system.config == config and system.config is not config
+    config.keyframes.overlap_threshold = 0.01
+    config.tracking.iterations = 1
+    assert system.config.keyframes.overlap_threshold == SystemConfig().keyframes.overlap_threshold
+    assert system.tracker.config.iterations == 5
+
+
 def test_a_spilled_submap_reads_back_exactly_on_first_access(tmp_path):
     from glc_slam.slam.gaussians import Keyframe
 

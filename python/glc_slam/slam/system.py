@@ -169,6 +169,13 @@ class System:
             config = SystemConfig.from_dict(config)
         elif isinstance(config, (str, Path)):
             config = SystemConfig.from_yaml(config)
+        elif isinstance(config, SystemConfig):
+            config = config.checked_copy()  # the caller's object may change after this
+        else:
+            raise TypeError(
+                "config must be a SystemConfig, a dict, a YAML path or None, "
+                f"got {type(config).__name__}"
+            )
         self.config = config
         self.device = _resolve_device(config.device)
         self.spill_dir, self._owns_spill_dir = None, False
@@ -506,7 +513,9 @@ class System:
         active = self.active_submap
         return FrameResult(
             index,
-            world_from_cam,
+            # A copy: a keyframe's pose is the map's own array, and a caller may change the
+            # result in place (to its own frame, say) without moving the keyframe.
+            world_from_cam.copy(),
             is_keyframe,
             active.id,
             new_submap,
