@@ -92,6 +92,7 @@ def test_a_source_with_nan_depth_in_every_frame_is_logged_a_few_times_then_count
         for frame in frames:
             system.process(frame)
         system.finish()
+        system.finish()  # the total once, not once per call
     flawed = [r.getMessage() for r in caplog.records if "treated as unmeasured" in r.getMessage()]
     logged = FLAWED_FRAMES_LOGGED
     assert [m.split(":")[0] for m in flawed[:logged]] == [f"frame {i}" for i in range(logged)]
@@ -102,6 +103,21 @@ def test_a_source_with_nan_depth_in_every_frame_is_logged_a_few_times_then_count
         f"(the first {logged} were logged)"
     ]
     _assert_finite(system)
+
+
+def test_a_finished_system_refuses_more_frames_and_finishes_again_alike():
+    """finish() moves the map to the CPU and removes the spill folder: a frame after it once
+    met that state (on a GPU, a map off the tracker's device) instead of a clear error."""
+    frames = _frames(5)
+    system = System(_config())
+    for frame in frames[:4]:
+        system.process(frame)
+    first = system.finish()
+    with pytest.raises(RuntimeError, match=r"process\(frame 4\) after finish\(\)"):
+        system.process(frames[4])
+    second = system.finish()
+    assert len(first.trajectory) == 4 and np.array_equal(first.trajectory, second.trajectory)
+    assert first.keyframe_frames == second.keyframe_frames
 
 
 def test_a_caller_that_refills_one_pair_of_arrays_gets_the_same_run():

@@ -196,6 +196,7 @@ class System:
         self.mapping_worker = self._new_mapping_worker()
         self.loop_closer = None
         self._final_search_done = False  # finish() searches for loops once
+        self._finished = False  # finish() was called: no more frames
         self._flawed_frames = 0  # frames with pixels _sanitised masked
         self.image_size: tuple[int, int] | None = None  # (width, height) of the first frame
         if config.loop.enabled:
@@ -238,6 +239,13 @@ class System:
                 submap.spill_path = self.spill_dir / Path(submap.spill_path).name
 
     def process(self, frame: Frame) -> FrameResult:
+        if self._finished:
+            # finish() moved the map to the CPU and removed its spill folder: a frame now would
+            # meet a map off the tracker's device, or a spilled submap with no file.
+            raise RuntimeError(
+                f"process(frame {frame.index if isinstance(frame, Frame) else '?'}) after "
+                "finish(): a finished System takes no more frames; start a new System"
+            )
         result = self._process(frame)
         self._spill_frozen()
         return result
@@ -368,9 +376,12 @@ class System:
 
     def finish(self) -> SlamOutput:
         """The result. With loop closure, a last loop search first (the sequence may end
-        during a revisit, before any new submap would have triggered the global search)."""
+        during a revisit, before any new submap would have triggered the global search).
+        It ends the run: the map moves to the CPU, and the output holds the map's own
+        submaps and keyframes (no copy of a large map); process() refuses later frames.
+        A second call gives the same result again."""
         self.sync()
-        if self._flawed_frames > FLAWED_FRAMES_LOGGED:
+        if self._flawed_frames > FLAWED_FRAMES_LOGGED and not self._finished:
             log.warning(
                 "%d of %d frames had non-finite colour or invalid depth pixels, treated as "
                 "unmeasured (the first %d were logged)",
@@ -388,6 +399,7 @@ class System:
             import shutil
 
             shutil.rmtree(self.spill_dir, ignore_errors=True)
+        self._finished = True
         keyframe_frames = [kf.frame_index for kf in self.keyframes.values()]
         return SlamOutput(
             self.trajectory(),
@@ -648,6 +660,7 @@ class System:
         pending = state.pop("_pending_mapping", None)
         self.__dict__.update(state)
         self.__dict__.setdefault("image_size", None)  # checkpoints before session 11 lack it
+        self.__dict__.setdefault("_finished", False)  # and before session 24 this
         self.mapping_worker = self._new_mapping_worker()
         if self.mapping_worker is not None:
             self.mapping_worker.restore(pending)
