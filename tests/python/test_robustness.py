@@ -15,6 +15,7 @@ from glc_slam.app.run import default_config_path, run
 from glc_slam.config import SystemConfig
 from glc_slam.evaluation import ate_rmse
 from glc_slam.ops.pose_adam import PoseAdam
+from glc_slam.slam.slam_map import Correction
 from glc_slam.slam.system import FLAWED_FRAMES_LOGGED, System, _sanitised
 
 
@@ -118,6 +119,27 @@ def test_a_finished_system_refuses_more_frames_and_finishes_again_alike():
     second = system.finish()
     assert len(first.trajectory) == 4 and np.array_equal(first.trajectory, second.trajectory)
     assert first.keyframe_frames == second.keyframe_frames
+
+
+@pytest.mark.parametrize(
+    "change, problem",
+    [(np.full((4, 4), np.nan), "NaN or inf"), (np.diag([2.0, 2, 2, 1]), "not a rotation")],
+    ids=["nan", "scaled"],
+)
+def test_a_correction_that_is_not_rigid_is_refused_before_anything_moves(change, problem):
+    """A Correction from outside the loop closer (a user's own loop or GPS fix) is checked
+    whole before the map moves: a half-applied one would leave the map torn."""
+    system = System(_config())
+    for frame in _frames(4):
+        system.process(frame)
+    before = system.trajectory()
+    means = {s.id: s.tensors["means"].clone() for s in system.submaps}
+    changes = {k: np.eye(4) for k in system.keyframes}
+    changes[max(changes)] = change  # the others come first and are fine
+    with pytest.raises(ValueError, match=f"keyframe {max(changes)} .*{problem}.*nothing was"):
+        system.apply_correction(Correction(changes))
+    assert np.array_equal(system.trajectory(), before)
+    assert all(torch.equal(s.tensors["means"], means[s.id]) for s in system.submaps)
 
 
 def test_a_caller_that_refills_one_pair_of_arrays_gets_the_same_run():

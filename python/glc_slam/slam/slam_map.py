@@ -19,6 +19,7 @@ from dataclasses import dataclass
 
 import numpy as np
 
+from glc_slam.ops.se3 import rigidity_problem
 from glc_slam.slam.gaussians import Keyframe, Submap
 from glc_slam.slam.loop.adjustment import adjust_submap
 
@@ -79,6 +80,16 @@ class SlamMap:
         unknown = set(changes) - set(self.keyframes)
         if unknown:
             raise KeyError(f"correction for keyframes not in the map: {sorted(unknown)[:5]}")
+        # All checked before any is applied: a correction refused halfway would leave the map
+        # half moved. The tolerance is rigidity_problem's for measured poses, since a change
+        # T' T^-1 carries the (float32-tracked) keyframe pose's own drift off SO(3).
+        for k, change in changes.items():
+            problem = rigidity_problem(change)
+            if problem:
+                raise ValueError(
+                    f"correction of keyframe {k} is not a rigid transform ({problem}); "
+                    "nothing was moved"
+                )
         for k, change in changes.items():
             keyframe = self.keyframes[k]
             keyframe.world_from_cam = change @ keyframe.world_from_cam
