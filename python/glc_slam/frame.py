@@ -19,17 +19,25 @@ class Frame:
     world_from_cam: np.ndarray | None = None  # (4, 4) float64 ground truth, OpenCV camera
 
     def __post_init__(self):
+        if not isinstance(self.intrinsics, Intrinsics):
+            raise TypeError(
+                f"frame {self.index}: intrinsics must be a glc_slam.camera.Intrinsics "
+                f"(Intrinsics.from_K(K, width, height) takes a 3x3 K), "
+                f"got {type(self.intrinsics).__name__}"
+            )
         h, w = self.intrinsics.height, self.intrinsics.width
-        if self.rgb.shape != (h, w, 3) or self.rgb.dtype != np.float32:
-            raise ValueError(
-                f"frame {self.index}: rgb must be float32 ({h}, {w}, 3), "
-                f"got {self.rgb.dtype} {self.rgb.shape}"
-            )
-        if self.depth.shape != (h, w) or self.depth.dtype != np.float32:
-            raise ValueError(
-                f"frame {self.index}: depth must be float32 ({h}, {w}), "
-                f"got {self.depth.dtype} {self.depth.shape}"
-            )
+        for name, shape in (("rgb", (h, w, 3)), ("depth", (h, w))):
+            image = getattr(self, name)
+            if not isinstance(image, np.ndarray) or image.shape != shape:
+                raise ValueError(
+                    f"frame {self.index}: {name} must be a float32 numpy array of shape "
+                    f"{shape}, got {_described(image)}"
+                )
+            if image.dtype != np.float32:
+                raise ValueError(
+                    f"frame {self.index}: {name} must be float32, got {image.dtype}"
+                    f"{_DTYPE_HINTS.get((name, image.dtype.kind), '')}"
+                )
         _check_colour_range(self.index, self.rgb)
         if self.world_from_cam is not None:
             self.world_from_cam = np.asarray(self.world_from_cam, dtype=np.float64)
@@ -72,6 +80,22 @@ class Frame:
         z = self.depth[v, u].astype(np.float64)
         k = self.intrinsics
         return np.stack([(u - k.cx) / k.fx * z, (v - k.cy) / k.fy * z, z], -1)
+
+
+# What an integer image most likely is, and its conversion (TUM's depth PNGs hold 5000 per
+# metre, most other sensors' 1000).
+_DTYPE_HINTS = {
+    ("rgb", "u"): " (8-bit colour: rgb.astype(np.float32) / 255)",
+    ("depth", "u"): " (16-bit depth in millimetres: depth.astype(np.float32) / 1000)",
+}
+
+
+def _described(value) -> str:
+    shape = getattr(value, "shape", None)
+    if shape is None:
+        return type(value).__name__
+    kind = "a numpy array" if isinstance(value, np.ndarray) else f"a {type(value).__name__}"
+    return f"{kind} of shape {tuple(shape)}"
 
 
 # Colour is in [0, 1]. Resampling may overshoot that a little (cubic kernels); 8-bit or

@@ -201,6 +201,44 @@ def test_colour_far_outside_0_1_is_refused_with_the_frame_and_the_likely_fix():
     _replace(frame, rgb=np.full_like(frame.rgb, np.nan))
 
 
+@pytest.mark.parametrize(
+    "change, error, message",
+    [
+        (
+            lambda f: {"rgb": (f.rgb * 255).astype(np.uint8)},
+            ValueError,
+            r"rgb must be float32, got uint8 \(8-bit colour: rgb.astype\(np.float32\) / 255\)",
+        ),
+        (
+            lambda f: {"depth": (f.depth * 1000).astype(np.uint16)},
+            ValueError,
+            r"depth must be float32, got uint16 \(16-bit depth in millimetres",
+        ),
+        (
+            lambda f: {"depth": f.depth[..., None]},
+            ValueError,
+            r"depth must be a float32 numpy array of shape \(48, 64\), "
+            r"got a numpy array of shape \(48, 64, 1\)",
+        ),
+        (
+            lambda f: {"rgb": torch.from_numpy(f.rgb)},
+            ValueError,
+            r"rgb must be a float32 numpy array .* got a Tensor of shape \(48, 64, 3\)",
+        ),
+        (
+            lambda f: {"intrinsics": f.intrinsics.K},
+            TypeError,
+            r"intrinsics must be a glc_slam.camera.Intrinsics .*from_K.* got ndarray",
+        ),
+    ],
+    ids=["uint8-colour", "uint16-depth", "depth-HxWx1", "torch-colour", "K-matrix"],
+)
+def test_a_frame_of_the_wrong_kind_is_refused_with_the_argument_and_the_fix(change, error, message):
+    frame = _frames(1)[0]
+    with pytest.raises(error, match=f"frame 0: {message}"):
+        _replace(frame, **change(frame))
+
+
 def test_a_first_frame_without_depth_is_skipped_with_its_index():
     frames = _frames(3)
     frames[0] = _replace(frames[0], depth=np.zeros_like(frames[0].depth))
