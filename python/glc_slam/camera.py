@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 import math
+import numbers
 from dataclasses import dataclass
 
 import numpy as np
@@ -18,8 +19,16 @@ class Intrinsics:
     height: int
 
     def __post_init__(self):
+        for name in ("width", "height"):  # numpy integers (a shape's entries) become int
+            value = getattr(self, name)
+            if isinstance(value, bool) or not isinstance(value, numbers.Integral):
+                raise ValueError(f"intrinsics: {name} must be an integer, got {value!r}")
+            object.__setattr__(self, name, int(value))
         for name in ("fx", "fy", "cx", "cy"):
             value = getattr(self, name)
+            if isinstance(value, bool) or not isinstance(value, numbers.Real):
+                raise ValueError(f"intrinsics: {name} must be a number, got {value!r}")
+            object.__setattr__(self, name, float(value))
             if not math.isfinite(value):
                 raise ValueError(f"intrinsics: {name} must be finite, got {value}")
         if self.fx <= 0 or self.fy <= 0:

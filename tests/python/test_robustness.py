@@ -239,6 +239,25 @@ def test_a_frame_of_the_wrong_kind_is_refused_with_the_argument_and_the_fix(chan
         _replace(frame, **change(frame))
 
 
+def test_intrinsics_take_numpy_scalars_and_refuse_what_is_not_a_pixel_count():
+    from glc_slam.camera import Intrinsics
+
+    shape = np.zeros((48, 64)).shape
+    K = np.array([[50.0, 0, 31.5], [0, 50.0, 23.5], [0, 0, 1]], np.float32)
+    intrinsics = Intrinsics(K[0, 0], K[1, 1], K[0, 2], K[1, 2], np.int64(shape[1]), shape[0])
+    assert intrinsics == Intrinsics(50.0, 50.0, 31.5, 23.5, 64, 48)
+    assert type(intrinsics.width) is int and type(intrinsics.fx) is float
+    good = dict(fx=50.0, fy=50.0, cx=31.5, cy=23.5, width=64, height=48)
+    for key, value, message in [
+        ("width", 64.5, "width must be an integer, got 64.5"),
+        ("height", "48", "height must be an integer, got '48'"),
+        ("fx", "50", "fx must be a number, got '50'"),
+        ("cy", np.nan, "cy must be finite"),
+    ]:
+        with pytest.raises(ValueError, match=f"intrinsics: {message}"):
+            Intrinsics(**{**good, key: value})
+
+
 def test_a_first_frame_without_depth_is_skipped_with_its_index():
     frames = _frames(3)
     frames[0] = _replace(frames[0], depth=np.zeros_like(frames[0].depth))
