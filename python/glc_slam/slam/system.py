@@ -660,7 +660,8 @@ class System:
         pending = state.pop("_pending_mapping", None)
         self.__dict__.update(state)
         self.__dict__.setdefault("image_size", None)  # checkpoints before session 11 lack it
-        self.__dict__.setdefault("_finished", False)  # and before session 24 this
+        self.__dict__.setdefault("_flawed_frames", 0)  # before session 23 these two
+        self.__dict__.setdefault("_finished", False)
         self.mapping_worker = self._new_mapping_worker()
         if self.mapping_worker is not None:
             self.mapping_worker.restore(pending)
