@@ -267,6 +267,7 @@ def test_a_first_frame_without_depth_is_skipped_with_its_index():
     second = system.process(frames[1])
     assert not second.skipped and second.is_keyframe  # the map starts here instead
     assert len(system.trajectory()) == 1
+    assert (first.index, second.index) == (-1, 0)
 
 
 def test_a_corrupt_image_mid_sequence_is_skipped_and_the_run_finishes(tmp_path):
@@ -294,6 +295,9 @@ def test_duplicate_and_decreasing_timestamps_are_refused_with_the_reason():
     assert [bool(r.skipped) for r in results] == [False, False, True, True, False]
     assert list(system.timestamps) == [0.0, 1.0, 2.0]
     assert len(system.trajectory()) == 3
+    # a result's index is its row of the trajectory; a refused frame has none
+    assert [r.index for r in results] == [0, 1, -1, -1, 2]
+    assert np.array_equal(system.trajectory()[results[4].index], results[4].world_from_cam)
     _assert_finite(system)
 
 

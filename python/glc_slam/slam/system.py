@@ -38,7 +38,7 @@ log = logging.getLogger("glc_slam")
 
 @dataclass
 class FrameResult:
-    index: int
+    index: int  # this frame's row in System.trajectory(); -1 for a refused (skipped) frame
     world_from_cam: np.ndarray  # (4, 4)
     is_keyframe: bool
     submap_id: int
@@ -270,7 +270,7 @@ class System:
         index = len(self.records)
         refusal = self._refusal(frame)
         if refusal:
-            return self._skipped(index, refusal)
+            return self._skipped(refusal)
         rgb_np, depth_np, usable, flaws = _sanitised(frame)
         if flaws is not None:
             self._report(flaws)
@@ -278,7 +278,7 @@ class System:
             _warn_if_depth_looks_misscaled(frame)
         if index == 0 and usable < MIN_DEPTH_FRACTION:
             return self._skipped(
-                index, f"frame {frame.index}: only {usable:.1%} of the first frame has depth"
+                f"frame {frame.index}: only {usable:.1%} of the first frame has depth"
             )
         if index == 0:
             self.image_size = (frame.intrinsics.width, frame.intrinsics.height)
@@ -468,10 +468,10 @@ class System:
             )
         return ""
 
-    def _skipped(self, index: int, reason: str) -> FrameResult:
+    def _skipped(self, reason: str) -> FrameResult:
         active = self.active_submap
         return FrameResult(
-            index,
+            -1,  # no row of the trajectory
             self._world_from_cam(self.records[-1]) if self.records else np.eye(4),
             False,
             active.id if active else -1,
