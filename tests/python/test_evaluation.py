@@ -51,6 +51,18 @@ def test_ate_known_answers():
     assert 0.012 < ate_rmse(noisy, gt) < 0.02  # ~sqrt(3) * 1 cm, a little less after alignment
 
 
+def test_a_degenerate_alignment_says_why_and_what_works():
+    """Positions on one line (a dolly shot) or static leave the alignment a free rotation:
+    evo's GeometryException said only "Degenerate covariance rank"."""
+    line = np.tile(np.eye(4), (10, 1, 1))
+    line[:, 0, 3] = np.linspace(0.0, 0.9, 10)
+    shifted = line.copy()
+    shifted[:, 1, 3] += 0.02
+    with pytest.raises(ValueError, match="degenerate .* on one line.*align=False"):
+        ate_rmse(shifted, line)
+    assert ate_rmse(shifted, line, align=False) == pytest.approx(0.02, abs=1e-12)
+
+
 def test_ate_equals_evo_ape_command(tmp_path):
     evo_ape = shutil.which("evo_ape") or str(Path(sys.executable).parent / "evo_ape")
     if not Path(evo_ape).exists():

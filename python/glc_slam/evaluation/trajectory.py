@@ -26,7 +26,15 @@ def _evo_pair(est_world_from_cam, gt_world_from_cam, align: bool):
     traj_gt = PoseTrajectory3D(poses_se3=list(gt), timestamps=stamps)
     traj_est = PoseTrajectory3D(poses_se3=list(est), timestamps=stamps)
     if align:
-        traj_est.align(traj_gt, correct_scale=False)
+        from evo.core.geometry import GeometryException
+
+        try:
+            traj_est.align(traj_gt, correct_scale=False)
+        except GeometryException as error:  # evo's own words name no cause a user can act on
+            raise ValueError(
+                f"the rigid alignment is degenerate ({error}): the positions are static or on "
+                "one line, which leaves a rotation free; align=False gives the unaligned error"
+            ) from error
     ape = metrics.APE(metrics.PoseRelation.translation_part)
     ape.process_data((traj_gt, traj_est))
     return ape, traj_est
