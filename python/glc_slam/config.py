@@ -384,7 +384,7 @@ def _update(obj, values: dict, prefix: str) -> None:
     for key, value in values.items():
         name = prefix + key
         if key not in fields:
-            raise ValueError(f"unknown config key {name!r} (known: {', '.join(sorted(fields))})")
+            raise _unknown_key(name, fields)
         current = getattr(obj, key)
         if dataclasses.is_dataclass(current):
             _update(current, value, name + ".")
@@ -392,13 +392,15 @@ def _update(obj, values: dict, prefix: str) -> None:
         setattr(obj, key, _check(name, value, hints[key], fields[key].metadata))
 
 
+def _unknown_key(name: str, fields) -> ValueError:
+    return ValueError(f"unknown config key {name!r} (known: {', '.join(sorted(fields))})")
+
+
 def _refuse_stray_attributes(obj, prefix: str) -> None:
     fields = {f.name for f in dataclasses.fields(obj)}
     for key, value in vars(obj).items():
         if key not in fields:
-            raise ValueError(
-                f"unknown config key {prefix + key!r} (known: {', '.join(sorted(fields))})"
-            )
+            raise _unknown_key(prefix + key, fields)
         if dataclasses.is_dataclass(value):
             _refuse_stray_attributes(value, prefix + key + ".")
 
