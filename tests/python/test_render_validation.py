@@ -112,6 +112,16 @@ def test_depth_uncertainty_is_eq4(scene):
     assert (U >= -1e-4).all()  # a sum of weighted squares, up to float rounding
 
 
+def test_depth_uncertainty_names_a_depth_of_another_size(scene):
+    out = rasterize(**scene)
+    with pytest.raises(
+        ValueError, match=r"observed_depth must have shape \(24, 32\), got \(23, 32\)"
+    ):
+        depth_uncertainty(out, torch.ones(23, 32))
+    with pytest.raises(TypeError, match="observed_depth is float64"):
+        depth_uncertainty(out, torch.ones(24, 32, dtype=torch.float64))
+
+
 def test_the_core_bindings_check_their_tensors_themselves(scene):
     """Called directly (past the Python checks), every binding still refuses a wrong tensor
     with its name, through the one helper of csrc/bindings/tensor_arg.h, and nothing runs."""

@@ -17,6 +17,7 @@ from glc_slam.ops.instance_bounds import ViewBound
 from glc_slam.ops.render_checks import (
     check_background,
     check_camera,
+    check_float_tensor,
     check_gaussians,
     check_observed_depth,
 )
@@ -243,5 +244,6 @@ def depth_uncertainty(
 ) -> torch.Tensor:  # (H, W)
     """The paper's Eq. 4, U = sum w (Z - D)^2 = depth_sq - 2 D depth + D^2 alpha, exact and
     differentiable from the rendered channels (no second pass)."""
+    check_float_tensor("observed_depth", observed_depth, tuple(out.depth.shape), out.depth.device)
     D = observed_depth
     return out.depth_sq - 2.0 * D * out.depth + D * D * out.alpha
