@@ -74,6 +74,23 @@ def test_bad_input_is_named(tmp_path):
         PoseGraph.read_g2o(tmp_path / "missing.g2o")
 
 
+def test_a_node_id_that_is_not_an_integer_is_refused_not_truncated(tmp_path):
+    graph = PoseGraph()
+    graph.add_node(np.int64(0), np.eye(4))  # numpy integers are integers
+    for bad in (1.5, "1", True, None):
+        with pytest.raises(TypeError, match="id must be an integer node id"):
+            graph.add_node(bad, np.eye(4))
+    with pytest.raises(TypeError, match="j must be an integer node id, got 0.0"):
+        graph.add_edge(0, 0.0, np.eye(4))
+    with pytest.raises(TypeError, match="id must be an integer node id"):
+        graph.pose(0.5)
+    assert list(graph.poses()) == [0]  # nothing was added by the refused calls
+    zero_quat = tmp_path / "zero_quat.g2o"
+    zero_quat.write_text("VERTEX_SE3:QUAT 0 0 0 0 0 0 0 1\nVERTEX_SE3:QUAT 1 1 0 0 0 0 0 0\n")
+    with pytest.raises(ValueError, match=r"zero_quat.g2o:2: the quaternion .* has no direction"):
+        PoseGraph.read_g2o(zero_quat)
+
+
 @pytest.mark.parametrize("name", sorted(REFERENCE))
 def test_benchmark_graph_matches_gtsam(name):
     path = GRAPHS / f"{name}.g2o"

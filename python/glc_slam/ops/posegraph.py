@@ -4,6 +4,7 @@ residual), with g2o file I/O (VERTEX_SE3:QUAT / EDGE_SE3:QUAT)."""
 from __future__ import annotations
 
 import logging
+import operator
 import warnings
 from dataclasses import dataclass, field
 from pathlib import Path
@@ -38,6 +39,19 @@ class PoseGraphSummary:
 _UPPER = np.triu_indices(6)
 
 
+def _node_id(name: str, value) -> int:
+    """A node id is an integer (Python or numpy); a float or a string would be truncated or
+    parsed into another node's id, a bool is almost surely a mistaken argument."""
+    if isinstance(value, bool | np.bool_):
+        raise TypeError(f"{name} must be an integer node id, got {value!r}")
+    try:
+        return operator.index(value)
+    except TypeError:
+        raise TypeError(
+            f"{name} must be an integer node id, got {value!r} ({type(value).__name__})"
+        ) from None
+
+
 class PoseGraph:
     """Nodes are world_from_node poses (4x4), edges relative poses i_from_j with a 6x6
     information matrix in the g2o order (translation, then rotation)."""
@@ -64,27 +78,28 @@ class PoseGraph:
             self._graph.set_fixed(id, True)
 
     def add_node(self, id: int, world_from_node) -> None:  # (4, 4)
+        id = _node_id("id", id)
         T = check_rigid(f"world_from_node of node {id}", world_from_node)
-        self._graph.add_node(int(id), quat_xyzw_from_rotation(T[:3, :3]), T[:3, 3])
+        self._graph.add_node(id, quat_xyzw_from_rotation(T[:3, :3]), T[:3, 3])
 
     def add_edge(self, i: int, j: int, i_from_j, information=None, robust: bool = False) -> None:
+        i, j = _node_id("i", i), _node_id("j", j)
         T = check_rigid(f"i_from_j of edge ({i}, {j})", i_from_j)
         info = np.eye(6) if information is None else np.asarray(information, dtype=np.float64)
         if info.shape != (6, 6):
             raise ValueError(f"information of edge ({i}, {j}) must be 6x6, got {info.shape}")
-        self._graph.add_edge(
-            int(i), int(j), quat_xyzw_from_rotation(T[:3, :3]), T[:3, 3], info, bool(robust)
-        )
+        self._graph.add_edge(i, j, quat_xyzw_from_rotation(T[:3, :3]), T[:3, 3], info, bool(robust))
 
     def set_fixed(self, id: int, fixed: bool = True) -> None:
-        self._graph.set_fixed(int(id), fixed)
+        self._graph.set_fixed(_node_id("id", id), bool(fixed))
 
     def fixed_nodes(self) -> list[int]:
         return self._graph.fixed_nodes()
 
     def set_pose(self, id: int, world_from_node) -> None:
+        id = _node_id("id", id)
         T = check_rigid(f"world_from_node of node {id}", world_from_node)
-        self._graph.set_pose(int(id), quat_xyzw_from_rotation(T[:3, :3]), T[:3, 3])
+        self._graph.set_pose(id, quat_xyzw_from_rotation(T[:3, :3]), T[:3, 3])
 
     def optimize(
         self,
@@ -161,7 +176,7 @@ class PoseGraph:
         return self._graph.cost()
 
     def pose(self, id: int) -> np.ndarray:  # (4, 4) float64 world_from_node
-        return rigid_from_quat_xyzw(*self._graph.pose(int(id)))
+        return rigid_from_quat_xyzw(*self._graph.pose(_node_id("id", id)))
 
     def poses(self) -> dict[int, np.ndarray]:
         return {id: self.pose(id) for id in self._graph.node_ids()}
@@ -224,6 +239,7 @@ class PoseGraph:
                     values = [float(v) for v in fields[2:9]]
                     if len(values) != 7:
                         raise ValueError("needs id x y z qx qy qz qw")
+                    _check_quat_xyzw(values[3:])
                     graph._graph.add_node(
                         int(fields[1]), np.array(values[3:]), np.array(values[:3])
                     )
@@ -231,6 +247,7 @@ class PoseGraph:
                     values = [float(v) for v in fields[3:]]
                     if len(values) != 7 + 21:
                         raise ValueError("needs i j x y z qx qy qz qw and 21 information entries")
+                    _check_quat_xyzw(values[3:7])
                     info = np.zeros((6, 6))
                     info[_UPPER] = values[7:]
                     info = info + np.triu(info, 1).T
@@ -279,6 +296,14 @@ class PoseGraph:
             fields = [str(i), str(j), *_fmt(t), *_fmt(quat_xyzw), *_fmt(info[_UPPER])]
             lines.append("EDGE_SE3:QUAT " + " ".join(fields))
         Path(path).write_text("\n".join(lines) + "\n")
+
+
+def _check_quat_xyzw(quat_xyzw) -> None:
+    """g2o stores unit quaternions; the core normalises a slightly off one, but one of (near)
+    zero norm has no rotation to normalise to."""
+    norm = float(np.linalg.norm(quat_xyzw))
+    if not np.isfinite(norm) or norm < 1e-6:
+        raise ValueError(f"the quaternion qx qy qz qw = {list(quat_xyzw)} has no direction")
 
 
 def _informative(information) -> bool:
