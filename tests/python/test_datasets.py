@@ -226,6 +226,26 @@ def test_sequence_options_are_checked(tmp_path):
         datasets.open(root, stride=0)
     with pytest.raises(IndexError, match="out of range"):
         datasets.open(root)[5]
+    with pytest.raises(IndexError, match="out of range"):
+        datasets.open(root)[-9]
+    # A float would be truncated (a stride of 1.5 read as 1), a string fail much later.
+    with pytest.raises(TypeError, match=r"stride must be an integer, got 1.5"):
+        datasets.open(root, stride=1.5)
+    with pytest.raises(TypeError, match="max_frames must be an integer"):
+        datasets.open(root, max_frames="2")
+    with pytest.raises(TypeError, match="resize width must be an integer, got 320.5"):
+        datasets.open(root, resize=(320.5, 240))
+    with pytest.raises(ValueError, match=r"resize must be \(width, height\), got '320x240'"):
+        datasets.open(root, resize="320x240")
+    with pytest.raises(TypeError, match="not a slice"):
+        datasets.open(root)[0:2]
+    with pytest.raises(TypeError, match="frame index must be an integer"):
+        datasets.open(root)[1.0]
+    assert datasets.open(root, stride=np.int64(1), resize=[np.int32(4), 4])[np.int64(-1)].index == 2
+    with pytest.raises(ValueError, match="width must be >= 2, got 0"):
+        datasets.Synthetic(width=0)
+    with pytest.raises(TypeError, match="seed must be an integer, got 'a'"):
+        datasets.Synthetic(seed="a")
     with warnings.catch_warnings():
         warnings.simplefilter("error")
         assert len(datasets.open(root, max_frames=2)) == 2

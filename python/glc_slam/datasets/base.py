@@ -3,6 +3,7 @@ max_frames, resize) and image readers that fail with the file's name."""
 
 from __future__ import annotations
 
+import operator
 import warnings
 from abc import ABC, abstractmethod
 from collections.abc import Iterator
@@ -72,6 +73,22 @@ def read_matrix(path: Path, shape: tuple[int, int]) -> np.ndarray:
     return values.reshape(shape)
 
 
+def checked_int(name: str, value, minimum: int | None) -> int:
+    """`value` as an int >= minimum (numpy integers too), or an error naming `name`: a float
+    would be truncated (a stride of 1.5 read as 1) or fail much later."""
+    if isinstance(value, bool | np.bool_):
+        raise TypeError(f"{name} must be an integer, got {value!r}")
+    try:
+        number = operator.index(value)
+    except TypeError:
+        raise TypeError(
+            f"{name} must be an integer, got {value!r} ({type(value).__name__})"
+        ) from None
+    if minimum is not None and number < minimum:
+        raise ValueError(f"{name} must be >= {minimum}, got {number}")
+    return number
+
+
 class Sequence(ABC):
     """A dataset as a sequence of Frames. Subclasses set self.intrinsics (native resolution)
     and implement `_num_raw()`, `_load(raw_index) -> Frame` and `_pose(raw_index)`."""
@@ -84,12 +101,16 @@ class Sequence(ABC):
         resize: tuple[int, int] | None = None,
     ):
         self.path = Path(path)
-        if stride < 1:
-            raise ValueError(f"stride must be >= 1, got {stride}")
-        if max_frames is not None and max_frames < 1:
-            raise ValueError(f"max_frames must be >= 1, got {max_frames}")
-        if resize is not None and (len(resize) != 2 or min(resize) <= 0):
-            raise ValueError(f"resize must be (width, height) > 0, got {resize}")
+        stride = checked_int("stride", stride, 1)
+        if max_frames is not None:
+            max_frames = checked_int("max_frames", max_frames, 1)
+        if resize is not None:
+            if isinstance(resize, str) or not hasattr(resize, "__len__") or len(resize) != 2:
+                raise ValueError(f"resize must be (width, height), got {resize!r}")
+            resize = (
+                checked_int("resize width", resize[0], 1),
+                checked_int("resize height", resize[1], 1),
+            )
         self.stride, self.max_frames, self.resize = stride, max_frames, resize
         self._indices: list[int] | None = None
 
@@ -127,6 +148,12 @@ class Sequence(ABC):
         return len(self.indices)
 
     def __getitem__(self, i: int) -> Frame:
+        if isinstance(i, slice):
+            raise TypeError(
+                "a sequence is indexed by one frame number, not a slice (it loads frames "
+                "lazily): for part of it pass stride= and max_frames=, or index in a loop"
+            )
+        i = checked_int("frame index", i, None)
         if not -len(self) <= i < len(self):
             raise IndexError(f"frame {i} out of range for a sequence of {len(self)}")
         frame = self._load(self.indices[i])

@@ -24,7 +24,7 @@ from pathlib import Path
 import numpy as np
 
 from glc_slam.camera import Intrinsics
-from glc_slam.datasets.base import Sequence
+from glc_slam.datasets.base import Sequence, checked_int
 from glc_slam.frame import Frame
 
 ROOM_MIN = np.array([-3.0, -1.4, -3.0])
@@ -226,15 +226,14 @@ class Synthetic(Sequence):
         revisit_height: float = 0.0,
         **options,
     ):
+        seed = checked_int("seed", seed, 0)
+        width, height = checked_int("width", width, 2), checked_int("height", height, 2)
         super().__init__(Path(f"synthetic://seed{seed}"), **options)
-        if num_frames < 2:
-            raise ValueError(f"num_frames must be >= 2, got {num_frames}")
-        self.seed, self.num_frames, self.noise = int(seed), int(num_frames), noise
+        self.seed, self.num_frames = seed, checked_int("num_frames", num_frames, 2)
+        self.noise = noise
         self.sensor = sensor or SensorModel()
         f = 525.0 / 640.0 * width
-        self.intrinsics = Intrinsics(
-            f, f, (width - 1) / 2, (height - 1) / 2, int(width), int(height)
-        )
+        self.intrinsics = Intrinsics(f, f, (width - 1) / 2, (height - 1) / 2, width, height)
         self.scene = _Scene(self.seed)
         self.trajectory = loop_trajectory(
             self.num_frames, revisit_yaw_deg=revisit_yaw_deg, revisit_height=revisit_height
