@@ -78,11 +78,11 @@ def test_a_node_id_that_is_not_an_integer_is_refused_not_truncated(tmp_path):
     graph = PoseGraph()
     graph.add_node(np.int64(0), np.eye(4))  # numpy integers are integers
     for bad in (1.5, "1", True, None):
-        with pytest.raises(TypeError, match="id must be an integer node id"):
+        with pytest.raises(TypeError, match="id must be an integer"):
             graph.add_node(bad, np.eye(4))
-    with pytest.raises(TypeError, match="j must be an integer node id, got 0.0"):
+    with pytest.raises(TypeError, match="j must be an integer, got 0.0"):
         graph.add_edge(0, 0.0, np.eye(4))
-    with pytest.raises(TypeError, match="id must be an integer node id"):
+    with pytest.raises(TypeError, match="id must be an integer"):
         graph.pose(0.5)
     assert list(graph.poses()) == [0]  # nothing was added by the refused calls
     zero_quat = tmp_path / "zero_quat.g2o"

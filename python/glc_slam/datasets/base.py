@@ -3,7 +3,6 @@ max_frames, resize) and image readers that fail with the file's name."""
 
 from __future__ import annotations
 
-import operator
 import warnings
 from abc import ABC, abstractmethod
 from collections.abc import Iterator
@@ -14,6 +13,7 @@ from PIL import Image, UnidentifiedImageError
 
 from glc_slam.camera import Intrinsics
 from glc_slam.frame import Frame
+from glc_slam.ops.arguments import checked_int
 from glc_slam.ops.se3 import rigidity_problem
 
 
@@ -71,22 +71,6 @@ def read_matrix(path: Path, shape: tuple[int, int]) -> np.ndarray:
             f"{path}: expected a {shape[0]}x{shape[1]} matrix, got {values.size} numbers"
         )
     return values.reshape(shape)
-
-
-def checked_int(name: str, value, minimum: int | None) -> int:
-    """`value` as an int >= minimum (numpy integers too), or an error naming `name`: a float
-    would be truncated (a stride of 1.5 read as 1) or fail much later."""
-    if isinstance(value, bool | np.bool_):
-        raise TypeError(f"{name} must be an integer, got {value!r}")
-    try:
-        number = operator.index(value)
-    except TypeError:
-        raise TypeError(
-            f"{name} must be an integer, got {value!r} ({type(value).__name__})"
-        ) from None
-    if minimum is not None and number < minimum:
-        raise ValueError(f"{name} must be >= {minimum}, got {number}")
-    return number
 
 
 class Sequence(ABC):

@@ -24,8 +24,9 @@ from pathlib import Path
 import numpy as np
 
 from glc_slam.camera import Intrinsics
-from glc_slam.datasets.base import Sequence, checked_int
+from glc_slam.datasets.base import Sequence
 from glc_slam.frame import Frame
+from glc_slam.ops.arguments import checked_int
 
 ROOM_MIN = np.array([-3.0, -1.4, -3.0])
 ROOM_MAX = np.array([3.0, 1.4, 3.0])

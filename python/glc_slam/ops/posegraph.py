@@ -4,7 +4,6 @@ residual), with g2o file I/O (VERTEX_SE3:QUAT / EDGE_SE3:QUAT)."""
 from __future__ import annotations
 
 import logging
-import operator
 import warnings
 from dataclasses import dataclass, field
 from pathlib import Path
@@ -12,6 +11,7 @@ from pathlib import Path
 import numpy as np
 
 from glc_slam._ext import _core
+from glc_slam.ops.arguments import checked_int
 from glc_slam.ops.se3 import check_rigid, quat_xyzw_from_rotation, rigid_from_quat_xyzw
 
 RobustLoss = _core.RobustLoss
@@ -40,16 +40,8 @@ _UPPER = np.triu_indices(6)
 
 
 def _node_id(name: str, value) -> int:
-    """A node id is an integer (Python or numpy); a float or a string would be truncated or
-    parsed into another node's id, a bool is almost surely a mistaken argument."""
-    if isinstance(value, bool | np.bool_):
-        raise TypeError(f"{name} must be an integer node id, got {value!r}")
-    try:
-        return operator.index(value)
-    except TypeError:
-        raise TypeError(
-            f"{name} must be an integer node id, got {value!r} ({type(value).__name__})"
-        ) from None
+    """A float or a string would be truncated or parsed into another node's id."""
+    return checked_int(name, value, None)
 
 
 class PoseGraph:
