@@ -123,6 +123,35 @@ def test_rendering_metrics():
     assert depth_l1(depth + 0.05, observed) == pytest.approx(0.05)
 
 
+def test_rendering_metrics_name_what_does_not_fit_instead_of_nan():
+    image = np.full((12, 16, 3), 0.5)
+    mask = np.zeros((12, 16), dtype=bool)
+    mask[0, 0] = True
+    assert psnr(image + 0.1, image, mask) == pytest.approx(20.0)
+    with pytest.raises(ValueError, match="mask selects no pixel"):
+        psnr(image + 0.1, image, np.zeros((12, 16), dtype=bool))  # was NaN and a RuntimeWarning
+    with pytest.raises(ValueError, match=r"mask is \(12, 15\)"):
+        psnr(image, image, np.ones((12, 15), dtype=bool))
+    for metric in (psnr, ssim, ms_ssim):
+        with pytest.raises(ValueError, match=r"rendered is \(12, 16, 3\) but reference is"):
+            metric(image, image[:6])
+    with pytest.raises(ValueError, match="rendered_depth is .* but observed_depth is"):
+        depth_l1(np.ones((12, 16)), np.ones((6, 16)))
+
+
+def test_mesh_metrics_refuse_an_empty_or_flat_mesh_naming_it():
+    from glc_slam.datasets.synthetic import _Scene
+
+    vertices, faces = _Scene(0).mesh()
+    with pytest.raises(ValueError, match="reconstructed mesh: the mesh has no surface"):
+        mesh_metrics(vertices, faces[:0], vertices, faces, samples=100)
+    flat = np.zeros((3, 3))  # one triangle of zero area
+    with pytest.raises(ValueError, match="ground-truth mesh: the mesh has no surface"):
+        mesh_metrics(vertices, faces, flat, [[0, 1, 2]], samples=100)
+    with pytest.raises(ValueError, match="refers to a vertex outside"):
+        mesh_metrics(vertices, faces + len(vertices), vertices, faces, samples=100)
+
+
 def test_mesh_metrics_on_known_offsets():
     from glc_slam.datasets.synthetic import _Scene
 

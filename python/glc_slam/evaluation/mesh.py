@@ -23,9 +23,16 @@ def mesh_metrics(
     samples: int = 200_000,
     seed: int = 0,
 ) -> dict:
-    pred = sample_surface(np.asarray(pred_vertices), np.asarray(pred_faces), samples, seed)
-    gt = sample_surface(np.asarray(gt_vertices), np.asarray(gt_faces), samples, seed + 1)
-    return point_metrics(pred, gt, threshold)
+    surfaces = []
+    for name, vertices, faces, mesh_seed in (
+        ("reconstructed", pred_vertices, pred_faces, seed),
+        ("ground-truth", gt_vertices, gt_faces, seed + 1),
+    ):
+        try:
+            surfaces.append(sample_surface(vertices, faces, samples, mesh_seed))
+        except ValueError as error:
+            raise ValueError(f"{name} mesh: {error}") from error
+    return point_metrics(*surfaces, threshold)
 
 
 def point_metrics(pred_points: np.ndarray, gt_points: np.ndarray, threshold: float = 0.01) -> dict:
@@ -34,6 +41,10 @@ def point_metrics(pred_points: np.ndarray, gt_points: np.ndarray, threshold: flo
     # 45 s for 200k points instead of 0.5 s; the distances are exact either way.
     def tree(points):
         return cKDTree(points, balanced_tree=False, compact_nodes=False)
+
+    for name, points in (("pred_points", pred_points), ("gt_points", gt_points)):
+        if np.ndim(points) != 2 or np.shape(points)[1] != 3 or len(points) == 0:
+            raise ValueError(f"{name} must be (N >= 1, 3) points, got shape {np.shape(points)}")
 
     to_gt = tree(gt_points).query(pred_points)[0]  # accuracy side
     to_pred = tree(pred_points).query(gt_points)[0]  # completion side

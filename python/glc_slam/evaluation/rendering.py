@@ -8,19 +8,33 @@ import numpy as np
 import torch
 
 
-def _nchw(image) -> torch.Tensor:
-    t = torch.as_tensor(np.asarray(image), dtype=torch.float32)
-    if t.ndim != 3 or t.shape[-1] != 3:
-        raise ValueError(f"images must be (H, W, 3), got {tuple(t.shape)}")
-    return t.permute(2, 0, 1)[None]
+def _pair(rendered, reference, names=("rendered", "reference")) -> tuple[np.ndarray, np.ndarray]:
+    """Both as float64 arrays of one shape, or a ValueError naming the two shapes."""
+    a, b = np.asarray(rendered, np.float64), np.asarray(reference, np.float64)
+    if a.shape != b.shape:
+        raise ValueError(f"{names[0]} is {a.shape} but {names[1]} is {b.shape}: shapes differ")
+    return a, b
+
+
+def _nchw_pair(rendered, reference) -> tuple[torch.Tensor, torch.Tensor]:  # (1, 3, H, W) each
+    a, b = _pair(rendered, reference)
+    if a.ndim != 3 or a.shape[-1] != 3:
+        raise ValueError(f"images must be (H, W, 3), got {a.shape}")
+    return tuple(torch.from_numpy(t).float().permute(2, 0, 1)[None] for t in (a, b))
 
 
 def psnr(rendered, reference, mask=None) -> float:
-    a, b = np.asarray(rendered, np.float64), np.asarray(reference, np.float64)
-    if a.shape != b.shape:
-        raise ValueError(f"shapes differ: {a.shape} vs {b.shape}")
+    """mask (H, W) bool: the pixels compared (all when None)."""
+    a, b = _pair(rendered, reference)
     diff = (a - b) ** 2
-    mse = diff[mask].mean() if mask is not None else diff.mean()
+    if mask is not None:
+        mask = np.asarray(mask, dtype=bool)
+        if mask.shape != a.shape[: mask.ndim] or mask.ndim < 2:
+            raise ValueError(f"mask is {mask.shape} but the images are {a.shape}")
+        if not mask.any():
+            raise ValueError("mask selects no pixel: PSNR of nothing is undefined")
+        diff = diff[mask]
+    mse = diff.mean()
     return float("inf") if mse == 0 else float(10 * np.log10(1.0 / mse))
 
 
@@ -28,7 +42,7 @@ def ssim(rendered, reference) -> float:
     from torchmetrics.functional.image import structural_similarity_index_measure
 
     return float(
-        structural_similarity_index_measure(_nchw(rendered), _nchw(reference), data_range=1.0)
+        structural_similarity_index_measure(*_nchw_pair(rendered, reference), data_range=1.0)
     )
 
 
@@ -38,7 +52,7 @@ def ms_ssim(rendered, reference) -> float:
 
     return float(
         multiscale_structural_similarity_index_measure(
-            _nchw(rendered), _nchw(reference), data_range=1.0
+            *_nchw_pair(rendered, reference), data_range=1.0
         )
     )
 
@@ -52,12 +66,12 @@ def lpips(rendered, reference) -> float | None:
         metric = LearnedPerceptualImagePatchSimilarity(net_type="alex", normalize=True)
     except Exception:  # noqa: BLE001 - missing package or weights: report unavailable
         return None
-    return float(metric(_nchw(rendered), _nchw(reference)))
+    return float(metric(*_nchw_pair(rendered, reference)))
 
 
 def depth_l1(rendered_depth, observed_depth) -> float:
     """Mean |rendered - observed| in metres over pixels with valid (> 0) observed depth."""
-    r, o = np.asarray(rendered_depth, np.float64), np.asarray(observed_depth, np.float64)
+    r, o = _pair(rendered_depth, observed_depth, ("rendered_depth", "observed_depth"))
     valid = o > 0
     if not valid.any():
         raise ValueError("observed depth has no valid pixel")

@@ -52,8 +52,21 @@ def sample_surface(
     vertices: np.ndarray, faces: np.ndarray, count: int, seed: int = 0
 ) -> np.ndarray:
     """(count, 3) points uniformly distributed over the surface area."""
+    vertices, faces = np.asarray(vertices, np.float64), np.asarray(faces)
+    if vertices.ndim != 2 or vertices.shape[1] != 3 or faces.ndim != 2 or faces.shape[1] != 3:
+        raise ValueError(
+            f"a mesh is vertices (V, 3) and triangles (F, 3), got {vertices.shape} and "
+            f"{faces.shape}"
+        )
+    if len(faces) and (faces.min() < 0 or faces.max() >= len(vertices)):
+        raise ValueError(f"a triangle refers to a vertex outside 0..{len(vertices) - 1}")
     tri = vertices[faces]
     area = 0.5 * np.linalg.norm(np.cross(tri[:, 1] - tri[:, 0], tri[:, 2] - tri[:, 0]), axis=1)
+    if not np.isfinite(area).all() or not area.sum() > 0:
+        raise ValueError(
+            f"the mesh has no surface to sample ({len(faces)} triangles, total area "
+            f"{area.sum():.3g}, or vertices that are not finite)"
+        )
     rng = np.random.default_rng(seed)
     pick = rng.choice(len(faces), size=count, p=area / area.sum())
     r1, r2 = np.sqrt(rng.random(count)), rng.random(count)
