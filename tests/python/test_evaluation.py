@@ -225,3 +225,32 @@ def test_gaussian_ply_round_trip_and_header(tmp_path):
     back = read_gaussians_ply(path)
     for key, value in arrays.items():
         assert np.allclose(back[key], value, atol=1e-6), key
+
+
+def test_a_damaged_gaussian_ply_is_refused_naming_the_file_and_the_fault(tmp_path):
+    n = 4
+    path = write_gaussians_ply(
+        tmp_path / "g.ply",
+        means=np.zeros((n, 3)),
+        quats_wxyz=np.tile([1.0, 0, 0, 0], (n, 1)),
+        log_scales=np.zeros((n, 3)),
+        opacity_logits=np.zeros((n, 1)),
+        colors=np.zeros((n, 3)),
+    )
+    blob = path.read_bytes()
+    header, body = blob.split(b"end_header\n")
+    truncated = tmp_path / "truncated.ply"
+    truncated.write_bytes(header + b"end_header\n" + body[:-4])
+    with pytest.raises(ValueError, match=r"truncated.ply: the header announces 4 Gaussians"):
+        read_gaussians_ply(truncated)
+    for name, replacement, fault in (
+        ("count", b"element vertex x4", "vertex count 'x4' is not a number"),
+        ("negative", b"element vertex -4", "vertex count -4 is negative"),
+        ("faces", b"element vertex 4\nelement face 0", "only a single 'element vertex N'"),
+    ):
+        bad = tmp_path / f"{name}.ply"
+        bad.write_bytes(blob.replace(b"element vertex 4", replacement, 1))
+        with pytest.raises(ValueError, match=rf"{name}.ply: {fault}"):
+            read_gaussians_ply(bad)
+    with pytest.raises(FileNotFoundError, match="missing.ply"):
+        read_gaussians_ply(tmp_path / "missing.ply")

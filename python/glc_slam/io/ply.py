@@ -83,25 +83,46 @@ def read_gaussians_ply(path) -> dict:
     """Reads a 3DGS PLY (binary little endian, float properties; extra properties such as
     f_rest_* are ignored). Returns numpy arrays as write_gaussians_ply takes them."""
     path = Path(path)
+    if not path.is_file():
+        raise FileNotFoundError(f"Gaussian PLY file not found: {path}")
     blob = path.read_bytes()
     end = blob.find(b"end_header\n")
     if not blob.startswith(b"ply\n") or end < 0:
         raise ValueError(f"{path}: not a PLY file")
-    lines = blob[:end].decode("ascii").splitlines()
+    try:
+        lines = blob[:end].decode("ascii").splitlines()
+    except UnicodeDecodeError:
+        raise ValueError(f"{path}: the PLY header is not ASCII") from None
     if "format binary_little_endian 1.0" not in lines:
         raise ValueError(f"{path}: only binary little-endian 3DGS PLY files are supported")
-    count, names = 0, []
+    count, names = None, []
     for line in lines:
         parts = line.split()
-        if parts[:2] == ["element", "vertex"]:
-            count = int(parts[2])
+        if parts[:1] == ["element"]:
+            # A 3DGS file holds one element: another one's body would be read as Gaussians.
+            if count is not None or len(parts) != 3 or parts[1] != "vertex":
+                raise ValueError(f"{path}: only a single 'element vertex N' is supported")
+            try:
+                count = int(parts[2])
+            except ValueError:
+                raise ValueError(f"{path}: vertex count {parts[2]!r} is not a number") from None
+            if count < 0:
+                raise ValueError(f"{path}: vertex count {count} is negative")
         elif parts[:1] == ["property"]:
-            if parts[1] != "float":
+            if len(parts) != 3 or parts[1] != "float":
                 raise ValueError(f"{path}: property {parts[-1]} is {parts[1]}, expected float")
             names.append(parts[2])
+    if count is None:
+        raise ValueError(f"{path}: no 'element vertex N' in the header")
     missing = [f for f in FIELDS if f not in names and f not in ("nx", "ny", "nz")]
     if missing:
         raise ValueError(f"{path}: missing property {missing[0]}")
+    body = len(blob) - end - len(b"end_header\n")
+    if body < count * len(names) * 4:
+        raise ValueError(
+            f"{path}: the header announces {count} Gaussians ({count * len(names) * 4} bytes) "
+            f"but the file holds {body} bytes after it (truncated?)"
+        )
     data = np.frombuffer(
         blob, dtype="<f4", offset=end + len(b"end_header\n"), count=count * len(names)
     )
