@@ -289,7 +289,11 @@ class SystemConfig:
         values = load_yaml_with_inheritance(Path(path))
         for item in overrides or []:
             _apply_override(values, item)
-        return cls.from_dict(values)
+        try:
+            return cls.from_dict(values)
+        except ValueError as error:  # which file the key came from (or its overrides)
+            source = f"{path} with the overrides" if overrides else str(path)
+            raise ValueError(f"{source}: {error}") from error
 
     def to_dict(self) -> dict:
         return dataclasses.asdict(self)
@@ -321,7 +325,13 @@ def load_yaml_with_inheritance(path: Path, seen: tuple = ()) -> dict:
         raise ValueError(f"{path}: inheritance cycle")
     if not path.is_file():
         raise FileNotFoundError(f"config file not found: {path}")
-    values = yaml.load(path.read_text(), Loader=_SafeLoader) or {}
+    try:
+        values = yaml.load(path.read_text(), Loader=_SafeLoader) or {}
+    except yaml.YAMLError as error:
+        mark = getattr(error, "problem_mark", None)
+        where = f"{path}:{mark.line + 1}" if mark is not None else str(path)
+        problem = getattr(error, "problem", None) or str(error).splitlines()[0]
+        raise ValueError(f"{where}: not valid YAML ({problem})") from None
     if not isinstance(values, dict):
         raise ValueError(f"{path}: a config file must hold a mapping")
     parent = values.pop("inherit_from", None)

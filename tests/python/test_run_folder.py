@@ -108,6 +108,34 @@ def test_eval_and_export_name_a_folder_that_is_not_a_run(tmp_path, capsys):
             cli.main([command, str(tmp_path), "--debug"])
 
 
+@pytest.mark.parametrize(
+    ("command", "name", "content", "fault"),
+    [
+        ("eval", rf.METRICS, "{bad", "metrics.json: not valid JSON"),
+        ("eval", rf.METRICS, "[1, 2]", "metrics.json: must hold a JSON object, got list"),
+        ("eval", rf.KEYFRAMES_META, '{"keyframes": 5}', "keyframes.json: 'keyframes' must be"),
+        (
+            "eval",
+            rf.KEYFRAMES_META,
+            '{"keyframes": [{"frame": 99, "dataset_index": 0, "submap": 0}]}',
+            "keyframes.json: keyframe 0 is frame 99, but the trajectory has 8 frames",
+        ),
+        ("eval", rf.CONFIG, "tracking: [\n", r"config.yaml:2: not valid YAML"),
+        ("eval", rf.CONFIG, "trackingx: 1\n", "config.yaml: unknown config key 'trackingx'"),
+        ("export", f"{rf.SUBMAPS}/submap_000.json", "{bad", "submap_000.json: not valid JSON"),
+    ],
+)
+def test_a_damaged_run_folder_file_is_named_in_one_line(
+    run_dir, tmp_path, capsys, command, name, content, fault
+):
+    copy = tmp_path / "copy"
+    shutil.copytree(run_dir[0], copy)
+    (copy / name).write_text(content)
+    assert cli.main([command, str(copy)] + (["--no-render"] if command == "eval" else [])) == 1
+    error = capsys.readouterr().err.splitlines()
+    assert error[0].startswith(f"glc-slam: error: {copy}/") and fault in error[0], error
+
+
 def test_export_merges_the_submaps(run_dir, tmp_path):
     out, metrics = run_dir
     target = tmp_path / "merged.ply"

@@ -438,12 +438,9 @@ def evaluate_run(run_dir, render: bool = True) -> dict:
     are kept), the plots and the report."""
     run_dir = rf.require_run_folder(run_dir)
     config = SystemConfig.from_yaml(run_dir / rf.CONFIG)
-    metrics = (
-        json.loads((run_dir / rf.METRICS).read_text()) if (run_dir / rf.METRICS).is_file() else {}
-    )
+    metrics = rf.read_json(run_dir / rf.METRICS) if (run_dir / rf.METRICS).is_file() else {}
     _, trajectory, gt = rf.read_trajectories(run_dir)
-    meta = json.loads((run_dir / rf.KEYFRAMES_META).read_text())
-    keyframes = meta["keyframes"]
+    keyframes = rf.read_keyframes_meta(run_dir, len(trajectory))
     metrics["frames"] = len(trajectory)
     if render:
         sequence = open_sequence(config)

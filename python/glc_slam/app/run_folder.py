@@ -198,6 +198,40 @@ def write_keyframes_meta(run_dir: Path, keyframes: list[dict]) -> None:
     (run_dir / KEYFRAMES_META).write_text(json.dumps({"keyframes": keyframes}, indent=2))
 
 
+def read_keyframes_meta(run_dir, frames: int) -> list[dict]:
+    """What write_keyframes_meta wrote, each entry checked against a trajectory of `frames`
+    rows (an edited or damaged file names itself, not a KeyError deep in `eval`)."""
+    path = Path(run_dir) / KEYFRAMES_META
+    keyframes = read_json(path).get("keyframes")
+    if not isinstance(keyframes, list):
+        raise ValueError(f"{path}: 'keyframes' must be a list")
+    for number, kf in enumerate(keyframes):
+        fields = ("frame", "dataset_index", "submap")
+        if not isinstance(kf, dict) or not all(
+            isinstance(kf.get(k), int) and not isinstance(kf.get(k), bool) for k in fields
+        ):
+            raise ValueError(f"{path}: keyframe {number} needs integer {', '.join(fields)}")
+        if not 0 <= kf["frame"] < frames:
+            raise ValueError(
+                f"{path}: keyframe {number} is frame {kf['frame']}, but the trajectory has "
+                f"{frames} frames"
+            )
+    return keyframes
+
+
+def read_json(path: Path) -> dict:
+    """A JSON object from a run folder's file, or a ValueError naming the file."""
+    try:
+        value = json.loads(Path(path).read_text())
+    except json.JSONDecodeError as error:
+        raise ValueError(f"{path}: not valid JSON ({error})") from None
+    except UnicodeDecodeError:
+        raise ValueError(f"{path}: not a text file") from None
+    if not isinstance(value, dict):
+        raise ValueError(f"{path}: must hold a JSON object, got {type(value).__name__}")
+    return value
+
+
 def read_submaps(run_dir) -> list[tuple[dict, dict]]:
     """-> [(gaussian tensors, info)] in submap order."""
     folder = Path(run_dir) / SUBMAPS
@@ -205,7 +239,9 @@ def read_submaps(run_dir) -> list[tuple[dict, dict]]:
         raise FileNotFoundError(f"{folder}: no submaps in this run folder")
     out = []
     for info_path in sorted(folder.glob("submap_*.json")):
-        info = json.loads(info_path.read_text())
+        info = read_json(info_path)
+        if not isinstance(info.get("id"), int):
+            raise ValueError(f"{info_path}: needs an integer 'id'")
         gaussians = read_gaussians_ply(info_path.with_suffix(".ply"))
         out.append(({k: torch.as_tensor(v) for k, v in gaussians.items()}, info))
     if not out:
