@@ -75,6 +75,28 @@ def test_replica_pairs_colour_and_depth_by_frame_number(tmp_path):
     assert np.allclose(seq.ground_truth()[6], whole.ground_truth()[8])
 
 
+def test_a_bad_replica_camera_or_trajectory_file_is_named(tmp_path):
+    _need(REPLICA)
+    copy = tmp_path / "room0"
+    copy.mkdir()
+    (copy / "results").symlink_to((REPLICA / "results").resolve())
+    camera = json.loads((REPLICA / "cam_params.json").read_text())["camera"]
+    (copy / "traj.txt").symlink_to((REPLICA / "traj.txt").resolve())
+    for change, fault in (
+        ({"fx": "a"}, "cam_params.json: fx must be a number, got 'a'"),
+        ({"w": 1200.5}, "cam_params.json: w must be a whole number of pixels"),
+        ({"scale": 0}, "cam_params.json: scale must be > 0, got 0"),
+    ):
+        (copy / "cam_params.json").write_text(json.dumps({"camera": {**camera, **change}}))
+        with pytest.raises(DatasetError, match=fault):
+            datasets.open(copy)
+    (copy / "cam_params.json").write_text(json.dumps({"camera": camera}))
+    (copy / "traj.txt").unlink()
+    (copy / "traj.txt").write_text("1 0 0 x\n")
+    with pytest.raises(DatasetError, match="traj.txt: not rows of numbers"):
+        datasets.open(copy)
+
+
 def test_back_projected_depth_agrees_across_frames():
     """World points of a frame lie on the surface seen by another frame: the median distance
     to the other frame's nearest back-projected point measures depth + pose consistency.

@@ -58,6 +58,34 @@ def _open_image(path: Path) -> Image.Image:
     return image
 
 
+def intrinsics_entries(path: Path, entries: dict) -> tuple[Intrinsics, float]:
+    """Intrinsics and depth scale from a file's entries, {"fx": (name in the file, value),
+    ... "width", "height", "depth_scale"}, each checked with an error naming the file and
+    the entry: a number (a numeric string too), finite, fx/fy/sizes/scale > 0, whole-pixel
+    sizes (a fractional width would be truncated)."""
+
+    def number(key: str) -> float:
+        name, value = entries[key]
+        if isinstance(value, bool) or not isinstance(value, (int, float, str)):
+            raise DatasetError(f"{path}: {name} must be a number, got {value!r}")
+        try:
+            result = float(value)
+        except ValueError:
+            raise DatasetError(f"{path}: {name} must be a number, got {value!r}") from None
+        if not np.isfinite(result):
+            raise DatasetError(f"{path}: {name} must be finite, got {value!r}")
+        if key not in ("cx", "cy") and result <= 0:
+            raise DatasetError(f"{path}: {name} must be > 0, got {value!r}")
+        if key in ("width", "height") and result != int(result):
+            raise DatasetError(f"{path}: {name} must be a whole number of pixels, got {value!r}")
+        return result
+
+    fx, fy, cx, cy, width, height, depth_scale = (
+        number(k) for k in ("fx", "fy", "cx", "cy", "width", "height", "depth_scale")
+    )
+    return Intrinsics(fx, fy, cx, cy, int(width), int(height)), depth_scale
+
+
 def read_matrix(path: Path, shape: tuple[int, int]) -> np.ndarray:
     path = Path(path)
     if not path.is_file():

@@ -20,6 +20,7 @@ from glc_slam.datasets.base import (
     DatasetError,
     Sequence,
     check_same_size,
+    intrinsics_entries,
     read_color,
     read_depth_png,
 )
@@ -30,18 +31,6 @@ INTRINSICS_KEYS = ("fx", "fy", "cx", "cy", "width", "height", "depth_scale")
 
 def looks_like(path: Path) -> bool:
     return (path / "intrinsics.json").is_file() and (path / "depth").is_dir()
-
-
-def _number(path: Path, key: str, value) -> float:
-    if isinstance(value, bool) or not isinstance(value, (int, float, str)):
-        raise DatasetError(f"{path}: {key} must be a number, got {value!r}")
-    try:
-        number = float(value)
-    except ValueError:
-        raise DatasetError(f"{path}: {key} must be a number, got {value!r}") from None
-    if not np.isfinite(number):
-        raise DatasetError(f"{path}: {key} must be finite, got {value!r}")
-    return number
 
 
 class Folder(Sequence):
@@ -59,22 +48,9 @@ class Folder(Sequence):
             raise DatasetError(
                 f"{info_path}: missing entry {missing[0]!r} (needs {', '.join(INTRINSICS_KEYS)})"
             )
-        number = {k: _number(info_path, k, info[k]) for k in INTRINSICS_KEYS}
-        for key in ("fx", "fy", "width", "height", "depth_scale"):
-            if number[key] <= 0:
-                raise DatasetError(f"{info_path}: {key} must be > 0, got {info[key]!r}")
-        for key in ("width", "height"):
-            if number[key] != int(number[key]):
-                raise DatasetError(f"{info_path}: {key} must be a whole number of pixels")
-        self.intrinsics = Intrinsics(
-            number["fx"],
-            number["fy"],
-            number["cx"],
-            number["cy"],
-            int(number["width"]),
-            int(number["height"]),
+        self.intrinsics, self.depth_scale = intrinsics_entries(
+            info_path, {k: (k, info[k]) for k in INTRINSICS_KEYS}
         )
-        self.depth_scale = number["depth_scale"]
         depths = {p.stem: p for p in (self.path / "depth").glob("*.png")}
         colors = {
             p.stem: p

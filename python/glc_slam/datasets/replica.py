@@ -10,11 +10,11 @@ from pathlib import Path
 
 import numpy as np
 
-from glc_slam.camera import Intrinsics
 from glc_slam.datasets.base import (
     DatasetError,
     Sequence,
     check_same_size,
+    intrinsics_entries,
     read_color,
     read_depth_png,
     warn_skip,
@@ -59,21 +59,22 @@ class Replica(Sequence):
             raise DatasetError(f"{self.path}: cam_params.json not found (here or in the parent)")
         try:
             cam = json.loads(params_path.read_text())["camera"]
-            self.depth_scale = float(cam.get("scale", 6553.5))
-            self.intrinsics = Intrinsics(
-                float(cam["fx"]),
-                float(cam["fy"]),
-                float(cam["cx"]),
-                float(cam["cy"]),
-                int(cam["w"]),
-                int(cam["h"]),
-            )
+            entries = {
+                key: (name, cam[name])
+                for key, name in (("fx", "fx"), ("fy", "fy"), ("cx", "cx"), ("cy", "cy"))
+                + (("width", "w"), ("height", "h"))
+            }
         except (KeyError, TypeError, json.JSONDecodeError) as error:
             raise DatasetError(f"{params_path}: missing or bad entry {error}") from error
+        entries["depth_scale"] = ("scale", cam.get("scale", 6553.5))
+        self.intrinsics, self.depth_scale = intrinsics_entries(params_path, entries)
         traj = self.path / "traj.txt"
         self.poses = None
         if traj.exists():
-            values = np.loadtxt(traj, dtype=np.float64, ndmin=2)
+            try:
+                values = np.loadtxt(traj, dtype=np.float64, ndmin=2)
+            except ValueError as error:
+                raise DatasetError(f"{traj}: not rows of numbers ({error})") from None
             if values.shape[1] != 16:
                 raise DatasetError(f"{traj}: expected 16 numbers per line, got {values.shape[1]}")
             if len(values) <= self.numbers[-1]:
