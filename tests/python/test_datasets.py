@@ -149,6 +149,22 @@ def test_tum_fixture_association_and_crop(tmp_path):
     assert frame.intrinsics.cx == pytest.approx(320.1 - 8)
     assert np.allclose(frame.depth, 3.0) and frame.world_from_cam[0, 3] == pytest.approx(0.2)
     assert frame.timestamp == pytest.approx(100.2)
+    # A zero quaternion: that frame's ground truth is NaN (kept out of the ATE), named once.
+    lines = (root / "groundtruth.txt").read_text().splitlines()
+    lines[-1] = lines[-1].rsplit(" ", 4)[0] + " 0 0 0 0"
+    (root / "groundtruth.txt").write_text("\n".join(lines) + "\n")
+    with pytest.warns(UserWarning, match=rf"groundtruth.txt:{len(lines)}: 1 ground-truth poses"):
+        seq = datasets.open(root)
+    assert len(seq) == 3 and np.isnan(seq.ground_truth()[2]).all()
+    assert np.isfinite(seq.ground_truth()[:2]).all()
+    lines[-1] = lines[-1].split()[0] + " a b c d e f g"
+    (root / "groundtruth.txt").write_text("\n".join(lines) + "\n")
+    with pytest.raises(DatasetError, match=rf"groundtruth.txt:{len(lines)}: a pose is 7 numbers"):
+        datasets.open(root)
+    with pytest.raises(TypeError, match="crop_edge must be an integer, got 1.5"):
+        datasets.open(root, crop_edge=1.5)
+    with pytest.raises(ValueError, match="max_dt must be >= 0"):
+        datasets.open(root, max_dt=-1)
 
 
 def test_tum_fr1_is_undistorted(tmp_path):

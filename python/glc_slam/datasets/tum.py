@@ -19,8 +19,10 @@ from glc_slam.datasets.base import (
     check_same_size,
     read_color,
     read_depth_png,
+    warn_skip,
 )
 from glc_slam.frame import Frame
+from glc_slam.ops.arguments import checked_int
 from glc_slam.ops.se3 import rigid_from_quat_xyzw
 
 # fx, fy, cx, cy and OpenCV distortion (k1, k2, p1, p2, k3) of the three TUM cameras.
@@ -35,10 +37,11 @@ def looks_like(path: Path) -> bool:
     return (path / "rgb.txt").is_file() and (path / "depth.txt").is_file()
 
 
-def read_list(path: Path, columns: int) -> tuple[np.ndarray, list[list[str]]]:
+def read_list(path: Path, columns: int) -> tuple[np.ndarray, list[list[str]], list[int]]:
+    """-> timestamps, the other fields of each line, each line's number in the file."""
     if not path.is_file():
         raise DatasetError(f"{path}: file not found")
-    stamps, rows = [], []
+    stamps, rows, numbers = [], [], []
     for number, line in enumerate(path.read_text().splitlines(), start=1):
         line = line.strip()
         if not line or line.startswith("#"):
@@ -51,7 +54,33 @@ def read_list(path: Path, columns: int) -> tuple[np.ndarray, list[list[str]]]:
         except ValueError as error:
             raise DatasetError(f"{path}:{number}: bad timestamp {fields[0]!r}") from error
         rows.append(fields[1:])
-    return np.asarray(stamps), rows
+        numbers.append(number)
+    return np.asarray(stamps), rows, numbers
+
+
+def read_ground_truth_poses(path: Path) -> tuple[np.ndarray, list[np.ndarray]]:
+    """groundtruth.txt -> timestamps, world_from_cam per line. A line that is not numbers is
+    an error naming it; a pose that is NaN or has a zero quaternion is NaN (left out of the
+    evaluation, its frame still tracked) with one warning naming the first such line."""
+    stamps, rows, numbers = read_list(path, 8)
+    poses, unusable = [], []
+    for row, number in zip(rows, numbers, strict=True):
+        try:
+            values = np.array(row[:7], dtype=np.float64)
+        except ValueError:
+            raise DatasetError(f"{path}:{number}: a pose is 7 numbers, got {row[:7]}") from None
+        norm = np.linalg.norm(values[3:])
+        if not np.isfinite(values).all() or norm < 1e-6:
+            poses.append(np.full((4, 4), np.nan))
+            unusable.append(number)
+        else:
+            poses.append(rigid_from_quat_xyzw(values[3:] / norm, values[:3]))
+    if unusable:
+        warn_skip(
+            f"{path}:{unusable[0]}: {len(unusable)} ground-truth poses are NaN or have a zero "
+            "quaternion; left out of the evaluation"
+        )
+    return stamps, poses
 
 
 def associate(reference: np.ndarray, other: np.ndarray, max_dt: float) -> np.ndarray:
@@ -84,9 +113,11 @@ class TumRgbd(Sequence):
         if camera not in CAMERAS:
             raise ValueError(f"camera must be one of {sorted(CAMERAS)}, got {camera!r}")
         (fx, fy, cx, cy), self.distortion = CAMERAS[camera]
-        self.camera, self.crop_edge = camera, int(crop_edge)
-        rgb_stamps, rgb_rows = read_list(self.path / "rgb.txt", 2)
-        depth_stamps, depth_rows = read_list(self.path / "depth.txt", 2)
+        self.camera, self.crop_edge = camera, checked_int("crop_edge", crop_edge, 0)
+        if not max_dt >= 0:
+            raise ValueError(f"max_dt must be >= 0 seconds, got {max_dt}")
+        rgb_stamps, rgb_rows, _ = read_list(self.path / "rgb.txt", 2)
+        depth_stamps, depth_rows, _ = read_list(self.path / "depth.txt", 2)
         pair = associate(rgb_stamps, depth_stamps, max_dt)
         self.entries = [
             (rgb_stamps[i], rgb_rows[i][0], depth_rows[j][0]) for i, j in enumerate(pair) if j >= 0
@@ -96,16 +127,9 @@ class TumRgbd(Sequence):
         self.gt = None
         gt_path = self.path / "groundtruth.txt"
         if gt_path.exists():
-            gt_stamps, gt_rows = read_list(gt_path, 8)
+            gt_stamps, gt_poses = read_ground_truth_poses(gt_path)
             match = associate(np.array([e[0] for e in self.entries]), gt_stamps, max_dt)
-            self.gt = [
-                None
-                if j < 0
-                else rigid_from_quat_xyzw(
-                    np.array(gt_rows[j][3:7], float), np.array(gt_rows[j][:3], float)
-                )
-                for j in match
-            ]
+            self.gt = [None if j < 0 else gt_poses[j] for j in match]
         self.native = Intrinsics(fx, fy, cx, cy, 640, 480)
         self.intrinsics = self.native.cropped(self.crop_edge) if self.crop_edge else self.native
         self._maps = None
