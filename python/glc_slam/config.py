@@ -282,6 +282,7 @@ class SystemConfig:
     def from_dict(cls, values: dict) -> SystemConfig:
         config = cls()
         _update(config, values, "")
+        _check_combinations(config)
         return config
 
     @classmethod
@@ -317,6 +318,18 @@ class SystemConfig:
         for item in overrides:
             _apply_override(values, item)
         return SystemConfig.from_dict(values)
+
+
+def _check_combinations(config: SystemConfig) -> None:
+    """Values each valid alone that contradict each other."""
+    if config.data.kind == "synthetic" and config.data.path:
+        # `glc-slam run --data DIR` with the default config would otherwise run the built-in
+        # scene and never read DIR.
+        raise ValueError(
+            f"data.path is {config.data.path!r} but data.kind is 'synthetic' (the built-in "
+            "scene reads no files): pass a config for the dataset (configs/) or add "
+            "data.kind=auto"
+        )
 
 
 def load_yaml_with_inheritance(path: Path, seen: tuple = ()) -> dict:

@@ -99,6 +99,14 @@ def test_bad_intrinsics_name_the_file_and_key_in_one_line(tmp_path, capsys, chan
     assert expected in _error_line(capsys)
 
 
+def test_data_with_the_default_synthetic_config_is_refused_before_anything_runs(tmp_path, capsys):
+    out = tmp_path / "o"
+    assert cli.main(["run", "--data", str(tmp_path), "--out", str(out)]) == 1
+    line = _error_line(capsys)
+    assert "data.kind is 'synthetic' (the built-in scene reads no files)" in line
+    assert "data.kind=auto" in line and not out.exists()
+
+
 def test_errors_are_one_line_and_debug_shows_the_traceback(tmp_path, capsys):
     argv = ["run", str(tmp_path / "missing.yaml"), "--out", str(tmp_path / "o")]
     assert cli.main(argv) == 1

@@ -238,7 +238,16 @@ def test_overrides_read_exponent_numbers_as_numbers():
     )
     assert config.mapping.lr_means == 1e-4
     assert config.tracking.converged_step == 5e-6
-    assert SystemConfig().with_overrides(["data.path=1e-4x"]).data.path == "1e-4x"
+    path_like = SystemConfig().with_overrides(["data.kind=folder", "data.path=1e-4x"])
+    assert path_like.data.path == "1e-4x"
+
+
+def test_a_data_path_with_the_synthetic_kind_is_refused_not_ignored():
+    """`glc-slam run --data DIR` with the default (synthetic) config ran the built-in scene
+    and never read DIR."""
+    with pytest.raises(ValueError, match="data.path is '/data/seq' but data.kind is 'synthetic'"):
+        SystemConfig().with_overrides(["data.path=/data/seq"])
+    assert SystemConfig().with_overrides(["data.kind=auto", "data.path=/data/seq"]).data.kind
 
 
 def test_a_submap_takes_new_parameters_only_of_its_own_shape():
