@@ -107,6 +107,15 @@ def test_data_with_the_default_synthetic_config_is_refused_before_anything_runs(
     assert "data.kind=auto" in line and not out.exists()
 
 
+def test_resume_of_a_folder_that_is_not_a_run_or_with_other_settings(tmp_path, capsys):
+    assert cli.main(["run", "--resume", str(tmp_path / "none")]) == 1
+    assert "none is not a glc_slam run folder (no config.yaml)" in _error_line(capsys)
+    with pytest.raises(SystemExit) as usage:  # a usage error: argparse's exit code 2
+        cli.main(["run", "--resume", str(tmp_path), "tracking.iterations=3"])
+    assert usage.value.code == 2
+    assert "--resume RUN_DIR takes the run's own config.yaml" in capsys.readouterr().err
+
+
 def test_errors_are_one_line_and_debug_shows_the_traceback(tmp_path, capsys):
     argv = ["run", str(tmp_path / "missing.yaml"), "--out", str(tmp_path / "o")]
     assert cli.main(argv) == 1

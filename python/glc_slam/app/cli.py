@@ -39,6 +39,7 @@ def _synth(args: argparse.Namespace) -> int:
 
 def _run(args: argparse.Namespace) -> int:
     from glc_slam.app.run import default_config_path, run
+    from glc_slam.app.run_folder import require_run_folder
     from glc_slam.config import SystemConfig
 
     overrides = list(args.overrides)
@@ -46,12 +47,8 @@ def _run(args: argparse.Namespace) -> int:
         overrides.insert(0, args.config)  # `glc-slam run key=value`: no config file given
         args.config = None
     if args.resume:
-        if args.config or overrides or args.data:
-            raise SystemExit("--resume RUN_DIR takes the run's own config.yaml; drop the others")
-        out = Path(args.resume)
+        out = require_run_folder(args.resume)
         path = out / "config.yaml"
-        if not path.is_file():
-            raise SystemExit(f"--resume: {out} is not a run folder (no config.yaml)")
     else:
         path = Path(args.config) if args.config else default_config_path()
     if args.data:
@@ -237,6 +234,8 @@ def main(argv: list[str] | None = None) -> int:
         rest = [a for a in rest if not _is_override(a)]
     if rest:
         parser.error(f"unrecognized arguments: {' '.join(rest)}")
+    if args.command == "run" and args.resume and (args.config or args.overrides or args.data):
+        parser.error("--resume RUN_DIR takes the run's own config.yaml; drop the others")
     for name in ("width", "height", "gaussians", "repeats", "frames"):
         if getattr(args, name, 1) <= 0:
             parser.error(f"--{name} must be > 0")
