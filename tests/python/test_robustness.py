@@ -121,6 +121,21 @@ def test_a_finished_system_refuses_more_frames_and_finishes_again_alike():
     assert first.keyframe_frames == second.keyframe_frames
 
 
+def test_a_spill_folder_holding_spilled_submaps_is_refused(tmp_path):
+    """Two Systems given one spill_dir overwrote each other's submap_NNN.pt (and read the
+    other's back as their own); a caller's files of that name were overwritten."""
+    config = _config("submaps.offload=true")
+    first = System(config, spill_dir=tmp_path / "spill")  # created when missing
+    assert (tmp_path / "spill").is_dir() and first.spill_dir == tmp_path / "spill"
+    (tmp_path / "spill" / "submap_000.pt").write_bytes(b"someone's")
+    with pytest.raises(ValueError, match=r"spill_dir .*spill holds spilled submaps already"):
+        System(config, spill_dir=tmp_path / "spill")
+    assert (tmp_path / "spill" / "submap_000.pt").read_bytes() == b"someone's"
+    (tmp_path / "a_file").write_text("")
+    with pytest.raises(ValueError, match="is a file, not a folder"):
+        System(config, spill_dir=tmp_path / "a_file")
+
+
 @pytest.mark.parametrize(
     "change, problem",
     [(np.full((4, 4), np.nan), "NaN or inf"), (np.diag([2.0, 2, 2, 1]), "not a rotation")],

@@ -154,6 +154,18 @@ def _resolve_device(name: str) -> torch.device:
     return torch.device(name)
 
 
+def _claim_spill_dir(folder: Path) -> None:
+    if folder.exists() and not folder.is_dir():
+        raise ValueError(f"spill_dir {folder} is a file, not a folder")
+    folder.mkdir(parents=True, exist_ok=True)
+    taken = sorted(folder.glob("submap_*.pt"))
+    if taken:
+        raise ValueError(
+            f"spill_dir {folder} holds spilled submaps already ({taken[0].name}, ...: another "
+            "System's, or a finished or killed run's): give each System its own empty folder"
+        )
+
+
 class System:
     """The SLAM pipeline, one frame at a time (module docstring). Owns the SlamMap (submaps,
     keyframes), the per-frame pose records, the tracker, one mapping optimiser per submap and
@@ -162,7 +174,9 @@ class System:
 
     def __init__(self, config: SystemConfig | dict | str | Path | None = None, spill_dir=None):
         """spill_dir: where frozen submaps go when config.submaps.offload is on (default: a
-        temporary folder)."""
+        temporary folder, removed by finish()). A folder of the caller's is created if missing
+        and must not hold spill files (submap_*.pt) already: they would be overwritten, or be
+        another System's, read back as this one's."""
         if config is None:
             config = SystemConfig()
         elif isinstance(config, dict):
@@ -184,6 +198,8 @@ class System:
 
             self._owns_spill_dir = spill_dir is None
             self.spill_dir = Path(spill_dir or tempfile.mkdtemp(prefix="glc_slam_submaps_"))
+            if not self._owns_spill_dir:
+                _claim_spill_dir(self.spill_dir)
         self.generator = torch.Generator().manual_seed(config.seed)
         self.tracker = Tracker(config.tracking)
         self._previous_frame = None  # (rgb, depth, cam_from_world) of the last tracked frame
