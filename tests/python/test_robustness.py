@@ -271,6 +271,18 @@ def test_intrinsics_take_numpy_scalars_and_refuse_what_is_not_a_pixel_count():
     ]:
         with pytest.raises(ValueError, match=f"intrinsics: {message}"):
             Intrinsics(**{**good, key: value})
+    # Resizing or cropping by a fractional size was truncated; a skew in K was dropped.
+    with pytest.raises(TypeError, match="width must be an integer, got 32.5"):
+        intrinsics.resized(32.5, 24)
+    with pytest.raises(TypeError, match="crop edge must be an integer, got 1.5"):
+        intrinsics.cropped(1.5)
+    assert Intrinsics.from_K(np.eye(4) * [50, 50, 1, 1], 64, 48).fx == 50  # ScanNet's 4x4
+    skewed = K.copy()
+    skewed[0, 1] = 2.0
+    with pytest.raises(ValueError, match=r"has a skew \(2.0\)"):
+        Intrinsics.from_K(skewed, 64, 48)
+    with pytest.raises(ValueError, match="last row must be 0 0 1"):
+        Intrinsics.from_K(K * 2, 64, 48)
 
 
 def test_a_first_frame_without_depth_is_skipped_with_its_index():

@@ -86,6 +86,14 @@ def intrinsics_entries(path: Path, entries: dict) -> tuple[Intrinsics, float]:
     return Intrinsics(fx, fy, cx, cy, int(width), int(height)), depth_scale
 
 
+def intrinsics_from_K(path, K: np.ndarray, width: int, height: int) -> Intrinsics:
+    """Intrinsics.from_K whose error names the file K came from."""
+    try:
+        return Intrinsics.from_K(K, width, height)
+    except ValueError as error:
+        raise DatasetError(f"{path}: {error}") from None
+
+
 def read_matrix(path: Path, shape: tuple[int, int]) -> np.ndarray:
     path = Path(path)
     if not path.is_file():

@@ -8,10 +8,10 @@ from pathlib import Path
 
 import numpy as np
 
-from glc_slam.camera import Intrinsics
 from glc_slam.datasets.base import (
     DatasetError,
     Sequence,
+    intrinsics_from_K,
     read_color,
     read_depth_png,
     read_matrix,
@@ -44,9 +44,10 @@ class ScanNet(Sequence):
             raise DatasetError(f"{self.path / 'color'}: no colour image for frame {missing[0]}")
         self.numbers = sorted(depths)
         self.depths, self.colors = depths, colors
-        K = read_matrix(self.path / "intrinsic" / "intrinsic_depth.txt", (4, 4))
+        K_path = self.path / "intrinsic" / "intrinsic_depth.txt"
+        K = read_matrix(K_path, (4, 4))
         first = read_depth_png(depths[self.numbers[0]], 1000.0)
-        self.intrinsics = Intrinsics.from_K(K, first.shape[1], first.shape[0])
+        self.intrinsics = intrinsics_from_K(K_path, K, first.shape[1], first.shape[0])
         self._poses: dict[int, np.ndarray | None] = {}
 
     def _num_raw(self) -> int:

@@ -9,11 +9,11 @@ from pathlib import Path
 
 import numpy as np
 
-from glc_slam.camera import Intrinsics
 from glc_slam.datasets.base import (
     DatasetError,
     Sequence,
     check_same_size,
+    intrinsics_from_K,
     read_color,
     read_depth_png,
     read_matrix,
@@ -55,7 +55,9 @@ class SevenScenes(Sequence):
             else np.array([[585, 0, 320], [0, 585, 240], [0, 0, 1]])
         )
         first_depth = read_depth_png(folder / f"{self.stems[0][1]}.depth.png", 1000.0)
-        self.intrinsics = Intrinsics.from_K(K, first_depth.shape[1], first_depth.shape[0])
+        self.intrinsics = intrinsics_from_K(
+            K_path or "the 7-Scenes default", K, first_depth.shape[1], first_depth.shape[0]
+        )
 
     def _num_raw(self) -> int:
         return len(self.stems)
