@@ -57,6 +57,7 @@ class Frame:
         depth is invented across edges); intrinsics rescaled."""
         import cv2
 
+        intrinsics = self.intrinsics.resized(width, height)  # checks width and height first
         if (width, height) == (self.width, self.height):
             return self
         rgb = cv2.resize(self.rgb, (width, height), interpolation=cv2.INTER_AREA)
@@ -66,7 +67,7 @@ class Frame:
             self.timestamp,
             rgb.astype(np.float32),
             depth.astype(np.float32),
-            self.intrinsics.resized(width, height),
+            intrinsics,
             self.world_from_cam,
         )
 

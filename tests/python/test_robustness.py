@@ -276,6 +276,9 @@ def test_intrinsics_take_numpy_scalars_and_refuse_what_is_not_a_pixel_count():
         intrinsics.resized(32.5, 24)
     with pytest.raises(TypeError, match="crop edge must be an integer, got 1.5"):
         intrinsics.cropped(1.5)
+    frame = _frames(1, 64, 48)[0]
+    with pytest.raises(TypeError, match="width must be an integer, got 32.5"):
+        frame.resized(32.5, 24)  # was OpenCV's "Can't parse 'dsize'"
     assert Intrinsics.from_K(np.eye(4) * [50, 50, 1, 1], 64, 48).fx == 50  # ScanNet's 4x4
     skewed = K.copy()
     skewed[0, 1] = 2.0
