@@ -66,6 +66,13 @@ def test_bad_input_is_named(tmp_path):
         graph.add_edge(0, 1, np.eye(4), -np.eye(6))
     with pytest.raises(ValueError, match="robust_loss must be one of"):
         graph.optimize(robust_loss="tukey")
+    # Ceres answered these with a log line and termination FAILURE.
+    with pytest.raises(ValueError, match="num_threads must be >= 1, got 0"):
+        graph.optimize(num_threads=0)
+    with pytest.raises(ValueError, match="function_tolerance must be >= 0"):
+        graph.optimize(function_tolerance=-1)
+    with pytest.raises(TypeError, match="max_iterations must be an integer, got 1.5"):
+        graph.optimize(max_iterations=1.5)
     bad = tmp_path / "bad.g2o"
     bad.write_text("VERTEX_SE3:QUAT 0 0 0 0 0 0 0 1\nEDGE_SE3:QUAT 0 1 0 0\n")
     with pytest.raises(ValueError, match="bad.g2o:2"):

@@ -106,12 +106,15 @@ class PoseGraph:
         losses = {"huber": RobustLoss.HUBER, "cauchy": RobustLoss.CAUCHY}
         if robust_loss not in losses:
             raise ValueError(f"robust_loss must be one of {sorted(losses)}, got {robust_loss!r}")
+        # Checked here: Ceres answers an invalid option with a log line and FAILURE.
+        if not float(function_tolerance) >= 0 or not np.isfinite(function_tolerance):
+            raise ValueError(f"function_tolerance must be >= 0, got {function_tolerance}")
         options = _core.PoseGraphOptions()
-        options.max_iterations = int(max_iterations)
+        options.max_iterations = checked_int("max_iterations", max_iterations, 1)
         options.robust_loss = losses[robust_loss]
         options.robust_scale = float(robust_scale)
         options.function_tolerance = float(function_tolerance)
-        options.num_threads = int(num_threads)
+        options.num_threads = checked_int("num_threads", num_threads, 1)
         core = self._graph.optimize(options)
         summary = PoseGraphSummary(
             core.iterations,
