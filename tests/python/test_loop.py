@@ -1,5 +1,7 @@
 """Loop closure pieces: descriptors on real frames, map adjustment, the geometry check."""
 
+import logging
+
 import numpy as np
 import pytest
 import torch
@@ -295,6 +297,30 @@ def test_an_inconsistent_loop_edge_is_switched_off_and_the_graph_re_solved():
         np.linalg.norm(system.keyframes[k].world_from_cam[:3, 3] - before[k][:3, 3]) for k in before
     )
     assert shift < 0.01  # without the bad edge the odometry chain is left as it was
+
+
+def test_a_failed_pose_graph_solve_moves_nothing(monkeypatch, caplog):
+    """A solver FAILURE (or a pose that is not finite) was applied as a correction like any
+    other: the map would have been moved by a solution that is not one."""
+    system = _short_run()
+    closer = system.loop_closer
+    before = {k: kf.world_from_cam.copy() for k, kf in system.keyframes.items()}
+    graph_before = closer.graph.poses()
+    solve = closer.graph.optimize
+
+    def failing(**options):
+        summary = solve(**options)
+        summary.termination, summary.report = "FAILURE", "numerical failure (test)"
+        return summary
+
+    monkeypatch.setattr(closer.graph, "optimize", failing)
+    with caplog.at_level(logging.WARNING, logger="glc_slam"):
+        assert closer._close(system.map) is None
+    assert "loop closure not applied: the pose-graph solver failed" in caplog.text
+    for k, pose in closer.graph.poses().items():
+        assert np.allclose(pose, graph_before[k], atol=1e-9)
+    for k, kf in system.keyframes.items():
+        assert np.array_equal(kf.world_from_cam, before[k])
 
 
 def test_the_final_search_queries_the_newest_keyframes_against_the_older_submaps(monkeypatch):

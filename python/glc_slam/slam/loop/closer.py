@@ -452,17 +452,26 @@ class LoopCloser:
             )
         return ""
 
-    def _close(self, slam_map) -> Correction:
+    def _close(self, slam_map) -> Correction | None:
         """Optimises the pose graph; a loop edge still inconsistent afterwards (chi-square above
         max_loop_chi2) is switched off, worst first, and the graph re-solved from the poses
         before. -> the correction that takes every keyframe to its optimised pose (the caller
-        applies it: SlamMap.apply_correction)."""
+        applies it: SlamMap.apply_correction), or None, with a warning and the graph's poses
+        put back, when the solver fails or leaves a pose that is not finite (the map must
+        not be moved by a solution that is not one)."""
         before = {k: kf.world_from_cam.copy() for k, kf in slam_map.keyframes.items()}
         loops = {(lp.match_keyframe, lp.query_keyframe): lp for lp in self.loops if lp.accepted}
         while True:
-            self.graph.optimize(
+            summary = self.graph.optimize(
                 max_iterations=100, robust_loss="cauchy", robust_scale=self.config.robust_scale
             )
+            problem = _unusable_solution(summary, self.graph.poses())
+            if problem:
+                log.warning("loop closure not applied: %s; the map is left as it was", problem)
+                for k, pose in before.items():
+                    if k in self.graph.poses():
+                        self.graph.set_pose(k, pose)
+                return None
             chi2 = {(i, j): c for i, j, c, robust in self.graph.edge_chi2() if robust}
             inconsistent = {e: c for e, c in chi2.items() if c > self.config.max_loop_chi2}
             if not inconsistent:
@@ -489,6 +498,18 @@ class LoopCloser:
                 loop.correction_cm, loop.correction_deg = 100 * moved_m, moved_deg
                 loop.edge_chi2 = chi2.get((match_id, query_id), float("nan"))
         return Correction({k: optimised[k] @ np.linalg.inv(before[k]) for k in slam_map.keyframes})
+
+
+def _unusable_solution(summary, poses: dict) -> str:
+    """Why a pose-graph solution must not move the map ("" when it may)."""
+    if summary.termination == "FAILURE":
+        return f"the pose-graph solver failed ({summary.report})"
+    if not summary.usable:
+        return "the pose graph is not usable: " + "; ".join(summary.problems)
+    bad = [k for k, pose in poses.items() if not np.isfinite(pose).all()]
+    if bad:
+        return f"the pose-graph solution of keyframe {bad[0]} is not finite"
+    return ""
 
 
 def photometric_agreement(tracker, submap, world_from_query: np.ndarray, query) -> float:
