@@ -217,6 +217,20 @@ def test_generic_folder(tmp_path):
     assert np.allclose(seq[2].depth, 2.0) and seq[2].world_from_cam is None
 
 
+def test_write_folder_round_trips_and_never_mixes_into_another_dataset(tmp_path):
+    sequence = datasets.Synthetic(width=32, height=24, num_frames=100, max_frames=3)
+    frames = list(sequence)
+    frames[1].depth[0, :4] = [np.nan, np.inf, -np.inf, -1.0]  # no measurement, all of them
+    root = datasets.write_folder(tmp_path / "data", frames, sequence.intrinsics)
+    back = datasets.open(root)
+    assert len(back) == 3 and (back[1].depth[0, :4] == 0).all()
+    assert np.abs(back[2].depth - frames[2].depth).max() < 0.6e-3  # millimetre steps
+    assert np.allclose(back.ground_truth(), sequence.ground_truth(), atol=1e-6)
+    with pytest.raises(FileExistsError, match="holds a dataset already"):
+        datasets.write_folder(root, frames[:1], sequence.intrinsics)
+    assert len(datasets.open(root)) == 3  # untouched
+
+
 @pytest.mark.parametrize(
     "breakage,match",
     [

@@ -109,12 +109,24 @@ class Folder(Sequence):
 
 
 def write_folder(out_dir, frames, intrinsics: Intrinsics, depth_scale: float = 1000.0) -> Path:
-    """Writes frames (an iterable of Frame) in this format; returns the folder."""
+    """Writes frames (an iterable of Frame) in this format; returns the folder. The folder
+    must not hold a dataset already: new frames mixed with old ones (a shorter sequence
+    written over a longer one leaves the longer one's tail) would be a third dataset that
+    no camera saw. Depth that is not finite is written as 0 (no measurement)."""
     from PIL import Image
 
     from glc_slam.io.tum import write_tum
 
     out = Path(out_dir)
+    held = [
+        name
+        for name in ("intrinsics.json", "poses.txt", "rgb", "depth")
+        if (out / name).is_file() or ((out / name).is_dir() and any((out / name).iterdir()))
+    ]
+    if held:
+        raise FileExistsError(
+            f"{out} holds a dataset already ({', '.join(held)}): write into an empty folder"
+        )
     (out / "rgb").mkdir(parents=True, exist_ok=True)
     (out / "depth").mkdir(parents=True, exist_ok=True)
     stamps, poses = [], []
@@ -123,7 +135,8 @@ def write_folder(out_dir, frames, intrinsics: Intrinsics, depth_scale: float = 1
         Image.fromarray((np.clip(frame.rgb, 0, 1) * 255 + 0.5).astype(np.uint8)).save(
             out / "rgb" / f"{name}.png"
         )
-        raw = np.clip(np.round(frame.depth * depth_scale), 0, 65535).astype(np.uint16)
+        depth = np.nan_to_num(frame.depth, nan=0.0, posinf=0.0, neginf=0.0)
+        raw = np.clip(np.round(depth * depth_scale), 0, 65535).astype(np.uint16)
         Image.fromarray(raw).save(out / "depth" / f"{name}.png")
         stamps.append(frame.timestamp)
         poses.append(frame.world_from_cam)
