@@ -181,6 +181,27 @@ def test_tsdf_mesh_of_the_synthetic_room_matches_its_ground_truth():
         tsdf_mesh(frames, [])
 
 
+def test_tsdf_fusion_names_a_bad_argument_instead_of_numpy_errors():
+    import dataclasses
+
+    from glc_slam import datasets
+
+    sequence = datasets.Synthetic(width=32, height=24, num_frames=100, max_frames=2)
+    frames, poses = list(sequence), sequence.ground_truth()
+    for options, fault in (
+        (dict(voxel_size=0), "voxel_size must be a positive number of metres, got 0"),
+        (dict(voxel_size=float("nan")), "voxel_size must be a positive"),
+        (dict(truncation=-1), "truncation must be a positive"),
+    ):
+        with pytest.raises(ValueError, match=fault):  # was "negative dimensions are not allowed"
+            tsdf_mesh(frames, poses, **options)
+    with pytest.raises(ValueError, match=r"world_from_cams must be \(N, 4, 4\) and finite"):
+        tsdf_mesh(frames, poses * np.nan)
+    empty = [dataclasses.replace(f, depth=np.zeros_like(f.depth)) for f in frames]
+    with pytest.raises(ValueError, match="no frame has valid depth"):
+        tsdf_mesh(empty, poses)
+
+
 def test_tsdf_volume_equals_the_full_grid_fusion(monkeypatch):
     """The fusion visits only the sub-grid each frame can update (glc_slam.evaluation.mesh
     ._integrate); the plain fusion over every voxel (reference_tsdf.py) must give the same

@@ -80,6 +80,13 @@ def tsdf_volume(
     frames, poses = list(frames), np.asarray(world_from_cams, dtype=np.float64)
     if len(frames) == 0 or len(frames) != len(poses):
         raise ValueError(f"need one pose per frame, got {len(frames)} frames, {len(poses)} poses")
+    if poses.shape[1:] != (4, 4) or not np.isfinite(poses).all():
+        raise ValueError("world_from_cams must be (N, 4, 4) and finite")
+    for name, value in (("voxel_size", voxel_size), ("depth_max", depth_max)):
+        if not (np.isfinite(value) and value > 0):
+            raise ValueError(f"{name} must be a positive number of metres, got {value}")
+    if truncation is not None and not (np.isfinite(truncation) and truncation > 0):
+        raise ValueError(f"truncation must be a positive number of metres, got {truncation}")
     trunc = truncation or 4.0 * voxel_size
     if bounds is None:
         points = np.concatenate(
@@ -88,6 +95,8 @@ def tsdf_volume(
                 for f, T in zip(frames, poses, strict=True)
             ]
         )
+        if len(points) == 0:
+            raise ValueError("no frame has valid depth: there is nothing to fuse")
         lo, hi = points.min(0) - 2 * trunc, points.max(0) + 2 * trunc
     else:
         lo, hi = np.asarray(bounds[0], float), np.asarray(bounds[1], float)
