@@ -32,6 +32,11 @@ class DataConfig:
         "synthetic", choices=("synthetic", "replica", "tum", "scannet", "7scenes", "folder", "auto")
     )
     path: str = _f("", doc="dataset folder (unused for synthetic)")
+    gt_mesh: str = _f(
+        "",
+        doc="ground-truth mesh (PLY, ASCII or binary) for the mesh metrics; empty: the "
+        "dataset's own (only the synthetic scene has one)",
+    )
     stride: int = _f(1, low=1)
     max_frames: int = _f(0, low=0, doc="0 = all")
     width: int = _f(0, low=0, doc="resize to this width (0 = native)")

@@ -139,6 +139,45 @@ def test_rendering_metrics_name_what_does_not_fit_instead_of_nan():
         depth_l1(np.ones((12, 16)), np.ones((6, 16)))
 
 
+def test_binary_ply_meshes_as_replica_and_scannet_ship_them_are_read(tmp_path):
+    """Binary little-endian, vertices with normals and colours, triangles (memory-mapped) or
+    polygons (split into fans); ASCII as write_mesh_ply writes it."""
+    from plyfile import PlyData, PlyElement
+
+    from glc_slam.io.mesh import read_mesh_ply, write_mesh_ply
+
+    rng = np.random.default_rng(0)
+    xyz = rng.normal(size=(5, 3))
+    vertex = np.zeros(5, dtype=[(n, "f4") for n in ("x", "y", "z", "nx", "ny", "nz")]
+                      + [(n, "u1") for n in ("red", "green", "blue")])  # fmt: skip
+    for axis, column in zip("xyz", xyz.T, strict=True):
+        vertex[axis] = column
+    triangles = np.zeros(2, dtype=[("vertex_indices", "i4", (3,))])
+    triangles["vertex_indices"] = [[0, 1, 2], [2, 3, 4]]
+    path = tmp_path / "room0_mesh.ply"
+    PlyData([PlyElement.describe(vertex, "vertex"), PlyElement.describe(triangles, "face")]).write(
+        str(path)
+    )
+    vertices, faces = read_mesh_ply(path)
+    assert np.allclose(vertices, xyz.astype(np.float32)) and faces.tolist() == [
+        [0, 1, 2],
+        [2, 3, 4],
+    ]
+    polygons = np.empty(2, dtype=[("vertex_indices", object)])
+    polygons["vertex_indices"] = [np.array([0, 1, 2, 3], "i4"), np.array([1, 2, 4], "i4")]
+    PlyData([PlyElement.describe(vertex, "vertex"), PlyElement.describe(polygons, "face")]).write(
+        str(path)
+    )
+    assert read_mesh_ply(path)[1].tolist() == [[0, 1, 2], [0, 2, 3], [1, 2, 4]]
+    ascii_path = write_mesh_ply(tmp_path / "ascii.ply", xyz, [[0, 1, 2]])
+    assert read_mesh_ply(ascii_path)[1].tolist() == [[0, 1, 2]]
+    (tmp_path / "broken.ply").write_bytes(b"ply\nformat binary_little_endian 1.0\nelement vertex 9")
+    with pytest.raises(ValueError, match="broken.ply: not a readable PLY mesh"):
+        read_mesh_ply(tmp_path / "broken.ply")
+    with pytest.raises(FileNotFoundError, match="missing.ply"):
+        read_mesh_ply(tmp_path / "missing.ply")
+
+
 def test_mesh_metrics_refuse_an_empty_or_flat_mesh_naming_it():
     from glc_slam.datasets.synthetic import _Scene
 

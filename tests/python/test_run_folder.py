@@ -108,6 +108,32 @@ def test_eval_and_export_name_a_folder_that_is_not_a_run(tmp_path, capsys):
             cli.main([command, str(tmp_path), "--debug"])
 
 
+def test_eval_takes_the_ground_truth_mesh_from_data_gt_mesh(run_dir, tmp_path):
+    """data.gt_mesh (a Replica or ScanNet mesh) replaces the dataset's own: here the synthetic
+    scene's own mesh as a file gives the same mesh metrics, and a missing file is found
+    before a run starts."""
+    import yaml
+
+    from glc_slam.datasets import Synthetic
+
+    out, metrics = run_dir
+    assert "mesh_f1" in metrics
+    copy = tmp_path / "copy"
+    shutil.copytree(out, copy)
+    mesh = Synthetic().export_mesh(tmp_path / "gt_mesh.ply")
+    values = yaml.safe_load((copy / rf.CONFIG).read_text())
+    values["data"]["gt_mesh"] = str(mesh)
+    (copy / rf.CONFIG).write_text(yaml.safe_dump(values))
+    assert cli.main(["eval", str(copy)]) == 0
+    fresh = json.loads((copy / rf.METRICS).read_text())
+    for key in ("mesh_f1", "mesh_accuracy", "mesh_completion"):  # the file: 6 decimals (µm)
+        assert fresh[key] == pytest.approx(metrics[key], rel=1e-5, abs=1e-6), key
+    missing = SystemConfig.from_yaml(default_config_path(), [*SHORT, "data.gt_mesh=/no/mesh.ply"])
+    with pytest.raises(FileNotFoundError, match="data.gt_mesh: mesh file not found"):
+        run(missing, tmp_path / "new", progress=None)
+    assert not (tmp_path / "new").exists()
+
+
 @pytest.mark.parametrize(
     ("command", "name", "content", "fault"),
     [

@@ -221,13 +221,18 @@ def run(
     or a run folder to resume or (overwrite) to replace (run_folder.prepare_run_folder)."""
     from glc_slam.slam.system import System
 
+    if config.data.gt_mesh and not Path(config.data.gt_mesh).is_file():
+        # Found missing before the run, not when its metrics are computed at the end.
+        raise FileNotFoundError(f"data.gt_mesh: mesh file not found: {config.data.gt_mesh}")
     out_dir = rf.prepare_run_folder(out_dir, config.data.path, resume, overwrite)
-    if not resume and config.data.path and Path(config.data.path).exists():
+    if not resume:
         # config.yaml names the data absolutely: resume and eval work from any directory.
-        config = dataclasses.replace(
-            config,
-            data=dataclasses.replace(config.data, path=str(Path(config.data.path).resolve())),
-        )
+        absolute = {
+            key: str(Path(value).resolve())
+            for key, value in (("path", config.data.path), ("gt_mesh", config.data.gt_mesh))
+            if value and Path(value).exists()
+        }
+        config = dataclasses.replace(config, data=dataclasses.replace(config.data, **absolute))
     sequence = open_sequence(config)
     if resume:
         system, done = load_checkpoint(out_dir)
@@ -387,12 +392,20 @@ def _per_frame(rows: list[dict]) -> dict:
     return {k: sum(row.get(k, 0.0) for row in rows) / len(rows) for k in stages}
 
 
+def _ground_truth_mesh(config, sequence):
+    """data.gt_mesh when set (a Replica or ScanNet mesh, culled as the peers cull it for
+    numbers comparable to theirs), else the dataset's own (the synthetic scene), else None."""
+    if config.data.gt_mesh:
+        from glc_slam.io.mesh import read_mesh_ply
+
+        return read_mesh_ply(config.data.gt_mesh)
+    return sequence.mesh() if hasattr(sequence, "mesh") else None
+
+
 def _evaluate(out_dir, config, trajectory, gt, views, gaussians, sequence) -> dict:
     """Trajectory, rendering and mesh metrics, each guarded (glc_slam.evaluation.guarded)."""
     metrics = trajectory_metrics(trajectory, gt)
-    gt_mesh = guarded(
-        metrics, "ground_truth_mesh", lambda: sequence.mesh() if hasattr(sequence, "mesh") else None
-    )
+    gt_mesh = guarded(metrics, "ground_truth_mesh", lambda: _ground_truth_mesh(config, sequence))
     keyframe_metrics = guarded(
         metrics,
         "keyframe_metrics",

@@ -29,23 +29,56 @@ def write_mesh_ply(path, vertices: np.ndarray, faces: np.ndarray) -> Path:
 
 
 def read_mesh_ply(path) -> tuple[np.ndarray, np.ndarray]:
-    """Reads what write_mesh_ply writes (ASCII, triangles)."""
+    """Any PLY mesh, ASCII or binary (what write_mesh_ply writes; Replica's and ScanNet's
+    ground-truth meshes), read with plyfile -> vertices (V, 3) float64, triangles (F, 3)
+    int64; polygons of more corners are split into triangle fans. Errors name the file."""
+    from plyfile import PlyData, PlyParseError
+
     path = Path(path)
-    lines = path.read_text().splitlines()
-    if not lines or lines[0] != "ply" or "format ascii 1.0" not in lines[1]:
-        raise ValueError(f"{path}: not an ASCII PLY file")
-    counts, end = {}, lines.index("end_header")
-    for line in lines[:end]:
-        if line.startswith("element"):
-            _, name, count = line.split()
-            counts[name] = int(count)
-    nv, nf = counts.get("vertex", 0), counts.get("face", 0)
-    body = lines[end + 1 :]
-    vertices = np.array([[float(v) for v in line.split()[:3]] for line in body[:nv]]).reshape(-1, 3)
-    faces = np.array([[int(v) for v in line.split()[1:4]] for line in body[nv : nv + nf]]).reshape(
-        -1, 3
+    if not path.is_file():
+        raise FileNotFoundError(f"mesh file not found: {path}")
+    # Triangles as fixed-length lists are memory-mapped in one read; plyfile checks every
+    # length and refuses otherwise, and polygons are then read one by one.
+    triangles = {"face": {"vertex_indices": 3, "vertex_index": 3}}
+    try:
+        try:
+            ply = PlyData.read(str(path), known_list_len=triangles)
+        except PlyParseError:
+            ply = PlyData.read(str(path))
+    except (PlyParseError, ValueError, OSError, UnicodeDecodeError) as error:
+        raise ValueError(f"{path}: not a readable PLY mesh ({error})") from None
+    names = [element.name for element in ply.elements]
+    if "vertex" not in names or "face" not in names:
+        raise ValueError(f"{path}: a mesh needs 'vertex' and 'face' elements, has {names}")
+    vertex = ply["vertex"].data
+    if not all(axis in vertex.dtype.names for axis in "xyz"):
+        raise ValueError(f"{path}: the vertices have no x, y, z")
+    vertices = np.stack([vertex[axis] for axis in "xyz"], axis=1).astype(np.float64)
+    face = ply["face"]
+    indices = next(
+        (p.name for p in face.properties if p.name in ("vertex_indices", "vertex_index")), None
     )
+    if indices is None:
+        raise ValueError(f"{path}: the faces have no vertex_indices list")
+    lists = face.data[indices]
+    faces = lists.astype(np.int64) if lists.dtype != object else _triangle_fans(path, lists)
+    faces = faces.reshape(-1, 3)
+    if len(faces) and (faces.min() < 0 or faces.max() >= len(vertices)):
+        raise ValueError(f"{path}: a face refers to a vertex outside 0..{len(vertices) - 1}")
+    if not np.isfinite(vertices).all():
+        raise ValueError(f"{path}: vertices that are not finite")
     return vertices, faces
+
+
+def _triangle_fans(path, polygons) -> np.ndarray:  # (P,) arrays of corner indices -> (F, 3)
+    triangles = []
+    for corners in polygons:
+        if len(corners) < 3:
+            raise ValueError(f"{path}: a face with {len(corners)} corners")
+        corners = np.asarray(corners, dtype=np.int64)
+        fan = np.stack([np.full(len(corners) - 2, corners[0]), corners[1:-1], corners[2:]], axis=1)
+        triangles.append(fan)
+    return np.concatenate(triangles) if triangles else np.zeros((0, 3), np.int64)
 
 
 def sample_surface(
