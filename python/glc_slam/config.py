@@ -170,9 +170,11 @@ class MappingConfig:
         "render; an overflowing run is redone counted, glc_slam.ops.instance_bounds)",
     )
     cuda_graph: bool = _f(
-        False,
+        True,
         doc="on CUDA, a mapping run's iterations from the third on replay one captured CUDA "
-        "graph (implies bounded_binning; glc_slam.slam.mapping_graph)",
+        "graph (implies bounded_binning; glc_slam.slam.mapping_graph). On by default since "
+        "session 25: mapping 2.2x (7-Scenes 640x480) / 2.5x (Replica 1200x680) faster at "
+        "equal ATE on an H100 (BENCHMARKS.md); false gives the eager iterations",
     )
     # Adam steps; the upper bounds are ~100x the defaults (beyond, the map runs away within a
     # few iterations: Gaussians leave the view and the map empties).

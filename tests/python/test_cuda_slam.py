@@ -64,7 +64,10 @@ def test_mapping_iterations_do_not_synchronise_from_python():
     # tile count is the core's, not torch's.)
     import warnings
 
-    config = SystemConfig.from_yaml(default_config_path(), ["loop.enabled=false", "device=cuda"])
+    # The eager iterations (the graphed ones replay without Python: test_instance_bounds).
+    config = SystemConfig.from_yaml(
+        default_config_path(), ["loop.enabled=false", "device=cuda", "mapping.cuda_graph=false"]
+    )
     system = System(config)
     for frame in datasets.Synthetic(width=96, height=72, num_frames=100, max_frames=40):
         system.process(frame)

@@ -116,6 +116,9 @@ def test_core_rejects_a_capacity_out_of_range():
 
 def _mapping_system(device: str) -> System:
     overrides = [o for o in FAST if not o.startswith("device=")] + [f"device={device}"]
+    # Eager iterations unless a test asks for the graph: a graphed run is bounded, and these
+    # tests compare counted with bounded binning.
+    overrides.append("mapping.cuda_graph=false")
     system = System(SystemConfig.from_yaml(default_config_path(), overrides))
     for frame in datasets.Synthetic(width=96, height=72, num_frames=100, max_frames=40):
         system.process(frame)
@@ -237,10 +240,7 @@ def test_cpu_mapping_ignores_cuda_graph():
     system.config.mapping.selection = "random"
     eager = _run(system, False)
     system.config.mapping.cuda_graph = True
-    try:
-        same = _run(system, False)
-    finally:
-        system.config.mapping.cuda_graph = False
+    same = _run(system, False)
     _assert_runs_agree(system, eager, same, exact=True)
 
 
