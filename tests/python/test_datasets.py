@@ -153,13 +153,13 @@ def test_tum_fixture_association_and_crop(tmp_path):
     lines = (root / "groundtruth.txt").read_text().splitlines()
     lines[-1] = lines[-1].rsplit(" ", 4)[0] + " 0 0 0 0"
     (root / "groundtruth.txt").write_text("\n".join(lines) + "\n")
-    with pytest.warns(UserWarning, match=rf"groundtruth.txt:{len(lines)}: 1 ground-truth poses"):
+    with pytest.warns(UserWarning, match=rf"groundtruth.txt:{len(lines)}: the pose has a zero"):
         seq = datasets.open(root)
     assert len(seq) == 3 and np.isnan(seq.ground_truth()[2]).all()
     assert np.isfinite(seq.ground_truth()[:2]).all()
     lines[-1] = lines[-1].split()[0] + " a b c d e f g"
     (root / "groundtruth.txt").write_text("\n".join(lines) + "\n")
-    with pytest.raises(DatasetError, match=rf"groundtruth.txt:{len(lines)}: a pose is 7 numbers"):
+    with pytest.raises(DatasetError, match=rf"groundtruth.txt:{len(lines)}: could not convert"):
         datasets.open(root)
     with pytest.raises(TypeError, match="crop_edge must be an integer, got 1.5"):
         datasets.open(root, crop_edge=1.5)

@@ -19,11 +19,10 @@ from glc_slam.datasets.base import (
     check_same_size,
     read_color,
     read_depth_png,
-    warn_skip,
 )
 from glc_slam.frame import Frame
+from glc_slam.io.tum import read_tum
 from glc_slam.ops.arguments import checked_int
-from glc_slam.ops.se3 import rigid_from_quat_xyzw
 
 # fx, fy, cx, cy and OpenCV distortion (k1, k2, p1, p2, k3) of the three TUM cameras.
 CAMERAS = {
@@ -37,11 +36,10 @@ def looks_like(path: Path) -> bool:
     return (path / "rgb.txt").is_file() and (path / "depth.txt").is_file()
 
 
-def read_list(path: Path, columns: int) -> tuple[np.ndarray, list[list[str]], list[int]]:
-    """-> timestamps, the other fields of each line, each line's number in the file."""
+def read_list(path: Path, columns: int) -> tuple[np.ndarray, list[list[str]]]:
     if not path.is_file():
         raise DatasetError(f"{path}: file not found")
-    stamps, rows, numbers = [], [], []
+    stamps, rows = [], []
     for number, line in enumerate(path.read_text().splitlines(), start=1):
         line = line.strip()
         if not line or line.startswith("#"):
@@ -54,33 +52,7 @@ def read_list(path: Path, columns: int) -> tuple[np.ndarray, list[list[str]], li
         except ValueError as error:
             raise DatasetError(f"{path}:{number}: bad timestamp {fields[0]!r}") from error
         rows.append(fields[1:])
-        numbers.append(number)
-    return np.asarray(stamps), rows, numbers
-
-
-def read_ground_truth_poses(path: Path) -> tuple[np.ndarray, list[np.ndarray]]:
-    """groundtruth.txt -> timestamps, world_from_cam per line. A line that is not numbers is
-    an error naming it; a pose that is NaN or has a zero quaternion is NaN (left out of the
-    evaluation, its frame still tracked) with one warning naming the first such line."""
-    stamps, rows, numbers = read_list(path, 8)
-    poses, unusable = [], []
-    for row, number in zip(rows, numbers, strict=True):
-        try:
-            values = np.array(row[:7], dtype=np.float64)
-        except ValueError:
-            raise DatasetError(f"{path}:{number}: a pose is 7 numbers, got {row[:7]}") from None
-        norm = np.linalg.norm(values[3:])
-        if not np.isfinite(values).all() or norm < 1e-6:
-            poses.append(np.full((4, 4), np.nan))
-            unusable.append(number)
-        else:
-            poses.append(rigid_from_quat_xyzw(values[3:] / norm, values[:3]))
-    if unusable:
-        warn_skip(
-            f"{path}:{unusable[0]}: {len(unusable)} ground-truth poses are NaN or have a zero "
-            "quaternion; left out of the evaluation"
-        )
-    return stamps, poses
+    return np.asarray(stamps), rows
 
 
 def associate(reference: np.ndarray, other: np.ndarray, max_dt: float) -> np.ndarray:
@@ -116,8 +88,8 @@ class TumRgbd(Sequence):
         self.camera, self.crop_edge = camera, checked_int("crop_edge", crop_edge, 0)
         if not max_dt >= 0:
             raise ValueError(f"max_dt must be >= 0 seconds, got {max_dt}")
-        rgb_stamps, rgb_rows, _ = read_list(self.path / "rgb.txt", 2)
-        depth_stamps, depth_rows, _ = read_list(self.path / "depth.txt", 2)
+        rgb_stamps, rgb_rows = read_list(self.path / "rgb.txt", 2)
+        depth_stamps, depth_rows = read_list(self.path / "depth.txt", 2)
         pair = associate(rgb_stamps, depth_stamps, max_dt)
         self.entries = [
             (rgb_stamps[i], rgb_rows[i][0], depth_rows[j][0]) for i, j in enumerate(pair) if j >= 0
@@ -127,7 +99,10 @@ class TumRgbd(Sequence):
         self.gt = None
         gt_path = self.path / "groundtruth.txt"
         if gt_path.exists():
-            gt_stamps, gt_poses = read_ground_truth_poses(gt_path)
+            try:  # a NaN or zero-quaternion pose: NaN, out of the ATE, with a warning
+                gt_stamps, gt_poses = read_tum(gt_path, invalid="nan")
+            except ValueError as error:  # its message names the file and line
+                raise DatasetError(str(error)) from None
             match = associate(np.array([e[0] for e in self.entries]), gt_stamps, max_dt)
             self.gt = [None if j < 0 else gt_poses[j] for j in match]
         self.native = Intrinsics(fx, fy, cx, cy, 640, 480)

@@ -39,11 +39,6 @@ class PoseGraphSummary:
 _UPPER = np.triu_indices(6)
 
 
-def _node_id(name: str, value) -> int:
-    """A float or a string would be truncated or parsed into another node's id."""
-    return checked_int(name, value, None)
-
-
 class PoseGraph:
     """Nodes are world_from_node poses (4x4), edges relative poses i_from_j with a 6x6
     information matrix in the g2o order (translation, then rotation)."""
@@ -70,12 +65,12 @@ class PoseGraph:
             self._graph.set_fixed(id, True)
 
     def add_node(self, id: int, world_from_node) -> None:  # (4, 4)
-        id = _node_id("id", id)
+        id = checked_int("id", id, None)
         T = check_rigid(f"world_from_node of node {id}", world_from_node)
         self._graph.add_node(id, quat_xyzw_from_rotation(T[:3, :3]), T[:3, 3])
 
     def add_edge(self, i: int, j: int, i_from_j, information=None, robust: bool = False) -> None:
-        i, j = _node_id("i", i), _node_id("j", j)
+        i, j = checked_int("i", i, None), checked_int("j", j, None)
         T = check_rigid(f"i_from_j of edge ({i}, {j})", i_from_j)
         info = np.eye(6) if information is None else np.asarray(information, dtype=np.float64)
         if info.shape != (6, 6):
@@ -83,13 +78,13 @@ class PoseGraph:
         self._graph.add_edge(i, j, quat_xyzw_from_rotation(T[:3, :3]), T[:3, 3], info, bool(robust))
 
     def set_fixed(self, id: int, fixed: bool = True) -> None:
-        self._graph.set_fixed(_node_id("id", id), bool(fixed))
+        self._graph.set_fixed(checked_int("id", id, None), bool(fixed))
 
     def fixed_nodes(self) -> list[int]:
         return self._graph.fixed_nodes()
 
     def set_pose(self, id: int, world_from_node) -> None:
-        id = _node_id("id", id)
+        id = checked_int("id", id, None)
         T = check_rigid(f"world_from_node of node {id}", world_from_node)
         self._graph.set_pose(id, quat_xyzw_from_rotation(T[:3, :3]), T[:3, 3])
 
@@ -171,7 +166,7 @@ class PoseGraph:
         return self._graph.cost()
 
     def pose(self, id: int) -> np.ndarray:  # (4, 4) float64 world_from_node
-        return rigid_from_quat_xyzw(*self._graph.pose(_node_id("id", id)))
+        return rigid_from_quat_xyzw(*self._graph.pose(checked_int("id", id, None)))
 
     def poses(self) -> dict[int, np.ndarray]:
         return {id: self.pose(id) for id in self._graph.node_ids()}
