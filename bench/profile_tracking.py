@@ -154,7 +154,10 @@ def main() -> None:
     sequence = open_sequence(config)
     system = System(config)
     if len(sequence) < args.warmup + 2 * args.frames:
-        raise SystemExit(f"the sequence has {len(sequence)} frames, fewer than asked for")
+        raise SystemExit(
+            f"the sequence has {len(sequence)} frames; --warmup {args.warmup} + 2 x --frames "
+            f"{args.frames} = {args.warmup + 2 * args.frames} are needed"
+        )
     for i in range(args.warmup):
         system.process(sequence[i])
     card = torch.cuda.get_device_name() if system.device.type == "cuda" else "CPU"

@@ -6,17 +6,20 @@
 #   tests     pytest -m cuda tests/python (full log: $OUT/cuda_tests.log; TESTS_K=EXPR adds -k)
 #   seven     7-Scenes clip 640x480, loop closure on: sequential, concurrent lag 3 (x2)
 #   replica   Replica frames 1200x680, room0_realtime.yaml: sequential, concurrent lag 2
-#   memory    bench/memory_bench.py at 640x480 (a run and one 5x longer)
+#   memory    bench/memory_bench.py at 640x480 (a run and one 5x longer; loop closure needs
+#             pycolmap, carried in .gpu-more: run `setup` with it first; log $OUT/memory.log)
 #   profile   bench/profile_tracking.py on the 7-Scenes clip: launches, syncs, GPU-busy share
 #   previous  bench/compare_builds.py: the 7-Scenes run of the tree prepare.sh exported
 #             (.gpu-base/previous) against this one, alternating, on the same card
-#   bounded   7-Scenes clip 640x480, sequential: counted binning / mapping.bounded_binning /
-#             mapping.cuda_graph, in turn, twice
+#   bounded   7-Scenes clip 640x480, sequential: eager mapping with counted binning / with
+#             mapping.bounded_binning / mapping.cuda_graph (the default), in turn, twice
 #   boundedR  the same on the Replica frames (carried in .gpu-more), and with
 #             tracking.bounded_binning (room0_realtime's render-loss refinement)
 #
 #   profileR  the profile on the Replica frames (room0_realtime), tracking.bounded_binning
 #             off and on: the render-loss refinement's syncs per frame
+#   previousR the same on the Replica frames (carried in .gpu-more): room0.yaml with
+#             room0_realtime.yaml's overrides spelt out (the previous tree has no such file)
 #   stepR     bench/compare_builds.py on the Replica frames (room0_realtime, tracking.
 #             bounded_binning off and on): the tree before the pose step moved into the core
 #             (.gpu-more/before_step, STEP_REV in prepare.sh) against this one
@@ -85,7 +88,8 @@ for step in "$@"; do
     done ;;
   memory)
     timeout 250 python bench/memory_bench.py --device cuda data.width=640 data.height=480 \
-      2>&1 | grep "^|" ;;
+      > "$OUT/memory.log" 2>&1
+    echo "memory_bench rc $?"; grep "^|" "$OUT/memory.log" || tail -20 "$OUT/memory.log" ;;
   profile)
     profile_log="$OUT/profile${PROFILE_TAG:-}.log"
     timeout 200 python bench/profile_tracking.py configs/sevenscenes/redkitchen.yaml \
@@ -96,22 +100,24 @@ for step in "$@"; do
     for flag in false true; do
       log "Replica profile tracking.bounded_binning=$flag"
       timeout 200 python bench/profile_tracking.py configs/replica/room0_realtime.yaml \
-        --device cuda --warmup 6 --frames 8 data.path=$replica tracking.bounded_binning=$flag \
+        --device cuda --warmup 4 --frames 8 data.path=$replica tracking.bounded_binning=$flag \
         > "$OUT/profileR_$flag.log" 2>&1
       grep -E "^cuda|GPU busy|without timers|^frame" "$OUT/profileR_$flag.log"
     done ;;
   bounded)
     for run in 1 2; do
-      for flag in bounded_binning=false bounded_binning=true cuda_graph=true; do
-        log "7-Scenes $run mapping.$flag"
+      for flags in "cuda_graph=false mapping.bounded_binning=false" \
+          "cuda_graph=false mapping.bounded_binning=true" cuda_graph=true; do
+        log "7-Scenes $run mapping.$flags"
         bench configs/sevenscenes/redkitchen.yaml --device cuda --warmup 50 \
-          data.path=$seven data.width=640 data.height=480 mapping.$flag
+          data.path=$seven data.width=640 data.height=480 mapping.$flags
       done
     done ;;
   boundedR)
     for run in 1 2; do
-      for flags in mapping.bounded_binning=false "mapping.bounded_binning=true" \
-          "mapping.bounded_binning=true tracking.bounded_binning=true" \
+      for flags in "mapping.cuda_graph=false mapping.bounded_binning=false" \
+          "mapping.cuda_graph=false mapping.bounded_binning=true" \
+          "mapping.cuda_graph=false mapping.bounded_binning=true tracking.bounded_binning=true" \
           "mapping.cuda_graph=true tracking.bounded_binning=true"; do
         log "Replica $run $flags"
         bench configs/replica/room0_realtime.yaml --device cuda --warmup 20 \
@@ -124,6 +130,14 @@ for step in "$@"; do
     timeout 300 python bench/compare_builds.py --baseline-tree /tmp/glc/previous_src \
       --baseline-site /tmp/glc/previous --repeats 2 configs/sevenscenes/redkitchen.yaml \
       --device cuda --warmup 50 data.path=$seven data.width=640 data.height=480 2>&1 | tail -25 ;;
+  previousR)
+    [ -d /tmp/glc/previous/glc_slam ] || python -m pip install -q --no-build-isolation --no-deps \
+      --target /tmp/glc/previous -Ccmake.define.CMAKE_CUDA_ARCHITECTURES=90 \
+      /tmp/glc/previous_src 2>&1 | tail -5
+    timeout 300 python bench/compare_builds.py --baseline-tree /tmp/glc/previous_src \
+      --baseline-site /tmp/glc/previous --repeats 2 configs/replica/room0.yaml \
+      --device cuda --warmup 20 data.path=$replica tracking.refine_iterations=10 \
+      mapping.iterations=40 mapping.first_iterations=150 2>&1 | tail -25 ;;
   stepR)
     python -m pip install -q --no-build-isolation --no-deps --target /tmp/glc/before_step \
       -Ccmake.define.CMAKE_CUDA_ARCHITECTURES=90 /tmp/glc/before_step_src 2>&1 | tail -5
