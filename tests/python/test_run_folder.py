@@ -172,6 +172,22 @@ def test_export_merges_the_submaps(run_dir, tmp_path):
     assert np.array_equal(merged["means"], original["means"])
 
 
+def test_export_replaces_an_existing_file_only_when_told(run_dir, tmp_path, capsys):
+    out, metrics = run_dir
+    target = tmp_path / "notes" / "mine.ply"
+    target.parent.mkdir()
+    target.write_text("somebody's file")
+    assert cli.main(["export", str(out), "--out", str(target)]) == 1
+    assert "the file exists; pass --overwrite" in capsys.readouterr().err
+    assert target.read_text() == "somebody's file"
+    assert cli.main(["export", str(out), "--out", str(tmp_path)]) == 1
+    assert "is a folder" in capsys.readouterr().err
+    assert cli.main(["export", str(out), "--out", str(target), "--overwrite"]) == 0
+    assert len(read_gaussians_ply(target)["means"]) == metrics["gaussians"]
+    nested = tmp_path / "new" / "folder" / "map.ply"  # parent folders are made
+    assert cli.main(["export", str(out), "--out", str(nested)]) == 0 and nested.is_file()
+
+
 def test_rerun_viewer_writes_a_recording(tmp_path):
     pytest.importorskip("rerun", reason="the viz extra (rerun-sdk) is not installed")
     from glc_slam.app.viz import RerunViewer

@@ -120,7 +120,7 @@ def _eval(args: argparse.Namespace) -> int:
 def _export(args: argparse.Namespace) -> int:
     from glc_slam.app.run_folder import export_point_cloud
 
-    path, count = export_point_cloud(args.run_dir, args.out)
+    path, count = export_point_cloud(args.run_dir, args.out, overwrite=args.overwrite)
     print(f"wrote {count} Gaussians to {path}")
     return 0
 
@@ -213,6 +213,7 @@ def main(argv: list[str] | None = None) -> int:
     export = sub.add_parser("export", help="merge a run's submaps into one 3DGS PLY")
     export.add_argument("run_dir")
     export.add_argument("--out", help="PLY path (default RUN_DIR/point_cloud.ply)")
+    export.add_argument("--overwrite", action="store_true", help="replace an existing --out file")
     export.set_defaults(func=_export)
     synth = sub.add_parser("synth", help="write the synthetic loop sequence as a folder")
     synth.add_argument("--out", required=True, help="output folder")

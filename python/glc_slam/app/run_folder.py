@@ -249,12 +249,20 @@ def read_submaps(run_dir) -> list[tuple[dict, dict]]:
     return out
 
 
-def export_point_cloud(run_dir, out_path=None) -> tuple[Path, int]:
-    """Merges submaps/ into one 3DGS PLY (default RUN_DIR/point_cloud.ply)."""
+def export_point_cloud(run_dir, out_path=None, overwrite: bool = False) -> tuple[Path, int]:
+    """Merges submaps/ into one 3DGS PLY (default RUN_DIR/point_cloud.ply, which is rewritten:
+    it is this function's own output). An `out_path` that exists is replaced only with
+    `overwrite` (it may be anybody's file), a folder never; its parent folders are made."""
     run_dir = require_run_folder(run_dir)
+    path = Path(out_path) if out_path else run_dir / POINT_CLOUD
+    if out_path is not None:
+        if path.is_dir():
+            raise IsADirectoryError(f"--out {path}: is a folder; give the PLY file's path")
+        if path.exists() and not overwrite and path.resolve() != (run_dir / POINT_CLOUD).resolve():
+            raise FileExistsError(f"--out {path}: the file exists; pass --overwrite to replace it")
     parts = [gaussians for gaussians, _ in read_submaps(run_dir)]
     merged = {k: torch.cat([p[k] for p in parts]) for k in parts[0]}
-    path = Path(out_path) if out_path else run_dir / POINT_CLOUD
+    path.parent.mkdir(parents=True, exist_ok=True)
     write_gaussians_ply(path, **merged)
     return path, int(merged["means"].shape[0])
 
