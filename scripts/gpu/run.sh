@@ -22,7 +22,8 @@
 #             room0_realtime.yaml's overrides spelt out (the previous tree has no such file)
 #   stepR     bench/compare_builds.py on the Replica frames (room0_realtime, tracking.
 #             bounded_binning off and on): the tree before the pose step moved into the core
-#             (.gpu-more/before_step, STEP_REV in prepare.sh) against this one
+#             (.gpu-more/before_step, STEP_REV in prepare.sh) against this one (STEP_FLAGS=
+#             "false" runs only the first)
 #
 # PROFILE_SET="key=value ..." adds overrides to the profile step (log: profile$PROFILE_TAG.log).
 #
@@ -141,7 +142,7 @@ for step in "$@"; do
   stepR)
     python -m pip install -q --no-build-isolation --no-deps --target /tmp/glc/before_step \
       -Ccmake.define.CMAKE_CUDA_ARCHITECTURES=90 /tmp/glc/before_step_src 2>&1 | tail -5
-    for flag in false true; do
+    for flag in ${STEP_FLAGS:-false true}; do
       log "Replica before/after the core pose step, tracking.bounded_binning=$flag"
       timeout 250 python bench/compare_builds.py --baseline-tree /tmp/glc/before_step_src \
         --baseline-site /tmp/glc/before_step --repeats 2 configs/replica/room0_realtime.yaml \

@@ -71,6 +71,26 @@ def test_camera_problems_are_named(scene):
         rasterize(**{**scene, "cam_from_world": pose})
 
 
+def test_a_pose_that_is_not_a_rigid_motion_is_refused(scene):
+    """A scaled (similarity) or mirrored pose renders without complaint but wrongly; a pose
+    composed in float32 over a run (tiny drift off orthonormal) still passes."""
+    pose = scene["cam_from_world"].clone()
+    scaled = pose.clone()
+    scaled[:3, :3] *= 1.05
+    with pytest.raises(ValueError, match="must be a rotation .orthonormal."):
+        rasterize(**{**scene, "cam_from_world": scaled})
+    mirrored = pose.clone()
+    mirrored[:3, 0] *= -1
+    with pytest.raises(ValueError, match="is a reflection"):
+        rasterize(**{**scene, "cam_from_world": mirrored})
+    drifted = pose.clone()
+    drifted[:3, :3] *= 1 + 2e-5
+    reference = rasterize(**scene)
+    assert torch.allclose(
+        rasterize(**{**scene, "cam_from_world": drifted}).alpha, reference.alpha, atol=1e-3
+    )
+
+
 def test_cuda_backend_needs_a_cuda_build_and_cuda_tensors(scene):
     import glc_slam
 

@@ -56,6 +56,7 @@ def check_camera(cam_from_world, K, width, height, device) -> tuple[float, float
         last_row = cam_from_world[3].detach()
         if not torch.allclose(last_row, torch.tensor([0.0, 0.0, 0.0, 1.0]), atol=1e-6):
             raise ValueError(f"cam_from_world's last row must be 0 0 0 1, got {last_row.tolist()}")
+        check_rotation_block(cam_from_world[:3, :3].detach())
     if isinstance(K, torch.Tensor):
         K = K.detach().cpu().double().numpy()
     K = np.asarray(K, dtype=np.float64)
@@ -72,6 +73,27 @@ def check_camera(cam_from_world, K, width, height, device) -> tuple[float, float
         if isinstance(value, bool) or not isinstance(value, (int, np.integer)) or value <= 0:
             raise ValueError(f"{name} must be a positive int, got {value!r}")
     return fx, fy, cx, cy
+
+
+ROTATION_TOLERANCE = 1e-3  # |R R^T - I| entries; float32 poses composed over a run stay ~1e-5
+
+
+def check_rotation_block(rotation) -> None:
+    """rotation (3, 3): a rotation, not a scaled or reflected one. A similarity or a mirror
+    renders without complaint but puts every Gaussian at the wrong depth or side, and the pose
+    gradients assume SE(3)."""
+    gram = rotation.double() @ rotation.double().T
+    deviation = float((gram - torch.eye(3, dtype=torch.float64)).abs().max())
+    if deviation > ROTATION_TOLERANCE:
+        raise ValueError(
+            "cam_from_world's upper-left 3x3 block must be a rotation (orthonormal); R R^T "
+            f"differs from I by {deviation:.3g} (a scaled or sheared matrix?)"
+        )
+    if float(torch.linalg.det(rotation.double())) < 0:
+        raise ValueError(
+            "cam_from_world's upper-left 3x3 block is a reflection (determinant -1), not a "
+            "rotation: is one axis flipped?"
+        )
 
 
 def check_background(background, device) -> torch.Tensor:
