@@ -60,6 +60,7 @@ add_library(glc_core STATIC
   csrc/align/cpu/pyramid_cpu.cc
   csrc/posegraph/pose_graph.cc
   csrc/pose/pose_adam.cc
+  csrc/mesh/mesh_depth.cc
 )
 target_include_directories(glc_core PUBLIC ${CMAKE_CURRENT_SOURCE_DIR}/csrc)
 target_link_libraries(glc_core PUBLIC Eigen3::Eigen Ceres::ceres)
@@ -110,6 +111,7 @@ if(SKBUILD)
     csrc/bindings/bind_loss.cc
     csrc/bindings/bind_align.cc
     csrc/bindings/bind_pose.cc
+    csrc/bindings/bind_mesh.cc
   )
   if(GLC_HAS_CUDA)
     target_sources(_core PRIVATE csrc/bindings/bind_raster_cuda.cc csrc/bindings/bind_loss_cuda.cc
@@ -137,4 +139,5 @@ if(GLC_BUILD_TESTS)
   glc_add_test(tracking_loss_cpu_test tests/cpp/tracking_loss_cpu_test.cc)
   glc_add_test(align_test tests/cpp/align_test.cc)
   glc_add_test(pose_adam_test tests/cpp/pose_adam_test.cc)
+  glc_add_test(mesh_depth_test tests/cpp/mesh_depth_test.cc)
 endif()

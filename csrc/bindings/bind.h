@@ -11,6 +11,7 @@ void BindPoseGraph(pybind11::module_& m);
 void BindLoss(pybind11::module_& m);
 void BindAlign(pybind11::module_& m);
 void BindPose(pybind11::module_& m);
+void BindMesh(pybind11::module_& m);
 void BindRasterCuda(pybind11::module_& m);  // only in builds with the CUDA backend
 void BindLossCuda(pybind11::module_& m);    // only in builds with the CUDA backend
 void BindAlignCuda(pybind11::module_& m);   // only in builds with the CUDA backend

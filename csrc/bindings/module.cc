@@ -12,6 +12,7 @@ PYBIND11_MODULE(_core, m) {
   glc::bindings::BindLoss(m);
   glc::bindings::BindAlign(m);
   glc::bindings::BindPose(m);
+  glc::bindings::BindMesh(m);
 #if GLC_WITH_CUDA
   glc::bindings::BindRasterCuda(m);
   glc::bindings::BindLossCuda(m);

@@ -96,6 +96,10 @@ template double* TensorChecker::Required<double>(const MaybeTensor&, const char*
                                                  std::initializer_list<int64_t>);
 template int32_t* TensorChecker::Required<int32_t>(const MaybeTensor&, const char*,
                                                    std::initializer_list<int64_t>);
+template const double* TensorChecker::Required<const double>(const MaybeTensor&, const char*,
+                                                             std::initializer_list<int64_t>);
+template const int32_t* TensorChecker::Required<const int32_t>(const MaybeTensor&, const char*,
+                                                               std::initializer_list<int64_t>);
 template float* TensorChecker::Optional<float>(const MaybeTensor&, const char*,
                                                std::initializer_list<int64_t>);
 template const float* TensorChecker::Optional<const float>(const MaybeTensor&, const char*,

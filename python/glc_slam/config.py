@@ -267,6 +267,9 @@ class LoopConfig:
 class OutputConfig:
     renders: int = _f(8, low=0, doc="keyframes written side by side to renders/")
     mesh_voxel_size: float = _f(0.03, low=0.0, doc="metres; TSDF mesh of the map, 0 = no mesh")
+    mesh_depth_views: int = _f(
+        1000, low=0, doc="random views of the mesh depth L1 (the paper's metric), 0 = none"
+    )
     checkpoint_every: int = _f(0, low=0, doc="frames between checkpoints, 0 = none")
 
 

@@ -23,6 +23,7 @@ SHORT = [
     "mapping.first_iterations=10",
     "outputs.renders=3",
     "outputs.mesh_voxel_size=0.05",
+    "outputs.mesh_depth_views=40",
 ]
 
 
@@ -74,8 +75,10 @@ def test_run_folder_has_every_output(run_dir):
     report = (out / rf.REPORT).read_text()
     assert f"{metrics['ate_rmse_m'] * 100:.4g}" in report
     assert "plots/timing.png" in report and renders[0].name in report
-    for key in ("ate_rmse_m", "psnr_db", "depth_l1_m", "mesh_f1", "fps"):
+    for key in ("ate_rmse_m", "psnr_db", "depth_l1_m", "mesh_f1", "mesh_depth_l1_m", "fps"):
         assert np.isfinite(metrics[key]), key
+    assert metrics["mesh_depth_views"] == 40 and 0 < metrics["mesh_depth_coverage"] <= 1
+    assert "mesh depth L1" in report
     assert metrics["psnr_db"] > 15  # the map renders the keyframes it was fitted to
     assert metrics["depth_l1_m"] < 0.1
 
@@ -128,6 +131,7 @@ def test_eval_takes_the_ground_truth_mesh_from_data_gt_mesh(run_dir, tmp_path):
     fresh = json.loads((copy / rf.METRICS).read_text())
     for key in ("mesh_f1", "mesh_accuracy", "mesh_completion"):  # the file: 6 decimals (µm)
         assert fresh[key] == pytest.approx(metrics[key], rel=1e-5, abs=1e-6), key
+    assert fresh["mesh_depth_l1_m"] == pytest.approx(metrics["mesh_depth_l1_m"], abs=1e-5)
     missing = SystemConfig.from_yaml(default_config_path(), [*SHORT, "data.gt_mesh=/no/mesh.ply"])
     with pytest.raises(FileNotFoundError, match="data.gt_mesh: mesh file not found"):
         run(missing, tmp_path / "new", progress=None)

@@ -82,6 +82,7 @@ def write_report(run_dir, metrics: dict) -> Path:
         ("mesh F1", "mesh_f1"),
         ("mesh accuracy [cm]", "mesh_accuracy", 100),
         ("mesh completion [cm]", "mesh_completion", 100),
+        ("mesh depth L1 [cm]", "mesh_depth_l1_m", 100),
         ("frames per second", "fps"),
         ("keyframes", "keyframes"),
         ("submaps", "submaps"),

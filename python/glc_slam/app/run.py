@@ -416,6 +416,7 @@ def _evaluate(out_dir, config, trajectory, gt, views, gaussians, sequence) -> di
             config.outputs.renders,
             config.outputs.mesh_voxel_size,
             gt_mesh,
+            config.outputs.mesh_depth_views,
         ),
     )
     metrics.update(keyframe_metrics or {})

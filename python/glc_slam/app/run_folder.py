@@ -295,10 +295,13 @@ def keyframe_outputs(
     render_count: int,
     mesh_voxel_size: float,
     gt_mesh=None,
+    mesh_depth_views: int = 0,
 ) -> dict:
     """Renders every keyframe from its submap: PSNR / SSIM / depth L1 against the input,
     side-by-side images for `render_count` evenly spread keyframes, and the TSDF mesh of the
-    rendered depth (mesh_voxel_size 0 = no mesh). gt_mesh: (vertices, faces) or None."""
+    rendered depth (mesh_voxel_size 0 = no mesh). gt_mesh: (vertices, faces) or None; with
+    it the mesh metrics, and the mesh depth L1 from `mesh_depth_views` random views (0 =
+    none)."""
     from glc_slam.evaluation import depth_l1, psnr, ssim
 
     psnrs, ssims, l1s, fused = [], [], [], []
@@ -322,13 +325,14 @@ def keyframe_outputs(
         "depth_l1_m": float(np.mean(l1s)) if l1s else None,
     }
     if mesh_voxel_size > 0 and fused:
-        metrics.update(_write_mesh(run_dir, fused, mesh_voxel_size, gt_mesh))
+        metrics.update(_write_mesh(run_dir, fused, mesh_voxel_size, gt_mesh, mesh_depth_views))
     return metrics
 
 
-def _write_mesh(run_dir: Path, fused, voxel_size: float, gt_mesh) -> dict:
+def _write_mesh(run_dir: Path, fused, voxel_size: float, gt_mesh, depth_views: int) -> dict:
     from glc_slam.camera import Intrinsics
-    from glc_slam.evaluation import mesh_metrics, tsdf_mesh
+    from glc_slam.evaluation import mesh_depth_l1, mesh_metrics, tsdf_mesh
+    from glc_slam.evaluation.guarded import guarded
     from glc_slam.frame import Frame
     from glc_slam.io.mesh import write_mesh_ply
 
@@ -347,6 +351,14 @@ def _write_mesh(run_dir: Path, fused, voxel_size: float, gt_mesh) -> dict:
     if gt_mesh is not None and len(faces):
         scores = mesh_metrics(vertices, faces, *gt_mesh, threshold=max(0.01, voxel_size))
         out.update({f"mesh_{k}": v for k, v in scores.items()})
+        if depth_views > 0:  # guarded apart: its failure keeps the scores above
+            depth = guarded(
+                out, "mesh_depth_l1", lambda: mesh_depth_l1(vertices, faces, *gt_mesh, depth_views)
+            )
+            if depth is not None:
+                out["mesh_depth_l1_m"] = depth["depth_l1"]
+                out["mesh_depth_views"] = depth["views"]
+                out["mesh_depth_coverage"] = depth["coverage"]
     return out
 
 
