@@ -28,7 +28,7 @@ def test_the_room_mesh_rendered_at_a_frame_gives_that_frames_depth(room):
         both = (depth > 0) & (frame.depth > 0)
         assert both.mean() > 0.9
         error = np.abs(depth[both] - frame.depth[both])
-        assert np.median(error) < 0.005 and np.quantile(error, 0.9) < 0.03, index
+        assert np.median(error) < 0.001 and np.quantile(error, 0.9) < 0.01, index  # 0 and 3 mm
 
 
 def test_the_metric_is_zero_for_the_ground_truth_and_grows_with_an_offset(room):
