@@ -1,7 +1,9 @@
 """The ablation of the paper's Table 7: loop closure on/off x keyframe selection by
 uncertainty or at random -> ATE RMSE, depth L1 (the final map rendered at every keyframe's
 estimated pose against its input depth) and, where the dataset has a ground-truth mesh (the
-synthetic scene), the F1 of the TSDF mesh of the rendered depth. Each row is one
+synthetic scene), the F1 of the TSDF mesh of the rendered depth and that mesh's depth L1 at
+random virtual views (the paper's Table 7 "Depth L1"; glc_slam.evaluation.mesh_depth). Each
+row is one
 `glc_slam.app.run.run` (its run folder is kept under --out). Not a test.
 
 One run per cell cannot tell apart differences smaller than what the run's random draws move
@@ -29,6 +31,7 @@ CELLS = [(loop, selection) for loop in (False, True) for selection in ("random",
 SUMMARISED = (
     ("ate_rmse_m", "ATE cm", 100.0, 2),
     ("depth_l1_m", "depth L1 cm", 100.0, 2),
+    ("mesh_depth_l1_m", "mesh depth L1 cm", 100.0, 2),
     ("mesh_f1", "F1 %", 100.0, 1),
 )
 
@@ -67,10 +70,10 @@ def main() -> None:
     out = args.out or Path(tempfile.mkdtemp(prefix="glc_slam_ablation_"))
     print(f"config {args.config} {' '.join(overrides)}; run folders in {out}")
     print(
-        "| LC | KF selection | seed | ATE cm | depth L1 cm | F1 % (threshold) "
-        "| loops accepted | fps |"
+        "| LC | KF selection | seed | ATE cm | depth L1 cm | mesh depth L1 cm "
+        "| F1 % (threshold) | loops accepted | fps |"
     )
-    print("|---|---|---|---|---|---|---|---|")
+    print("|---|---|---|---|---|---|---|---|---|")
     results: dict[tuple, list[dict]] = {cell: [] for cell in CELLS}
     for seed in seeds:
         for loop, selection in CELLS:
@@ -88,7 +91,8 @@ def main() -> None:
             accepted = sum(lp["accepted"] for lp in m["loops"])
             print(
                 f"| {'yes' if loop else 'no'} | {selection} | {'–' if seed is None else seed} | "
-                f"{_cm(m.get('ate_rmse_m'))} | {_cm(m.get('depth_l1_m'))} | {_f1(m)} | "
+                f"{_cm(m.get('ate_rmse_m'))} | {_cm(m.get('depth_l1_m'))} | "
+                f"{_cm(m.get('mesh_depth_l1_m'))} | {_f1(m)} | "
                 f"{accepted} | {m['fps']:.2f} |",
                 flush=True,
             )
