@@ -35,7 +35,7 @@ int ClipToNear(const std::array<CameraPoint, 3>& triangle, double near,
 
 // Draws one triangle given in camera coordinates (all z >= near > 0) into the z-buffer.
 void DrawTriangle(const CameraPoint& a, const CameraPoint& b, const CameraPoint& c,
-                  const PinholeView& view, float* depth) {
+                  const PinholeView& view, int32_t face, float* depth, int32_t* face_ids) {
   const double u0 = view.fx * a.x / a.z + view.cx, v0 = view.fy * a.y / a.z + view.cy;
   const double u1 = view.fx * b.x / b.z + view.cx, v1 = view.fy * b.y / b.z + view.cy;
   const double u2 = view.fx * c.x / c.z + view.cx, v2 = view.fy * c.y / c.z + view.cy;
@@ -57,8 +57,11 @@ void DrawTriangle(const CameraPoint& a, const CameraPoint& b, const CameraPoint&
       const double b2 = 1.0 - b0 - b1;
       if (b0 < 0 || b1 < 0 || b2 < 0) continue;
       const float z = static_cast<float>(1.0 / (b0 * w0 + b1 * w1 + b2 * w2));
-      float& pixel = depth[static_cast<int64_t>(j) * view.width + i];
-      if (pixel == 0.0f || z < pixel) pixel = z;
+      const int64_t at = static_cast<int64_t>(j) * view.width + i;
+      if (depth[at] == 0.0f || z < depth[at]) {
+        depth[at] = z;
+        if (face_ids != nullptr) face_ids[at] = face;
+      }
     }
   }
 }
@@ -77,6 +80,8 @@ void ValidateMeshDepthArgs(int64_t vertex_count, const int32_t* faces, int64_t f
   GLC_CHECK_ARG(std::isfinite(near) && near > 0, "mesh depth: near must be finite and > 0, got ",
                 near);
   GLC_CHECK_ARG(vertex_count >= 0 && face_count >= 0, "mesh depth: negative sizes");
+  GLC_CHECK_ARG(face_count <= std::numeric_limits<int32_t>::max(), "mesh depth: ", face_count,
+                " faces are more than int32 face ids reach");
   for (int64_t f = 0; f < 3 * face_count; ++f)
     GLC_CHECK_ARG(faces[f] >= 0 && faces[f] < vertex_count, "mesh depth: face ", f / 3,
                   " names vertex ", faces[f], " of ", vertex_count);
@@ -84,9 +89,11 @@ void ValidateMeshDepthArgs(int64_t vertex_count, const int32_t* faces, int64_t f
 
 void RenderMeshDepth(const double* vertices, int64_t vertex_count, const int32_t* faces,
                      int64_t face_count, const double* cam_from_world, const PinholeView& view,
-                     double near, float* depth) {
+                     double near, float* depth, int32_t* face_ids) {
   ValidateMeshDepthArgs(vertex_count, faces, face_count, view, near);
-  std::fill(depth, depth + static_cast<int64_t>(view.width) * view.height, 0.0f);
+  const int64_t pixels = static_cast<int64_t>(view.width) * view.height;
+  std::fill(depth, depth + pixels, 0.0f);
+  if (face_ids != nullptr) std::fill(face_ids, face_ids + pixels, -1);
   const double* T = cam_from_world;
   std::vector<CameraPoint> camera(static_cast<size_t>(vertex_count));
   for (int64_t v = 0; v < vertex_count; ++v) {
@@ -101,7 +108,8 @@ void RenderMeshDepth(const double* vertices, int64_t vertex_count, const int32_t
     if (!(triangle[0].z >= near || triangle[1].z >= near || triangle[2].z >= near)) continue;
     const int count = ClipToNear(triangle, near, polygon);
     for (int k = 1; k + 1 < count; ++k)
-      DrawTriangle(polygon[0], polygon[k], polygon[k + 1], view, depth);
+      DrawTriangle(polygon[0], polygon[k], polygon[k + 1], view, static_cast<int32_t>(f), depth,
+                   face_ids);
   }
 }
 

@@ -28,9 +28,11 @@ void ValidateMeshDepthArgs(int64_t vertex_count, const int32_t* faces, int64_t f
                            const PinholeView& view, double near);
 
 // vertices (V, 3) float64 world coordinates; faces (F, 3) int32 vertex indices;
-// cam_from_world (4, 4) float64 row-major; depth (height, width) float32, written whole.
+// cam_from_world (4, 4) float64 row-major; depth (height, width) float32, written whole;
+// face_ids (height, width) int32 or nullptr: the index of the face that gave each pixel its
+// depth, -1 where none (which faces a camera sees, for culling a ground-truth mesh).
 void RenderMeshDepth(const double* vertices, int64_t vertex_count, const int32_t* faces,
                      int64_t face_count, const double* cam_from_world, const PinholeView& view,
-                     double near, float* depth);
+                     double near, float* depth, int32_t* face_ids = nullptr);
 
 }  // namespace glc::mesh

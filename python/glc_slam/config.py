@@ -270,6 +270,10 @@ class OutputConfig:
     mesh_depth_views: int = _f(
         1000, low=0, doc="random views of the mesh depth L1 (the paper's metric), 0 = none"
     )
+    cull_gt_mesh: bool = _f(
+        True,
+        doc="score the mesh against the ground-truth faces the frames saw (Co-SLAM-style)",
+    )
     checkpoint_every: int = _f(0, low=0, doc="frames between checkpoints, 0 = none")
 
 

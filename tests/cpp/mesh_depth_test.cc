@@ -86,6 +86,20 @@ TEST(MeshDepth, TheNearerSurfaceWinsWhateverTheFaceOrder) {
   EXPECT_EQ(a, b);
   EXPECT_FLOAT_EQ(a[23 * view.width + 31], 1.0f);  // the centre sees the small near quad
   EXPECT_FLOAT_EQ(a[0], 3.0f);                     // a corner sees past it
+
+  // The face ids say which face won: faces 0-1 are the first quad, 2-3 the second.
+  std::vector<float> depth(a.size());
+  std::vector<int32_t> ids(a.size(), 7);
+  RenderMeshDepth(far_first.vertices.data(), 8, far_first.faces.data(), 4, kIdentity.data(), view,
+                  0.05, depth.data(), ids.data());
+  EXPECT_EQ(depth, b);
+  EXPECT_GE(ids[23 * view.width + 31], 2);  // the near quad, second in this mesh
+  EXPECT_LE(ids[0], 1);
+  Mesh behind;
+  behind.Quad({{{-1, -1, -2}, {1, -1, -2}, {1, 1, -2}, {-1, 1, -2}}});
+  RenderMeshDepth(behind.vertices.data(), 4, behind.faces.data(), 2, kIdentity.data(), view, 0.05,
+                  depth.data(), ids.data());
+  for (int32_t id : ids) EXPECT_EQ(id, -1);
 }
 
 TEST(MeshDepth, AFloorReachingBehindTheCameraIsClippedNotDropped) {

@@ -7,6 +7,7 @@ import pytest
 
 from glc_slam import datasets
 from glc_slam.evaluation import mesh_depth_l1
+from glc_slam.evaluation.mesh_depth import cull_to_views
 from glc_slam.ops.mesh_depth import render_mesh_depth
 
 
@@ -50,6 +51,29 @@ def test_a_partial_reconstruction_shows_in_coverage_not_in_the_error(room):
     # Where the half mesh has depth it is the ground truth's surface, or one behind a removed
     # face: the error stays a fraction of the room's size, not zero.
     assert partial["views"] == 20 and partial["depth_l1"] is not None
+
+
+def test_culling_keeps_exactly_what_the_cameras_saw(room):
+    """Every face some view shows is kept (so those views render the culled mesh exactly as
+    the whole one), and a view elsewhere finds faces missing."""
+    vertices, faces = room.mesh()
+    poses = room.ground_truth()
+    K = room[0].intrinsics.K
+    seen = cull_to_views(vertices, faces, poses[:10], K, 160, 120)
+    assert 0 < len(seen) < len(faces) and set(map(tuple, seen)) <= set(map(tuple, faces))
+    for pose in poses[[0, 5, 9]]:
+        cam_from_world = np.linalg.inv(pose)
+        whole, ids = render_mesh_depth(vertices, faces, cam_from_world, K, 160, 120, face_ids=True)
+        assert np.array_equal(whole > 0, ids >= 0) and ids.max() < len(faces)
+        assert np.array_equal(render_mesh_depth(vertices, seen, cam_from_world, K, 160, 120), whole)
+    away = np.linalg.inv(poses[30])
+    assert (render_mesh_depth(vertices, seen, away, K, 160, 120) > 0).mean() < (
+        render_mesh_depth(vertices, faces, away, K, 160, 120) > 0
+    ).mean()
+    nan_rows = np.concatenate([poses[:10], np.full((3, 4, 4), np.nan)])
+    assert np.array_equal(cull_to_views(vertices, faces, nan_rows, K, 160, 120), seen)
+    with pytest.raises(ValueError, match="no finite camera pose"):
+        cull_to_views(vertices, faces, np.full((2, 4, 4), np.nan), K, 160, 120)
 
 
 def test_bad_arguments_are_named():

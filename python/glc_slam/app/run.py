@@ -393,8 +393,9 @@ def _per_frame(rows: list[dict]) -> dict:
 
 
 def _ground_truth_mesh(config, sequence):
-    """data.gt_mesh when set (a Replica or ScanNet mesh, culled as the peers cull it for
-    numbers comparable to theirs), else the dataset's own (the synthetic scene), else None."""
+    """data.gt_mesh when set (a Replica or ScanNet mesh, whole or already culled), else the
+    dataset's own (the synthetic scene), else None. With outputs.cull_gt_mesh the metrics
+    then use only the faces the ground-truth poses see (_culled)."""
     if config.data.gt_mesh:
         from glc_slam.io.mesh import read_mesh_ply
 
@@ -402,10 +403,31 @@ def _ground_truth_mesh(config, sequence):
     return sequence.mesh() if hasattr(sequence, "mesh") else None
 
 
+def _culled(gt_mesh, gt, view):
+    """The ground-truth mesh's faces seen from the ground-truth poses, with the frames'
+    camera (glc_slam.evaluation.mesh_depth.cull_to_views)."""
+    from glc_slam.evaluation.mesh_depth import cull_to_views
+
+    height, width = view.depth.shape
+    faces = cull_to_views(*gt_mesh, gt, view.K, width, height)
+    if len(faces) == 0:
+        raise ValueError("the ground-truth poses see none of the ground-truth mesh")
+    return faces
+
+
 def _evaluate(out_dir, config, trajectory, gt, views, gaussians, sequence) -> dict:
     """Trajectory, rendering and mesh metrics, each guarded (glc_slam.evaluation.guarded)."""
     metrics = trajectory_metrics(trajectory, gt)
-    gt_mesh = guarded(metrics, "ground_truth_mesh", lambda: _ground_truth_mesh(config, sequence))
+    gt_mesh = None
+    if config.outputs.mesh_voxel_size > 0:
+        gt_mesh = guarded(
+            metrics, "ground_truth_mesh", lambda: _ground_truth_mesh(config, sequence)
+        )
+    if gt_mesh is not None and config.outputs.cull_gt_mesh and gt is not None and views:
+        culled = guarded(metrics, "gt_mesh_culling", lambda: _culled(gt_mesh, gt, views[0]))
+        if culled is not None:
+            metrics["gt_mesh_faces"], metrics["gt_mesh_faces_seen"] = len(gt_mesh[1]), len(culled)
+            gt_mesh = (gt_mesh[0], culled)
     keyframe_metrics = guarded(
         metrics,
         "keyframe_metrics",

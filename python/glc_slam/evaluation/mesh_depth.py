@@ -87,6 +87,36 @@ def mesh_depth_l1(
     }
 
 
+def cull_to_views(vertices, faces, world_from_cams, K, width: int, height: int, max_views=300):
+    """The faces of a ground-truth mesh that the cameras saw: each view (world_from_cams
+    (N, 4, 4); rows that are not finite are skipped; at most `max_views`, evenly spread)
+    renders the mesh at K and width x height, and a face is kept when it is the nearest
+    surface at one pixel centre of one view or more — Co-SLAM-style culling (frustum and
+    occlusion), per face rather than per vertex, so that large faces (Replica's walls) seen
+    only in their middle stay. -> (F', 3) faces."""
+    faces = np.asarray(faces)
+    poses = np.asarray(world_from_cams, dtype=np.float64)
+    if poses.ndim != 3 or poses.shape[1:] != (4, 4):
+        raise ValueError(f"world_from_cams must be (N, 4, 4), got {poses.shape}")
+    poses = poses[np.isfinite(poses).all(axis=(1, 2))]
+    if len(poses) == 0:
+        raise ValueError("no finite camera pose to cull the mesh with")
+    poses = poses[
+        np.unique(np.linspace(0, len(poses) - 1, min(max_views, len(poses))).round().astype(int))
+    ]
+
+    def seen(world_from_cam):
+        _, ids = render_mesh_depth(
+            vertices, faces, np.linalg.inv(world_from_cam), K, width, height, face_ids=True
+        )
+        return np.unique(ids[ids >= 0])
+
+    workers = max(1, min(8, os.cpu_count() or 1))
+    with ThreadPoolExecutor(workers) as pool:
+        visible = np.unique(np.concatenate([*pool.map(seen, poses), np.zeros(0, np.int32)]))
+    return faces[visible]
+
+
 def _random_view(rng: np.random.Generator, lo: np.ndarray, hi: np.ndarray) -> np.ndarray:
     """cam_from_world (4, 4): the camera at a uniform point of [lo, hi], its z axis a uniform
     direction, its roll uniform."""

@@ -13,10 +13,13 @@ from glc_slam.ops._tensor_arg import tensor_arg
 NEAR = 0.05  # metres
 
 
-def render_mesh_depth(vertices, faces, cam_from_world, K, width: int, height: int, near=NEAR):
+def render_mesh_depth(
+    vertices, faces, cam_from_world, K, width: int, height: int, near=NEAR, face_ids=False
+):
     """Depth (height, width) float32 of the mesh's nearest surface (camera z, metres; 0 where
     no triangle covers a pixel centre). vertices (V, 3), faces (F, 3) integer indices,
-    cam_from_world (4, 4), K (3, 3) pinhole; numpy or torch."""
+    cam_from_world (4, 4), K (3, 3) pinhole; numpy or torch. With face_ids, (depth, ids):
+    ids (height, width) int32, the face each pixel shows, -1 where none."""
     vertices = _array("vertices", vertices, np.float64, (None, 3))
     faces = _array("faces", faces, np.int64, (None, 3))
     cam_from_world = _array("cam_from_world", cam_from_world, np.float64, (4, 4))
@@ -31,6 +34,7 @@ def render_mesh_depth(vertices, faces, cam_from_world, K, width: int, height: in
         if isinstance(value, bool) or not isinstance(value, (int, np.integer)) or value <= 0:
             raise ValueError(f"{name} must be a positive int, got {value!r}")
     depth = torch.empty((int(height), int(width)), dtype=torch.float32)
+    ids = torch.empty((int(height), int(width)), dtype=torch.int32) if face_ids else None
     arrays = (
         torch.from_numpy(np.ascontiguousarray(vertices)),
         torch.from_numpy(np.ascontiguousarray(faces, dtype=np.int32)),
@@ -41,8 +45,9 @@ def render_mesh_depth(vertices, faces, cam_from_world, K, width: int, height: in
         (K[0, 0], K[1, 1], K[0, 2], K[1, 2]),
         float(near),
         tensor_arg(depth),
+        tensor_arg(ids),
     )
-    return depth.numpy()
+    return (depth.numpy(), ids.numpy()) if face_ids else depth.numpy()
 
 
 def _array(name: str, value, dtype, shape: tuple) -> np.ndarray:
