@@ -14,8 +14,8 @@ much of the seen ground truth the metric rests on. Where a reconstruction lacks 
 the ground truth has, its pixels show what lies behind it and count as error: against a whole
 ground-truth mesh a run that saw part of the scene scores worse than one that saw all of it.
 The peers evaluate against ground-truth meshes culled to what the cameras saw (Co-SLAM's culled
-Replica meshes); pass such a mesh as `data.gt_mesh` for numbers comparable with theirs. The
-depth maps come from the core's z-buffer (glc_slam.ops.mesh_depth)."""
+Replica meshes); cull_to_views does that from the ground-truth poses (a run's
+`outputs.cull_gt_mesh`). The depth maps come from the core's z-buffer (glc_slam.ops.mesh_depth)."""
 
 from __future__ import annotations
 
@@ -24,7 +24,7 @@ from concurrent.futures import ThreadPoolExecutor
 
 import numpy as np
 
-from glc_slam.ops.mesh_depth import render_mesh_depth
+from glc_slam.ops.mesh_depth import prepared_mesh, render_mesh_depth
 
 VIEW_SIZE = 500
 VIEW_FOCAL = 300.0
@@ -49,6 +49,8 @@ def mesh_depth_l1(
         raise ValueError(f"gt_vertices must have shape (N, 3), got {gt_vertices.shape}")
     if len(gt_vertices) == 0 or len(np.asarray(gt_faces)) == 0:
         raise ValueError("the ground-truth mesh is empty")
+    pred_vertices, pred_faces = prepared_mesh(pred_vertices, pred_faces)
+    gt_vertices, gt_faces = prepared_mesh(gt_vertices, gt_faces)
     K = np.array(
         [[VIEW_FOCAL, 0, (VIEW_SIZE - 1) / 2], [0, VIEW_FOCAL, (VIEW_SIZE - 1) / 2], [0, 0, 1]]
     )
@@ -105,9 +107,11 @@ def cull_to_views(vertices, faces, world_from_cams, K, width: int, height: int, 
         np.unique(np.linspace(0, len(poses) - 1, min(max_views, len(poses))).round().astype(int))
     ]
 
+    mesh = prepared_mesh(vertices, faces)
+
     def seen(world_from_cam):
         _, ids = render_mesh_depth(
-            vertices, faces, np.linalg.inv(world_from_cam), K, width, height, face_ids=True
+            *mesh, np.linalg.inv(world_from_cam), K, width, height, face_ids=True
         )
         return np.unique(ids[ids >= 0])
 

@@ -35,9 +35,9 @@ def render_mesh_depth(
             raise ValueError(f"{name} must be a positive int, got {value!r}")
     depth = torch.empty((int(height), int(width)), dtype=torch.float32)
     ids = torch.empty((int(height), int(width)), dtype=torch.int32) if face_ids else None
-    arrays = (
+    arrays = (  # no copies for a mesh passed as prepared_mesh gives it
         torch.from_numpy(np.ascontiguousarray(vertices)),
-        torch.from_numpy(np.ascontiguousarray(faces, dtype=np.int32)),
+        torch.from_numpy(faces if _is_int32(faces) else np.ascontiguousarray(faces, np.int32)),
         torch.from_numpy(np.ascontiguousarray(cam_from_world)),
     )
     _core.render_mesh_depth_cpu(
@@ -48,6 +48,16 @@ def render_mesh_depth(
         tensor_arg(ids),
     )
     return (depth.numpy(), ids.numpy()) if face_ids else depth.numpy()
+
+
+def prepared_mesh(vertices, faces) -> tuple[np.ndarray, np.ndarray]:
+    """(vertices float64, faces int32), contiguous: what the core reads, so that rendering one
+    mesh from many views converts it once."""
+    return np.ascontiguousarray(vertices, np.float64), np.ascontiguousarray(faces, np.int32)
+
+
+def _is_int32(faces: np.ndarray) -> bool:
+    return faces.dtype == np.int32 and faces.flags.c_contiguous
 
 
 def _array(name: str, value, dtype, shape: tuple) -> np.ndarray:
@@ -62,4 +72,6 @@ def _array(name: str, value, dtype, shape: tuple) -> np.ndarray:
     wants_integers = np.issubdtype(dtype, np.integer)
     if wants_integers and array.size and not np.issubdtype(array.dtype, np.integer):
         raise TypeError(f"{name} must hold integers, got {array.dtype}")
+    if wants_integers:  # any integer type is kept (the range is checked by the caller)
+        return array
     return array.astype(dtype, copy=False)
