@@ -148,6 +148,21 @@ class MappingConfig:
     ssim_weight: float = _f(0.2, low=0.0, high=1.0, doc="lambda of Eq. 11")
     uncertainty_floor: float = _f(1e-4, low=1e-12, doc="U floor of Eq. 10, m^2")
     pruning_opacity: float = _f(0.1, low=0.0, high=1.0)
+    freeze_iterations: int = _f(
+        0,
+        low=0,
+        high=100000,
+        doc="when a submap is frozen (a new one starts), this many iterations over all its "
+        "keyframes first (the newest not preferred); on-line time, at submap changes only",
+    )
+    final_iterations: int = _f(
+        0,
+        low=0,
+        high=100000,
+        doc="System.finish(): this many iterations per submap over all its keyframes, after "
+        "the last loop search; timed apart from the on-line frames (metrics.json "
+        "refinement_s, fps_with_refinement)",
+    )
     concurrent: bool = _f(
         False,
         doc="mapping iterations beside tracking on a background thread (and CUDA stream); "
@@ -275,6 +290,12 @@ class OutputConfig:
         doc="score the mesh against the ground-truth faces the frames saw (Co-SLAM-style)",
     )
     checkpoint_every: int = _f(0, low=0, doc="frames between checkpoints, 0 = none")
+    heldout_every: int = _f(
+        5,
+        low=0,
+        doc="every this many-th non-keyframe is a held-out view: rendered from its estimated "
+        "pose, scored as the keyframes are (frames mapping never saw), 0 = none",
+    )
 
 
 @dataclass

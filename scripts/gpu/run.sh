@@ -24,6 +24,11 @@
 #             bounded_binning off and on): the tree before the pose step moved into the core
 #             (.gpu-more/before_step, STEP_REV in prepare.sh) against this one (STEP_FLAGS=
 #             "false" runs only the first)
+#   quality   bench/quality_speed.py on the shared clips carried so far (QUALITY_ARGS adds
+#             its arguments: --only, --settings, overrides; log $OUT/quality$QUALITY_TAG.log)
+#   previousQ the previous tree (.gpu-base/previous) on the clips carried so far, with the
+#             settings bench/quality_speed.py runs that it has (PREVIOUS_RUNS: lines of
+#             "name config overrides...", default below): fps, ATE, PSNR/SSIM at keyframes
 #
 # PROFILE_SET="key=value ..." adds overrides to the profile step (log: profile$PROFILE_TAG.log).
 #
@@ -148,6 +153,40 @@ for step in "$@"; do
         --baseline-site /tmp/glc/before_step --repeats 2 configs/replica/room0_realtime.yaml \
         --device cuda --warmup 20 data.path=$replica tracking.bounded_binning=$flag 2>&1 | tail -12
     done ;;
+  quality)
+    quality_log="$OUT/quality${QUALITY_TAG:-}.log"
+    timeout "${QUALITY_TIMEOUT:-500}" python bench/quality_speed.py --data-root /tmp/glc/data \
+      --device cuda ${QUALITY_ARGS:-} > "$quality_log" 2>&1
+    echo "quality_speed rc $?"; grep -E "^\||^device|: [0-9]+ s$|skipped" "$quality_log" | awk '!seen[$0]++' ;;
+  previousQ)
+    [ -d /tmp/glc/previous/glc_slam ] || python -m pip install -q --no-build-isolation --no-deps \
+      --target /tmp/glc/previous -Ccmake.define.CMAKE_CUDA_ARCHITECTURES=90 \
+      /tmp/glc/previous_src 2>&1 | tail -5
+    teddy=/tmp/glc/data/tum_fr3_teddy_0-199/rgbd_dataset_freiburg3_teddy
+    runs=${PREVIOUS_RUNS:-"tum configs/tum/fr1_desk.yaml data.path=$teddy mapping.iterations=10
+tum configs/tum/fr1_desk.yaml data.path=$teddy
+7scenes configs/sevenscenes/redkitchen.yaml data.path=$seven data.width=640 data.height=480
+7scenes configs/sevenscenes/redkitchen.yaml data.path=$seven data.width=640 data.height=480 mapping.iterations=100
+replica configs/replica/room0.yaml data.path=$replica"}
+    while read -r name config overrides; do
+      data=$(grep -o 'data.path=[^ ]*' <<< "$overrides" | cut -d= -f2)
+      [ -d "$data" ] || { echo "previous $name: $data not carried, skipped"; continue; }
+      folder=$(mktemp -d /tmp/glc_previous_XXXX)
+      (cd /tmp/glc/previous_src && PYTHONPATH=/tmp/glc/previous timeout 200 python -m glc_slam run \
+        "$config" --out "$folder/run" --device cuda outputs.mesh_voxel_size=0 outputs.renders=0 \
+        $overrides > "$folder/log" 2>&1)
+      python - "$folder/run/metrics.json" "$name" "${overrides//data.path=$data/}" <<'PY'
+import json, sys
+path, name, overrides = sys.argv[1:]
+try:
+    m = json.load(open(path))
+except OSError:
+    sys.exit(f"previous {name} {overrides}: no metrics ({path})")
+ate = 100 * (m.get("ate_rmse_m") or float("nan"))
+print(f"| previous | {name} | {overrides.strip()} | {m['fps']:.1f} fps | ATE {ate:.2f} cm "
+      f"| PSNR {m.get('psnr_db')} | SSIM {m.get('ssim')} | {m.get('gaussians')} Gaussians |")
+PY
+    done <<< "$runs" ;;
   *) echo "unknown step: $step" ;;
   esac
 done

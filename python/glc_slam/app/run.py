@@ -22,6 +22,7 @@ from contextlib import closing
 from dataclasses import dataclass, field
 from pathlib import Path
 
+import numpy as np
 import torch
 
 from glc_slam.app import run_folder as rf
@@ -307,12 +308,18 @@ def run(
         bar.close()
     if not done.kept:
         raise RuntimeError(f"{sequence}: no frame could be processed (see the skipped frames)")
+    finish_start = time.perf_counter()
     output = system.finish()
+    finish_s = time.perf_counter() - finish_start
     metrics = {
         "sequence": str(sequence),
         "frames": len(done.kept),
         "wall_time_s": done.elapsed,
         "fps": len(done.kept) / max(done.elapsed, 1e-9),
+        # finish(): the last loop search and mapping.final_iterations (refinement_s of it)
+        "finish_s": finish_s,
+        "refinement_s": output.refinement_s,
+        "fps_with_refinement": len(done.kept) / max(done.elapsed + finish_s, 1e-9),
         "seconds_per_frame": _per_frame(done.rows),
         "keyframes": len(output.keyframe_frames),
         "submaps": len(output.submaps),
@@ -362,8 +369,20 @@ def run(
         for kf in output.keyframes
     ]
     gaussians = {s.id: s.render_args() for s in output.submaps}
+    heldout = guarded(
+        metrics,
+        "heldout_views",
+        lambda: _heldout_views(
+            sequence,
+            output.trajectory,
+            output.keyframe_frames,
+            done.kept,
+            [int(row["submap"]) for row in done.rows],
+            config.outputs.heldout_every,
+        ),
+    )
     metrics.update(
-        _evaluate(out_dir, config, output.trajectory, gt_kept, views, gaussians, sequence)
+        _evaluate(out_dir, config, output.trajectory, gt_kept, views, gaussians, sequence, heldout)
     )
     _write_metrics(out_dir, metrics)
     guarded(
@@ -415,9 +434,46 @@ def _culled(gt_mesh, gt, view):
     return faces
 
 
-def _evaluate(out_dir, config, trajectory, gt, views, gaussians, sequence) -> dict:
-    """Trajectory, rendering and mesh metrics, each guarded (glc_slam.evaluation.guarded)."""
+def _heldout_views(sequence, trajectory, keyframe_frames, positions, submap_ids, every):
+    """The held-out frames (glc_slam.evaluation.heldout) as views: each trajectory row's input
+    read again from the dataset (`positions`: the row's dataset position), at its estimated
+    pose, with the submap that tracked it (`submap_ids`, one per row). A frame that cannot be
+    read again is left out."""
+    from glc_slam.evaluation import heldout_frames
+
+    if len(positions) != len(trajectory) or len(submap_ids) != len(trajectory):
+        raise ValueError(
+            f"{len(positions)} timing rows for {len(trajectory)} trajectory frames "
+            f"({rf.TIMINGS} and {rf.TRAJ_EST} disagree)"
+        )
+    views = []
+    for row in heldout_frames(len(trajectory), keyframe_frames, every):
+        frame, error = _load_frame(sequence, positions[row])
+        if frame is None:
+            log.warning("held-out frame %d left out: %s", positions[row], error)
+            continue
+        views.append(
+            rf.KeyframeView(
+                row,
+                submap_ids[row],
+                trajectory[row],
+                np.asarray(frame.rgb, np.float32),
+                np.asarray(frame.depth, np.float32),
+                frame.intrinsics.K,
+            )
+        )
+    return views
+
+
+def _evaluate(out_dir, config, trajectory, gt, views, gaussians, sequence, heldout=None) -> dict:
+    """Trajectory, rendering and mesh metrics, each guarded (glc_slam.evaluation.guarded).
+    heldout: views of the held-out frames (_heldout_views), scored as the keyframes are."""
     metrics = trajectory_metrics(trajectory, gt)
+    if heldout:
+        metrics.update(
+            guarded(metrics, "heldout_metrics", lambda: rf.heldout_outputs(gaussians, heldout))
+            or {}
+        )
     gt_mesh = None
     if config.outputs.mesh_voxel_size > 0:
         gt_mesh = guarded(
@@ -494,7 +550,24 @@ def evaluate_run(run_dir, render: bool = True) -> dict:
                 )
             )
         gaussians = {info["id"]: g for g, info in rf.read_submaps(run_dir)}
-        metrics.update(_evaluate(run_dir, config, trajectory, gt, views, gaussians, sequence))
+        heldout = None
+        if (run_dir / rf.TIMINGS).is_file():  # the rows' dataset positions and submaps
+            rows = rf.read_timings(run_dir)
+            heldout = guarded(
+                metrics,
+                "heldout_views",
+                lambda: _heldout_views(
+                    sequence,
+                    trajectory,
+                    [kf["frame"] for kf in keyframes],
+                    [int(row["frame"]) for row in rows],
+                    [int(row["submap"]) for row in rows],
+                    config.outputs.heldout_every,
+                ),
+            )
+        metrics.update(
+            _evaluate(run_dir, config, trajectory, gt, views, gaussians, sequence, heldout)
+        )
     else:
         metrics.update(trajectory_metrics(trajectory, gt))
     metrics.setdefault("loops", [])

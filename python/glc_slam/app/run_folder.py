@@ -297,36 +297,65 @@ def keyframe_outputs(
     gt_mesh=None,
     mesh_depth_views: int = 0,
 ) -> dict:
-    """Renders every keyframe from its submap: PSNR / SSIM / depth L1 against the input,
-    side-by-side images for `render_count` evenly spread keyframes, and the TSDF mesh of the
-    rendered depth (mesh_voxel_size 0 = no mesh). gt_mesh: (vertices, faces) or None; with
-    it the mesh metrics, and the mesh depth L1 from `mesh_depth_views` random views (0 =
-    none)."""
-    from glc_slam.evaluation import depth_l1, psnr, ssim
-
-    psnrs, ssims, l1s, fused = [], [], [], []
+    """Renders every keyframe from its submap: PSNR / SSIM / depth L1 (and its coverage split,
+    view_scores) against the input, side-by-side images for `render_count` evenly spread
+    keyframes, and the TSDF mesh of the rendered depth (mesh_voxel_size 0 = no mesh).
+    gt_mesh: (vertices, faces) or None; with it the mesh metrics, and the mesh depth L1 from
+    `mesh_depth_views` random views (0 = none)."""
+    scores, fused = [], []
     show = set(np.linspace(0, len(views) - 1, min(render_count, len(views))).round().astype(int))
     (run_dir / RENDERS).mkdir(exist_ok=True)
     for i, view in enumerate(views):
         color, depth, _ = render_view(submap_gaussians[view.submap_id], view)
-        psnrs.append(psnr(color, view.rgb))
-        ssims.append(ssim(color, view.rgb))
-        if (view.depth > 0).any():
-            l1s.append(depth_l1(depth, view.depth))
+        scores.append(view_scores(color, depth, view))
         fused.append((view, depth))
         if i in show:
             _write_side_by_side(
                 run_dir / RENDERS / f"keyframe_{view.frame_index:05d}.png", view, color, depth
             )
-    metrics = {
-        "keyframes_rendered": len(views),
-        "psnr_db": float(np.mean(psnrs)) if psnrs else None,
-        "ssim": float(np.mean(ssims)) if ssims else None,
-        "depth_l1_m": float(np.mean(l1s)) if l1s else None,
-    }
+    metrics = {"keyframes_rendered": len(views), **mean_scores(scores)}
     if mesh_voxel_size > 0 and fused:
         metrics.update(_write_mesh(run_dir, fused, mesh_voxel_size, gt_mesh, mesh_depth_views))
     return metrics
+
+
+def heldout_outputs(submap_gaussians: dict[int, dict], views: list[KeyframeView]) -> dict:
+    """The same scores at held-out frames (glc_slam.evaluation.heldout: frames mapping never
+    saw), each rendered from its estimated pose with the submap that tracked it; keys
+    prefixed "heldout_"."""
+    scores = [
+        view_scores(*render_view(submap_gaussians[view.submap_id], view)[:2], view)
+        for view in views
+    ]
+    return {"heldout_frames": len(views), **mean_scores(scores, "heldout_")}
+
+
+def view_scores(color, depth, view: KeyframeView) -> dict:
+    """One view's render (colour (H, W, 3), depth (H, W), 0 = not covered) against its input:
+    psnr_db, ssim, and where the input has depth depth_l1_m (uncovered pixels count as their
+    whole depth, as the peers count them), depth_l1_covered_m (covered pixels only) and
+    depth_coverage (share of the input's depth pixels the map covers)."""
+    from glc_slam.evaluation import depth_errors, psnr, ssim
+
+    scores = {"psnr_db": psnr(color, view.rgb), "ssim": ssim(color, view.rgb)}
+    if (view.depth > 0).any():
+        errors = depth_errors(depth, view.depth)
+        scores["depth_l1_m"] = errors["l1"]
+        scores["depth_l1_covered_m"] = errors["l1_covered"]
+        scores["depth_coverage"] = errors["coverage"]
+    return scores
+
+
+SCORES = ("psnr_db", "ssim", "depth_l1_m", "depth_l1_covered_m", "depth_coverage")
+
+
+def mean_scores(scores: list[dict], prefix: str = "") -> dict:
+    """Each of SCORES averaged over the views that have it (None where none has)."""
+    means = {}
+    for name in SCORES:
+        values = [s[name] for s in scores if s.get(name) is not None]
+        means[prefix + name] = float(np.mean(values)) if values else None
+    return means
 
 
 def _write_mesh(run_dir: Path, fused, voxel_size: float, gt_mesh, depth_views: int) -> dict:

@@ -70,9 +70,26 @@ def lpips(rendered, reference) -> float | None:
 
 
 def depth_l1(rendered_depth, observed_depth) -> float:
-    """Mean |rendered - observed| in metres over pixels with valid (> 0) observed depth."""
+    """Mean |rendered - observed| in metres over pixels with valid (> 0) observed depth. A
+    pixel the map does not cover (rendered depth 0) counts with its whole observed depth, as
+    in the peers' evaluation: depth_errors() separates the two."""
+    return depth_errors(rendered_depth, observed_depth)["l1"]
+
+
+def depth_errors(rendered_depth, observed_depth) -> dict:
+    """The depth L1 split by coverage, over pixels with valid (> 0) observed depth; rendered
+    depth 0 means the map does not cover the pixel (run_folder.render_view: alpha < 0.5).
+    -> {"l1": mean |rendered - observed| over all of them (uncovered ones count as their
+    observed depth), "l1_covered": the same over the covered ones only (None when none is),
+    "coverage": share of them covered}."""
     r, o = _pair(rendered_depth, observed_depth, ("rendered_depth", "observed_depth"))
     valid = o > 0
     if not valid.any():
         raise ValueError("observed depth has no valid pixel")
-    return float(np.abs(r[valid] - o[valid]).mean())
+    error = np.abs(r[valid] - o[valid])
+    covered = r[valid] > 0
+    return {
+        "l1": float(error.mean()),
+        "l1_covered": float(error[covered].mean()) if covered.any() else None,
+        "coverage": float(covered.mean()),
+    }

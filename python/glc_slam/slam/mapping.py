@@ -157,11 +157,15 @@ class SubmapOptimiser:
         self.config, self.observed_weight, self.generator = config, observed_weight, generator
         self.selector = KeyframeSelector()
 
-    def choose(self, keyframes, nu, visibility) -> list[int]:
+    def choose(self, keyframes, nu, visibility, include_current: bool | None = None) -> list[int]:
+        """The k keyframes of one iteration; include_current (default: the config's) puts the
+        newest among them every time."""
         cfg = self.config
         count = len(keyframes)
         k = min(cfg.keyframes_per_iteration, count)
-        forced = [count - 1] if cfg.include_current else []
+        if include_current is None:
+            include_current = cfg.include_current
+        forced = [count - 1] if include_current else []
         if cfg.selection == "random":
             pool = torch.randperm(count - len(forced), generator=self.generator).tolist()
             return forced + pool[: k - len(forced)]
@@ -170,16 +174,20 @@ class SubmapOptimiser:
             chosen = forced + chosen[: k - 1]
         return chosen
 
-    def optimise(self, submap, iterations: int, prune: bool = True) -> dict:
+    def optimise(
+        self, submap, iterations: int, prune: bool = True, include_current: bool | None = None
+    ) -> dict:
         """`iterations` mapping iterations on `submap`, then its low-opacity Gaussians pruned
         (unless prune is False): run() followed by apply()."""
-        return self.apply(submap, self.run(submap, iterations), prune)
+        return self.apply(submap, self.run(submap, iterations, include_current), prune)
 
-    def run(self, submap, iterations: int) -> dict | None:
+    def run(self, submap, iterations: int, include_current: bool | None = None) -> dict | None:
         """The mapping iterations, on copies: the submap itself is not written (so that
-        tracking may read it meanwhile, glc_slam.slam.mapping_worker). -> the optimised
-        parameters (name -> tensor) and the iteration count, None when there is nothing to
-        do; apply() puts them into the submap."""
+        tracking may read it meanwhile, glc_slam.slam.mapping_worker). include_current: the
+        newest keyframe in every iteration (default: mapping.include_current; a refinement
+        over the whole submap passes False). -> the optimised parameters (name -> tensor)
+        and the iteration count, None when there is nothing to do; apply() puts them into
+        the submap."""
         cfg = self.config
         if iterations == 0 or submap.count == 0:
             return None
@@ -189,7 +197,9 @@ class SubmapOptimiser:
             nu, visibility = window_statistics(submap, keyframes, self.observed_weight)
         # The selection does not depend on the parameters being optimised, so the whole run's
         # is made first: a run redone (below) renders the same keyframes in the same order.
-        schedule = [self.choose(keyframes, nu, visibility) for _ in range(iterations)]
+        schedule = [
+            self.choose(keyframes, nu, visibility, include_current) for _ in range(iterations)
+        ]
         cuda = submap.device.type == "cuda"
         bounded = cuda and (cfg.bounded_binning or cfg.cuda_graph)  # a graph needs the bound
         bounds = InstanceBounds(submap.device) if bounded else None

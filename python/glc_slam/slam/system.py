@@ -62,6 +62,7 @@ class SlamOutput:
     loops: list = field(default_factory=list)  # loop candidates (glc_slam.slam.loop.closer.Loop)
     keyframes: list = field(default_factory=list)  # Keyframe (id, frame_index, pose, images)
     keyframe_submap: dict = field(default_factory=dict)  # keyframe id -> submap id
+    refinement_s: float = 0.0  # finish()'s mapping.final_iterations, seconds
 
 
 @dataclass
@@ -212,6 +213,7 @@ class System:
         self.mapping_worker = self._new_mapping_worker()
         self.loop_closer = None
         self._final_search_done = False  # finish() searches for loops once
+        self.refinement_seconds: float | None = None  # finish()'s final refinement, once
         self._finished = False  # finish() was called: no more frames
         self._flawed_frames = 0  # frames with pixels _sanitised masked
         self.image_size: tuple[int, int] | None = None  # (width, height) of the first frame
@@ -410,6 +412,8 @@ class System:
             search = self.loop_closer.final_search(self.map)
             if search.correction is not None:
                 self.apply_correction(search.correction)
+        if self.refinement_seconds is None:
+            self.refinement_seconds = self._final_refinement()
         submaps = [s.to("cpu") for s in self.submaps]  # spilled ones are read back
         if self._owns_spill_dir:
             import shutil
@@ -425,7 +429,30 @@ class System:
             self.loops,
             list(self.keyframes.values()),
             dict(self.keyframe_submap),
+            self.refinement_seconds,
         )
+
+    def _final_refinement(self) -> float:
+        """mapping.final_iterations over each submap's keyframes, every submap in turn (a
+        spilled one is read back onto the device for it). -> seconds taken."""
+        iterations = self.config.mapping.final_iterations
+        if iterations == 0:
+            return 0.0
+        start = self._clock()
+        for submap in self.submaps:
+            self._refine_whole(submap, iterations)
+        return self._clock() - start
+
+    def _refine_whole(self, submap: Submap, iterations: int) -> None:
+        """`iterations` mapping iterations on `submap` with every keyframe of it alike (the
+        selection's coverage labels, not the newest keyframe, decide), on the compute
+        device; the submap goes back where it was."""
+        if iterations == 0 or submap.count == 0:
+            return
+        home = submap.device
+        submap.to(self.device)
+        self.optimisers[submap.id].optimise(submap, iterations, include_current=False)
+        submap.to(home)
 
     # --- internals --------------------------------------------------------------------------
     def _report(self, flaws: _Flaws) -> None:
@@ -593,6 +620,10 @@ class System:
         # run) before this keyframe changes the map.
         self._complete_mapping(timings)
         if new_submap:
+            if self.active_submap is not None and self.config.mapping.freeze_iterations:
+                t = self._clock()
+                self._refine_whole(self.active_submap, self.config.mapping.freeze_iterations)
+                timings["freeze_refinement"] = self._clock() - t
             submap = self.map.add_submap(self.device)
             self.optimisers[submap.id] = SubmapOptimiser(
                 self.config.mapping, self.config.keyframes.observed_weight, self.generator
@@ -678,6 +709,7 @@ class System:
         self.__dict__.setdefault("image_size", None)  # checkpoints before session 11 lack it
         self.__dict__.setdefault("_flawed_frames", 0)  # before session 23 these two
         self.__dict__.setdefault("_finished", False)
+        self.__dict__.setdefault("refinement_seconds", None)  # older checkpoints lack it
         self.mapping_worker = self._new_mapping_worker()
         if self.mapping_worker is not None:
             self.mapping_worker.restore(pending)
