@@ -51,7 +51,10 @@ seeding:
   radius: 0.01
   neighbours: 8
   initial_opacity: 0.5
-  max_depth: 6.0
+  # Depth cameras see the far background too (TUM teddy: 6-9 m behind the bear); left
+  # unseeded, it renders black and kept keyframe PSNR at 16 dB (25 dB seeded, BENCHMARKS.md,
+  # map quality). 15 m: beyond what indoor sensors measure.
+  max_depth: 15.0
 loop:
   enabled: true
   s_local: 0.8

@@ -209,7 +209,7 @@ class SeedingConfig:
     radius: float = _f(0.02, low=0.0, doc="metres; no new Gaussian within this of an old one")
     neighbours: int = _f(8, low=3, doc="k of the nearest-neighbour scale estimate")
     initial_opacity: float = _f(0.5, low=1e-4, high=0.9999)
-    max_depth: float = _f(6.0, low=0.0, doc="metres; farther points are not seeded")
+    max_depth: float = _f(15.0, low=0.0, doc="metres; farther points are not seeded")
 
 
 @dataclass

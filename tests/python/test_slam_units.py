@@ -3,6 +3,7 @@
 import numpy as np
 import pytest
 import torch
+from scipy.spatial.transform import Rotation
 
 from glc_slam.config import SystemConfig
 from glc_slam.slam.gaussians import WIDTHS, Submap
@@ -273,3 +274,59 @@ def test_a_submap_takes_new_parameters_only_of_its_own_shape():
         submap.set_parameters({"means": torch.zeros(4, 3)})
     with pytest.raises(KeyError, match="unknown parameter"):
         submap.set_parameters({"normals": torch.zeros(n, 3)})
+
+
+def test_near_view_keeps_every_point_within_the_margin_of_the_frustum():
+    from glc_slam.slam.mapping import near_view
+
+    K = np.array([[50.0, 0, 31.5], [0, 50.0, 23.5], [0, 0, 1]])
+    rng = np.random.default_rng(0)
+    points = rng.uniform(-4, 4, size=(20000, 3))
+    kept = near_view(torch.from_numpy(points), np.eye(4), K, 64, 48, 3.0, 0.1).numpy()
+    # The frustum sampled densely: pixels (and a pixel beyond each border) at depths 0..3 m.
+    u, v, z = np.meshgrid(np.linspace(-1, 64, 67), np.linspace(-1, 48, 51), np.linspace(0, 3, 61))
+    frustum = np.stack([(u - 31.5) / 50 * z, (v - 23.5) / 50 * z, z], -1).reshape(-1, 3)
+    from scipy.spatial import cKDTree
+
+    distance, _ = cKDTree(frustum).query(points)
+    assert kept[distance <= 0.1].all()  # nothing within the margin is dropped
+    assert not kept[distance > 0.3].any()  # and the far ones are (the sampling is ~5 cm)
+    assert 0.02 < kept.mean() < 0.5
+
+
+def test_seeding_near_the_view_adds_what_seeding_against_the_whole_submap_adds(monkeypatch):
+    """The KD-trees over the Gaussians near the view give the same Gaussians as over all."""
+    from glc_slam.slam import mapping
+
+    config = SystemConfig().seeding
+    K = np.array([[50.0, 0, 31.5], [0, 50.0, 23.5], [0, 0, 1]])
+    rng = np.random.default_rng(1)
+    depth = torch.from_numpy(rng.uniform(1.0, 3.0, size=(48, 64)).astype(np.float32))
+    rgb = torch.rand(48, 64, 3, generator=torch.Generator().manual_seed(0))
+    turned = np.eye(4)
+    turned[:3, :3] = Rotation.from_euler("y", 40, degrees=True).as_matrix()
+
+    def seeded():
+        submap = Submap(0, 0, torch.device("cpu"))
+        gen = torch.Generator().manual_seed(0)
+        for kf, world_from_cam in enumerate((np.eye(4), turned, np.eye(4))):
+            seed_gaussians(submap, rgb, depth, K, world_from_cam, None, config, 500, kf, gen)
+        return submap.tensors
+
+    shares = []
+
+    def recorded(means, *args):
+        kept = near_view(means, *args)
+        shares.append(float(kept.float().mean()) if len(means) else 1.0)
+        return kept
+
+    near_view = mapping.near_view
+    monkeypatch.setattr(mapping, "near_view", recorded)
+    restricted = seeded()
+    assert min(shares) < 0.9  # the turned view's Gaussians are partly out of the first view
+    monkeypatch.setattr(
+        mapping, "near_view", lambda means, *args: torch.ones(len(means), dtype=torch.bool)
+    )
+    whole = seeded()
+    for name in restricted:
+        np.testing.assert_allclose(restricted[name], whole[name], atol=1e-6, err_msg=name)

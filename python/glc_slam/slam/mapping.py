@@ -45,6 +45,41 @@ def _kd_tree(points: np.ndarray) -> cKDTree:
     return cKDTree(points, balanced_tree=False, compact_nodes=False)
 
 
+# How far outside the keyframe's view frustum the neighbours of a new Gaussian are looked
+# for (seed_gaussians); a new point whose k-th neighbour is farther is looked up among all.
+NEIGHBOUR_MARGIN = 0.1  # metres
+
+
+def near_view(means, cam_from_world, K, width: int, height: int, max_depth: float, margin: float):
+    """(N,) bool: the points `means` (N, 3, world) within `margin` metres of the camera's
+    view frustum (image borders, depth 0 .. max_depth), on means' device.
+
+    Each side of the frustum is a plane through the camera centre: u >= u_min is
+    fx x + (cx - u_min) z >= 0 in camera coordinates, so n = (fx, 0, cx - u_min) / |.| is its
+    unit inward normal and n . p its signed distance; likewise u <= u_max, v >= v_min,
+    v <= v_max. A point more than `margin` outside any of the four planes, or the near (z = 0)
+    or far (z = max_depth) one, is farther than `margin` from every point of the frustum, so a
+    radius or nearest-neighbour search among the kept points misses none within `margin`."""
+    R = torch.as_tensor(cam_from_world[:3, :3], dtype=means.dtype, device=means.device)
+    t = torch.as_tensor(cam_from_world[:3, 3], dtype=means.dtype, device=means.device)
+    cam = means @ R.T + t  # (N, 3)
+    fx, fy, cx, cy = (float(K[0, 0]), float(K[1, 1]), float(K[0, 2]), float(K[1, 2]))
+    u_min, u_max, v_min, v_max = -1.0, width, -1.0, height  # a pixel beyond the border
+    normals = torch.tensor(
+        [
+            [fx, 0.0, cx - u_min],
+            [-fx, 0.0, u_max - cx],
+            [0.0, fy, cy - v_min],
+            [0.0, -fy, v_max - cy],
+        ],
+        dtype=means.dtype,
+        device=means.device,
+    )
+    normals = normals / normals.norm(dim=1, keepdim=True)
+    inside = ((cam @ normals.T) >= -margin).all(1)
+    return inside & (cam[:, 2] >= -margin) & (cam[:, 2] <= max_depth + margin)
+
+
 def _sample_indices(count: int, size: int, generator: torch.Generator) -> np.ndarray:
     """`size` distinct indices of range(count), each subset equally likely, drawn from
     `generator` (a seeded run repeats). NumPy's choice without replacement and without the
@@ -83,7 +118,16 @@ def seed_gaussians(
     cam = np.stack([(un - cx) / fx * z, (vn - cy) / fy * z, z], -1)
     points = cam @ world_from_cam[:3, :3].T + world_from_cam[:3, 3]
     colors = rgb[v, u].cpu().numpy()
-    existing = submap.tensors["means"].detach().cpu().numpy().astype(np.float64)
+    # Only the submap's Gaussians near this view can be within the radius of a new point or
+    # among its nearest neighbours (near_view): the KD-trees are built over those, not over
+    # the whole submap (most of seeding's time was building them).
+    all_means = submap.tensors["means"].detach()
+    margin = max(config.radius, NEIGHBOUR_MARGIN)
+    height, width = depth.shape
+    near = near_view(
+        all_means, np.linalg.inv(world_from_cam), K, width, height, config.max_depth, margin
+    )
+    existing = all_means[near].cpu().numpy().astype(np.float64)
     if len(existing) and config.radius > 0:
         distance, _ = _kd_tree(existing).query(
             points, distance_upper_bound=config.radius, workers=-1
@@ -92,12 +136,19 @@ def seed_gaussians(
         points, colors = points[fresh], colors[fresh]
     if len(points) == 0:
         return 0
-    cloud = np.concatenate([existing, points]) if len(existing) else points
-    k = min(config.neighbours, len(cloud) - 1)
+    k = min(config.neighbours, len(all_means) + len(points) - 1)
     if k < 3:
         return 0
-    _, index = _kd_tree(cloud).query(points, k=k + 1, workers=-1)  # queries on all cores
+    cloud = np.concatenate([existing, points]) if len(existing) else points
+    if len(cloud) <= k:  # too few near the view: all of them
+        cloud = np.concatenate([all_means.cpu().numpy().astype(np.float64), points])
+    distance, index = _kd_tree(cloud).query(points, k=k + 1, workers=-1)  # on all cores
     neighbours = cloud[index[:, 1:]]  # (M, k, 3), without the point itself
+    far = distance[:, -1] > margin  # a neighbour beyond the margin: maybe not the nearest
+    if far.any() and len(cloud) < len(all_means) + len(points):
+        whole = np.concatenate([all_means.cpu().numpy().astype(np.float64), points])
+        _, far_index = _kd_tree(whole).query(points[far], k=k + 1, workers=-1)
+        neighbours[far] = whole[far_index[:, 1:]]
     offsets = neighbours - points[:, None]
     mean_sq = (offsets**2).sum(-1).mean(1)
     spread = np.sqrt(mean_sq)  # typical neighbour distance
