@@ -29,6 +29,9 @@
 #   previousQ the previous tree (.gpu-base/previous) on the clips carried so far, with the
 #             settings bench/quality_speed.py runs that it has (PREVIOUS_RUNS: lines of
 #             "name config overrides...", default below): fps, ATE, PSNR/SSIM at keyframes
+#   cprofile  cProfile of one `glc-slam run` on the teddy clip (CPROFILE_CONFIG, default
+#             configs/tum/realtime.yaml; CPROFILE_SET adds overrides): the 45 costliest calls by
+#             cumulative time (log $OUT/cprofile.log)
 #
 # PROFILE_SET="key=value ..." adds overrides to the profile step (log: profile$PROFILE_TAG.log).
 #
@@ -187,6 +190,16 @@ print(f"| previous | {name} | {overrides.strip()} | {m['fps']:.1f} fps | ATE {at
       f"| PSNR {m.get('psnr_db')} | SSIM {m.get('ssim')} | {m.get('gaussians')} Gaussians |")
 PY
     done <<< "$runs" ;;
+  cprofile)
+    teddy=/tmp/glc/data/tum_fr3_teddy_0-199/rgbd_dataset_freiburg3_teddy
+    timeout 250 python -m cProfile -o /tmp/glc/run.prof -m glc_slam run \
+      "${CPROFILE_CONFIG:-configs/tum/realtime.yaml}" --out "$(mktemp -d)/run" --device cuda \
+      data.path=$teddy outputs.mesh_voxel_size=0 outputs.renders=0 ${CPROFILE_SET:-} \
+      > "$OUT/cprofile_run.log" 2>&1
+    echo "run rc $?"
+    python -c "import pstats; pstats.Stats('/tmp/glc/run.prof').sort_stats('cumulative').print_stats(45)" \
+      > "$OUT/cprofile.log" 2>&1
+    grep -E "^ +[0-9]" "$OUT/cprofile.log" | head -45 | cut -c1-160 ;;
   *) echo "unknown step: $step" ;;
   esac
 done
