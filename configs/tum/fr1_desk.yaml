@@ -14,3 +14,7 @@ mapping:
   iterations: 100
   first_iterations: 100
   pruning_opacity: 0.5
+  # A depth L1 over every pixel beside Eq. 10's 1/U-weighted one: on the teddy clip's first 40
+  # frames (160x120, configs/tum/realtime.yaml) depth L1 at keyframes 20.1 -> 2.8 cm, PSNR
+  # 30.9 -> 30.4 dB, ATE 0.40 -> 0.33 cm (BENCHMARKS.md, map quality).
+  depth_l1_weight: 1.0

@@ -144,6 +144,12 @@ class MappingConfig:
     include_current: bool = _f(True, doc="the newest keyframe is always among the k")
     color_weight: float = _f(1.0, low=0.0, doc="lambda_color of Eq. 13")
     depth_weight: float = _f(1.0, low=0.0, doc="lambda_depth")
+    depth_l1_weight: float = _f(
+        0.0,
+        low=0.0,
+        doc="weight of a depth L1 with every pixel alike, beside Eq. 10's 1/U-weighted one "
+        "(which hardly pulls back a depth that is far off; glc_slam.slam.mapping.plain_depth_l1)",
+    )
     reg_weight: float = _f(10.0, low=0.0, doc="lambda_reg")
     ssim_weight: float = _f(0.2, low=0.0, high=1.0, doc="lambda of Eq. 11")
     uncertainty_floor: float = _f(1e-4, low=1e-12, doc="U floor of Eq. 10, m^2")

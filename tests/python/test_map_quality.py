@@ -158,3 +158,20 @@ def test_run_reports_fps_with_the_refinement(tmp_path):
     assert metrics["finish_s"] >= metrics["refinement_s"]
     assert metrics["fps_with_refinement"] < metrics["fps"]
     assert "heldout_frames" not in metrics  # outputs.heldout_every=0: none
+
+
+def test_the_plain_depth_term_pulls_every_pixel_alike():
+    from types import SimpleNamespace
+
+    import torch
+
+    from glc_slam.slam.mapping import plain_depth_l1
+
+    observed = torch.tensor([[1.0, 2.0], [0.0, 3.0]])  # one pixel without depth
+    rendered = torch.tensor([[1.1, 0.0], [5.0, 3.0]], requires_grad=True)  # 0.1 off, 2 m off
+    loss = plain_depth_l1(SimpleNamespace(depth=rendered), observed)
+    assert float(loss) == pytest.approx((0.1 + 2.0 + 0.0) / 3)
+    loss.backward()
+    # The pixel 2 m off is pulled as hard as the one 0.1 m off (Eq. 10's 1 / U would all but
+    # ignore it); the pixel without depth not at all.
+    np.testing.assert_allclose(rendered.grad.numpy(), [[1 / 3, -1 / 3], [0.0, 0.0]], atol=1e-7)

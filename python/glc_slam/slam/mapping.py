@@ -194,11 +194,27 @@ def mapping_loss(out, rgb, depth, log_scales, config: MappingConfig) -> torch.Te
     structure = ssim(out.color, rgb)
     scales = log_scales.exp()
     reg = (scales - scales.mean(1, keepdim=True)).abs().mean() if len(scales) else 0.0
-    return (
+    loss = (
         pixel_terms
         + config.color_weight * config.ssim_weight * (1 - structure)
         + config.reg_weight * reg
     )
+    if config.depth_l1_weight > 0:
+        loss = loss + config.depth_l1_weight * plain_depth_l1(out, depth)
+    return loss
+
+
+def plain_depth_l1(out, depth: torch.Tensor) -> torch.Tensor:
+    """Mean |sum w Z - D| over pixels with depth (D > 0), every pixel weighted alike.
+
+    Eq. 10 weights a pixel by 1 / U with U = sum w (Z - D)^2 (Eq. 4): where the render's depth
+    is off by e, U ~ e^2 and the pixel's pull on the depth falls as 1 / e. A Gaussian that
+    grows over a depth edge (the bear's fur over the floor 2 m behind) is then hardly pulled
+    back, and many iterations over the same keyframes (a refinement) let colour fits spread
+    such wrong depth (BENCHMARKS.md, map quality). This term pulls every pixel alike. No host
+    sync: the count stays on the device (a CUDA graph captures it)."""
+    valid = (depth > 0).to(out.depth.dtype)
+    return ((out.depth - depth).abs() * valid).sum() / valid.sum().clamp_min(1.0)
 
 
 class SubmapOptimiser:
