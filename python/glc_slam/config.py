@@ -161,6 +161,15 @@ class MappingConfig:
         doc="when a submap is frozen (a new one starts), this many iterations over all its "
         "keyframes first (the newest not preferred); on-line time, at submap changes only",
     )
+    background_iterations: int = _f(
+        0,
+        low=0,
+        high=100000,
+        doc="between keyframes, mapping jobs of this many iterations over all the active "
+        "submap's keyframes: with mapping.concurrent one whenever the worker is idle (applied "
+        "concurrent_lag frames after it started, as a keyframe's), in sequence one at every "
+        "frame that is not a keyframe; 0 = mapping only at keyframes",
+    )
     final_iterations: int = _f(
         0,
         low=0,

@@ -6,6 +6,7 @@ import shutil
 
 import numpy as np
 import pytest
+import torch
 
 from glc_slam.app import cli
 from glc_slam.app import run_folder as rf
@@ -163,8 +164,6 @@ def test_run_reports_fps_with_the_refinement(tmp_path):
 def test_the_plain_depth_term_pulls_every_pixel_alike():
     from types import SimpleNamespace
 
-    import torch
-
     from glc_slam.slam.mapping import plain_depth_l1
 
     observed = torch.tensor([[1.0, 2.0], [0.0, 3.0]])  # one pixel without depth
@@ -175,3 +174,27 @@ def test_the_plain_depth_term_pulls_every_pixel_alike():
     # The pixel 2 m off is pulled as hard as the one 0.1 m off (Eq. 10's 1 / U would all but
     # ignore it); the pixel without depth not at all.
     np.testing.assert_allclose(rendered.grad.numpy(), [[1 / 3, -1 / 3], [0.0, 0.0]], atol=1e-7)
+
+
+def test_background_mapping_in_sequence_maps_between_keyframes():
+    _, results, plain = _run_system([])
+    _, results, background = _run_system(["mapping.background_iterations=4"])
+    others = [r for r in results if not r.is_keyframe]
+    assert others and all(r.timings["background_mapping"] > 0 for r in others)
+    assert not any("background_mapping" in r.timings for r in results if r.is_keyframe)
+    assert _keyframe_psnr(background) > _keyframe_psnr(plain) + 0.3
+
+
+def test_background_mapping_beside_tracking_repeats_itself_with_a_lag():
+    """With mapping.concurrent and a lag, a background job is applied at a fixed frame after
+    it started, so two runs agree to the last bit (CPU) and the map is better than with
+    mapping at keyframes only."""
+    concurrent = ["mapping.concurrent=true", "mapping.concurrent_lag=2"]
+    _, _, keyframes_only = _run_system(concurrent)
+    outputs = [_run_system([*concurrent, "mapping.background_iterations=4"])[2] for _ in range(2)]
+    a, b = outputs
+    assert np.array_equal(a.trajectory, b.trajectory)
+    for x, y in zip(a.submaps, b.submaps, strict=True):
+        assert all(torch.equal(x.tensors[k], y.tensors[k]) for k in x.tensors)
+    # 16 frames, 11 of them keyframes: few background jobs (0.25 dB measured)
+    assert _keyframe_psnr(a) > _keyframe_psnr(keyframes_only) + 0.1

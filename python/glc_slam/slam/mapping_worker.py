@@ -14,6 +14,10 @@ The rule for what each side sees:
   both cases at the latest before the next keyframe is seeded and before System.finish(). So
   at most one keyframe's mapping is in flight, and the loop search of keyframe k sees the same
   mapped submap as in sequential mode, only a few frames later.
+- Between keyframes (mapping.background_iterations) the idle worker gets background jobs:
+  iterations over all the active submap's keyframes, applied by the same rule (a frame `lag`
+  after the job started, or when done with lag 0) but without a loop search; a keyframe
+  first completes the background job in flight.
 - A checkpoint waits for the worker but does not apply its result: the finished mapping goes
   into the checkpoint as still pending (snapshot / restore), so a resumed run applies it at
   the same frame as the uninterrupted one would, and the two repeat each other.
@@ -38,9 +42,9 @@ class MappingJob:
     future: Future
     optimiser: object  # the submap's SubmapOptimiser
     submap: object
-    keyframe: object
+    keyframe: object  # None for a background job (no loop search follows it)
     new_submap: bool
-    submitted_at: int  # the keyframe's frame (System's frame counter)
+    submitted_at: int  # the frame it started at (System's frame counter)
     done_event: object = None  # torch.cuda.Event recorded on the worker's stream
 
 
@@ -64,12 +68,20 @@ class MappingWorker:
         self.job: MappingJob | None = None
 
     def submit(
-        self, optimiser, submap, iterations: int, keyframe, new_submap: bool, frame: int
+        self,
+        optimiser,
+        submap,
+        iterations: int,
+        keyframe,
+        new_submap: bool,
+        frame: int,
+        include_current: bool | None = None,
     ) -> None:
+        """keyframe None: a background job. include_current: SubmapOptimiser.run's."""
         if self.job is not None:
             raise RuntimeError("MappingWorker.submit: the previous keyframe's mapping is pending")
         if self.stream is None:
-            future = self.executor.submit(optimiser.run, submap, iterations)
+            future = self.executor.submit(optimiser.run, submap, iterations, include_current)
             self.job = MappingJob(future, optimiser, submap, keyframe, new_submap, frame)
             return
         # The worker's stream starts after what the main stream queued so far (the seeding).
@@ -78,7 +90,7 @@ class MappingWorker:
 
         def on_stream():
             with torch.cuda.stream(self.stream):
-                result = optimiser.run(submap, iterations)
+                result = optimiser.run(submap, iterations, include_current)
                 done.record(self.stream)
             return result
 

@@ -538,6 +538,7 @@ class System:
             _PoseRecord(self.last_keyframe, np.linalg.inv(world_from_kf) @ world_from_cam)
         )
         self.frames_since_keyframe += 1
+        self._background_mapping(index, timings)
         return self._result(
             index,
             world_from_cam,
@@ -665,6 +666,23 @@ class System:
         timings["mapping"] = self._clock() - t
         self._loop_search(keyframe, new_submap, timings)
 
+    def _background_mapping(self, index: int, timings: dict) -> None:
+        """mapping.background_iterations on the active submap at a frame that is not a
+        keyframe: a job for the idle worker (mapping.concurrent), else run here."""
+        iterations = self.config.mapping.background_iterations
+        submap = self.active_submap
+        if iterations == 0 or submap is None or submap.count == 0:
+            return
+        optimiser = self.optimisers[submap.id]
+        worker = self.mapping_worker
+        if worker is not None:
+            if not worker.pending:
+                worker.submit(optimiser, submap, iterations, None, False, index, False)
+            return
+        t = self._clock()
+        optimiser.optimise(submap, iterations, include_current=False)
+        timings["background_mapping"] = self._clock() - t
+
     def _loop_search(self, keyframe, new_submap: bool, timings: dict) -> None:
         if self.loop_closer is None:
             return
@@ -685,7 +703,8 @@ class System:
         job, result = worker.take()
         job.optimiser.apply(job.submap, result)
         timings["mapping"] = timings.get("mapping", 0.0) + self._clock() - t
-        self._loop_search(job.keyframe, job.new_submap, timings)
+        if job.keyframe is not None:  # a background job has no keyframe to search with
+            self._loop_search(job.keyframe, job.new_submap, timings)
 
     def sync(self) -> None:
         """Finishes and applies the mapping running beside tracking (mapping.concurrent), so
