@@ -20,13 +20,14 @@ A second table gives each run's milliseconds per frame by stage.
     python bench/quality_speed.py --data-root ../shared/data --only tum --settings realtime \
         --variant "final500:mapping.final_iterations=500"
 
---variant LABEL:OVERRIDES adds, for every setting run, one more run with those (space-separated)
-overrides on top, labelled SETTING+LABEL.
+--variant LABEL:OVERRIDES adds, for every setting run, one more run with those overrides
+(separated by spaces or commas) on top, labelled SETTING+LABEL.
 """
 
 from __future__ import annotations
 
 import argparse
+import re
 import tempfile
 import time
 from pathlib import Path
@@ -143,7 +144,7 @@ def main() -> None:
         label, _, overrides = text.partition(":")
         if not label or not overrides.strip():
             parser.error(f"--variant {text!r}: give LABEL:key=value [key=value ...]")
-        variants.append(("+" + label, overrides.split()))
+        variants.append(("+" + label, re.split(r"[,\s]+", overrides.strip())))
     device = args.device
     name = torch.cuda.get_device_name() if device != "cpu" and torch.cuda.is_available() else "CPU"
     print(f"device: {name}; torch {torch.__version__}", flush=True)

@@ -175,7 +175,7 @@ replica configs/replica/room0.yaml data.path=$replica"}
       data=$(grep -o 'data.path=[^ ]*' <<< "$overrides" | cut -d= -f2)
       [ -d "$data" ] || { echo "previous $name: $data not carried, skipped"; continue; }
       folder=$(mktemp -d /tmp/glc_previous_XXXX)
-      (cd /tmp/glc/previous_src && PYTHONPATH=/tmp/glc/previous timeout 200 python -m glc_slam run \
+      (cd /tmp/glc/previous_src && PYTHONPATH=/tmp/glc/previous timeout 100 python -m glc_slam run \
         "$config" --out "$folder/run" --device cuda outputs.mesh_voxel_size=0 outputs.renders=0 \
         $overrides > "$folder/log" 2>&1)
       python - "$folder/run/metrics.json" "$name" "${overrides//data.path=$data/}" <<'PY'
