@@ -219,13 +219,22 @@ def run(
     resume: continue from out_dir/checkpoint.pt (config must be the run's). viewer: an object
     with log_frame(frame, result, system) (glc_slam.app.viz). stop_after: return after this many
     frames without writing outputs (what a kill does; for tests). out_dir must be new or empty,
-    or a run folder to resume or (overwrite) to replace (run_folder.prepare_run_folder)."""
-    from glc_slam.slam.system import System
-
+    or a run folder to resume or (overwrite) to replace (run_folder.prepare_run_folder); it is
+    locked for the run (a second run into it is refused)."""
     if config.data.gt_mesh and not Path(config.data.gt_mesh).is_file():
         # Found missing before the run, not when its metrics are computed at the end.
         raise FileNotFoundError(f"data.gt_mesh: mesh file not found: {config.data.gt_mesh}")
-    out_dir = rf.prepare_run_folder(out_dir, config.data.path, resume, overwrite)
+    out_dir, lock = rf.prepare_run_folder(out_dir, config.data.path, resume, overwrite)
+    try:
+        return _run_locked(config, out_dir, progress, resume, viewer, stop_after)
+    finally:
+        lock.release()
+
+
+def _run_locked(config, out_dir: Path, progress, resume: bool, viewer, stop_after) -> dict:
+    """run() with the run folder prepared and locked."""
+    from glc_slam.slam.system import System
+
     if not resume:
         # config.yaml names the data absolutely: resume and eval work from any directory.
         absolute = {
@@ -247,6 +256,7 @@ def run(
         log.info("resuming %s at frame %d of %d", out_dir, done.next_position, len(sequence))
     else:
         config.write(out_dir / rf.CONFIG)
+        rf.write_manifest(out_dir)  # a run folder from here on (--overwrite, --resume)
         system, done = System(config, spill_dir=out_dir / SPILL_DIR), _Progress()
     if system.device.type == "cuda":
         torch.cuda.reset_peak_memory_stats()
@@ -300,6 +310,7 @@ def run(
                 bar.update(1)
             if every and done.next_position % every == 0:
                 save_checkpoint(out_dir, system, done)
+                rf.write_manifest(out_dir)
             if stop_after is not None and done.next_position >= stop_after:
                 if bar is not None:
                     bar.close()
@@ -397,6 +408,7 @@ def run(
         checkpoint.unlink()  # the run is complete: its outputs supersede the checkpoint
     if (out_dir / SPILL_DIR).is_dir():
         shutil.rmtree(out_dir / SPILL_DIR)  # submaps/ holds the map now
+    rf.write_manifest(out_dir)
     if viewer is not None:
         viewer.close()
     return metrics
@@ -575,4 +587,6 @@ def evaluate_run(run_dir, render: bool = True) -> dict:
     _write_metrics(run_dir, metrics)
     rows = rf.read_timings(run_dir) if (run_dir / rf.TIMINGS).is_file() else []
     _plots_and_report(run_dir, metrics, trajectory, gt, [kf["frame"] for kf in keyframes], rows)
+    if rf.is_run_folder(run_dir):  # what eval wrote (a render, a plot) is the run's too
+        rf.write_manifest(run_dir)
     return metrics

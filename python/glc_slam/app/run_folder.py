@@ -13,12 +13,17 @@ renders/           keyframe_NNNNN.png: input | rendered colour | input depth | r
 plots/             trajectory.png, error.png, timing.png
 report.md          the metrics table and the plots
 checkpoint.pt      the System state after the last checkpointed frame (`--resume`)
+glc_slam_run.json  the manifest: what makes a folder a run folder (format, version, the files
+                   the run wrote); `--overwrite` removes those and nothing else
+run.lock           held (fcntl.flock) by the run writing the folder; a second run is refused
 """
 
 from __future__ import annotations
 
 import csv
+import fcntl
 import json
+import os
 from dataclasses import dataclass
 from pathlib import Path
 
@@ -44,23 +49,109 @@ REPORT = "report.md"
 CHECKPOINT = "checkpoint.pt"
 SPILL = "frozen_submaps"  # frozen submaps while the run goes on (resume needs them)
 VIEWER_LOG = "run.rrd"
-# Everything a run writes: what --overwrite removes (and nothing else).
-OUTPUTS = (
+MANIFEST = "glc_slam_run.json"
+LOCK = "run.lock"
+MANIFEST_FORMAT, MANIFEST_VERSION = "glc_slam run folder", 1
+# Everything a run writes, by name: the files at the top and, in the folders it makes, the
+# names it gives its files. --overwrite removes what matches (and nothing else: a file of the
+# user's in plots/ stays), then the folders left empty.
+RUN_FILES = (
     CONFIG, TRAJ_EST, TRAJ_GT, KEYFRAMES, KEYFRAMES_META, TIMINGS, METRICS, POINT_CLOUD,
-    SUBMAPS, MESH, RENDERS, PLOTS, REPORT, CHECKPOINT, SPILL, VIEWER_LOG,
+    MESH, REPORT, CHECKPOINT, "checkpoint.partial", VIEWER_LOG,
 )  # fmt: skip
+RUN_FOLDERS = {
+    SUBMAPS: ("submap_*.ply", "submap_*.json"),
+    RENDERS: ("keyframe_*.png",),
+    PLOTS: ("trajectory.png", "error.png", "timing.png"),
+    SPILL: ("submap_*.pt", "submap_*.partial"),
+}
+
+
+def run_files(run_dir) -> list[str]:
+    """The files of RUN_FILES / RUN_FOLDERS present in run_dir, relative, sorted (links
+    included as the names they are, never followed)."""
+    run_dir = Path(run_dir)
+    found = [n for n in RUN_FILES if (run_dir / n).is_file() or (run_dir / n).is_symlink()]
+    for folder, patterns in RUN_FOLDERS.items():
+        path = run_dir / folder
+        if path.is_dir() and not path.is_symlink():
+            names = {f.name for pattern in patterns for f in path.glob(pattern)}
+            found += [f"{folder}/{name}" for name in names]
+    return sorted(found)
+
+
+def write_manifest(run_dir) -> Path:
+    """The run's manifest with the run files present now (atomically: a kill leaves the old
+    one or the new one)."""
+    run_dir = Path(run_dir)
+    path = run_dir / MANIFEST
+    partial = path.with_suffix(".partial")
+    manifest = {
+        "format": MANIFEST_FORMAT,
+        "version": MANIFEST_VERSION,
+        "files": run_files(run_dir),
+    }
+    partial.write_text(json.dumps(manifest, indent=1))
+    os.replace(partial, path)
+    return path
 
 
 def is_run_folder(path) -> bool:
-    return (Path(path) / CONFIG).is_file()
+    """A folder with a glc_slam manifest (of any version)."""
+    manifest = Path(path) / MANIFEST
+    if not manifest.is_file():
+        return False
+    try:
+        content = json.loads(manifest.read_text())
+    except (OSError, ValueError):
+        return False
+    return isinstance(content, dict) and content.get("format") == MANIFEST_FORMAT
 
 
-def prepare_run_folder(out_dir, data_path: str, resume: bool, overwrite: bool) -> Path:
-    """Checks where a run may write (FileExistsError / ValueError naming the folder): never
-    into the dataset (its mesh.ply, its files) or a folder holding other things; an existing
-    run folder only to resume it, or with overwrite, which first removes that run's outputs
-    (OUTPUTS; nothing else in the folder is touched), so that no stale submap or render mixes
-    into the new run."""
+class RunFolderLock:
+    """An exclusive lock on a run folder for one run's life: fcntl.flock on run.lock (released
+    by the system when the process ends, however it ends), the holder's pid in the file."""
+
+    def __init__(self, run_dir):
+        self.path = Path(run_dir) / LOCK
+        self._file = None
+
+    def acquire(self) -> RunFolderLock:
+        handle = open(self.path, "a+")  # noqa: SIM115 - held until release()
+        try:
+            fcntl.flock(handle, fcntl.LOCK_EX | fcntl.LOCK_NB)
+        except OSError:
+            handle.seek(0)
+            holder = handle.read().strip() or "unknown"
+            handle.close()
+            raise FileExistsError(
+                f"{self.path.parent} is being written by another glc_slam run (pid {holder}, "
+                f"lock {self.path}): wait for it, or choose another --out"
+            ) from None
+        handle.seek(0)
+        handle.truncate()
+        handle.write(f"{os.getpid()}\n")
+        handle.flush()
+        self._file = handle
+        return self
+
+    def release(self) -> None:
+        if self._file is None:
+            return
+        self.path.unlink(missing_ok=True)  # still holding it: no other run has it meanwhile
+        self._file.close()
+        self._file = None
+
+
+def prepare_run_folder(
+    out_dir, data_path: str, resume: bool, overwrite: bool
+) -> tuple[Path, RunFolderLock]:
+    """Checks where a run may write (FileExistsError / ValueError naming the folder) and locks
+    it (RunFolderLock; the caller releases it): never into the dataset (its mesh.ply, its
+    files) or a folder holding other things; an existing run folder (one with a manifest)
+    only to resume it, or with overwrite, which first removes that run's files (run_files;
+    nothing else in the folder is touched), so that no stale submap or render mixes into
+    the new run."""
     out_dir = Path(out_dir)
     if data_path:
         data = Path(data_path).resolve()
@@ -73,29 +164,30 @@ def prepare_run_folder(out_dir, data_path: str, resume: bool, overwrite: bool) -
                 f"{out_dir / CHECKPOINT}: no checkpoint to resume from (run with "
                 "--checkpoint-every)"
             )
-        return out_dir
+        return out_dir, RunFolderLock(out_dir).acquire()
     if out_dir.exists() and not out_dir.is_dir():
         raise FileExistsError(f"--out {out_dir} is a file, not a folder")
-    if out_dir.is_dir() and any(out_dir.iterdir()):
-        if not is_run_folder(out_dir):
-            raise FileExistsError(
-                f"--out {out_dir} is not empty and not a glc_slam run folder; choose another"
-            )
-        if not overwrite:
-            raise FileExistsError(
-                f"--out {out_dir} holds a run already: --overwrite replaces it, --resume "
-                "continues it"
-            )
-        import shutil
-
-        for name in OUTPUTS:
-            path = out_dir / name
-            if path.is_dir():
-                shutil.rmtree(path)
-            elif path.exists():
-                path.unlink()
+    occupied = out_dir.is_dir() and any(p.name != LOCK for p in out_dir.iterdir())
+    if occupied and not is_run_folder(out_dir):
+        raise FileExistsError(
+            f"--out {out_dir} is not empty and not a glc_slam run folder (no {MANIFEST}); "
+            "choose another"
+        )
+    if occupied and not overwrite:
+        raise FileExistsError(
+            f"--out {out_dir} holds a run already: --overwrite replaces it, --resume continues it"
+        )
     out_dir.mkdir(parents=True, exist_ok=True)
-    return out_dir
+    lock = RunFolderLock(out_dir).acquire()  # before anything of the old run is removed
+    if occupied:
+        for name in run_files(out_dir):
+            (out_dir / name).unlink()
+        for folder in RUN_FOLDERS:
+            path = out_dir / folder
+            if path.is_dir() and not path.is_symlink() and not any(path.iterdir()):
+                path.rmdir()
+        (out_dir / MANIFEST).unlink()
+    return out_dir, lock
 
 
 def next_free_folder(path) -> Path:
@@ -122,6 +214,8 @@ class KeyframeView:
 
 
 def require_run_folder(run_dir) -> Path:
+    """A folder to read a run from (eval, export, resume): one with the config.yaml every run
+    writes first (runs from before manifests included)."""
     run_dir = Path(run_dir)
     if not (run_dir / CONFIG).is_file():
         raise FileNotFoundError(f"{run_dir} is not a glc_slam run folder (no {CONFIG})")

@@ -1,0 +1,101 @@
+"""A run folder is the user's data: a folder is a run folder only by its manifest, --overwrite
+removes only what the run wrote, and one run at a time writes a folder (its lock)."""
+
+import json
+import os
+
+import pytest
+
+from glc_slam.app import cli
+from glc_slam.app import run_folder as rf
+from glc_slam.app.run import default_config_path, run
+from glc_slam.config import SystemConfig
+
+TINY = [
+    "data.max_frames=4",
+    "data.width=48",
+    "data.height=36",
+    "tracking.iterations=5",
+    "mapping.iterations=2",
+    "mapping.first_iterations=4",
+    "loop.enabled=false",
+    "outputs.mesh_voxel_size=0",
+    "outputs.renders=1",
+    "device=cpu",
+]
+
+
+def _config():
+    return SystemConfig.from_yaml(default_config_path(), TINY)
+
+
+def test_a_folder_with_a_config_but_no_manifest_is_not_overwritten(tmp_path, capsys):
+    """A user's project folder that happens to hold config.yaml, report.md, plots/ (what the
+    old rule took for a run folder, and --overwrite then deleted)."""
+    project = tmp_path / "proj"
+    (project / "plots").mkdir(parents=True)
+    files = {"config.yaml": "mine: 1\n", "report.md": "# my report\n", "plots/figure1.png": "png"}
+    for name, text in files.items():
+        (project / name).write_text(text)
+    argv = ["run", "--out", str(project), "--overwrite", *TINY]
+    assert cli.main(argv) == 1
+    assert "not a glc_slam run folder (no glc_slam_run.json)" in capsys.readouterr().err
+    for name, text in files.items():
+        assert (project / name).read_text() == text, name
+    assert sorted(p.name for p in project.iterdir()) == ["config.yaml", "plots", "report.md"]
+
+
+def test_overwrite_removes_the_runs_files_and_keeps_the_users(tmp_path):
+    out = tmp_path / "run"
+    first = run(_config(), out, progress=None)
+    manifest = json.loads((out / rf.MANIFEST).read_text())
+    assert manifest["format"] == rf.MANIFEST_FORMAT and manifest["version"] == 1
+    assert {"config.yaml", "metrics.json", "submaps/submap_000.ply", "plots/timing.png"} <= set(
+        manifest["files"]
+    )
+    assert not (out / rf.LOCK).exists()  # released when the run ended
+    (out / "notes.txt").write_text("mine")
+    (out / "plots" / "figure1.png").write_text("mine too")
+    (out / "submaps" / "submap_099.ply").write_text("a stale submap of an older run")
+    shorter = _config().with_overrides(["data.max_frames=3"])
+    second = run(shorter, out, overwrite=True, progress=None)
+    assert second["frames"] == 3 and first["frames"] == 4
+    assert (out / "notes.txt").read_text() == "mine"
+    assert (out / "plots" / "figure1.png").read_text() == "mine too"
+    assert not (out / "submaps" / "submap_099.ply").exists()  # named as the run names its files
+    assert "notes.txt" not in json.loads((out / rf.MANIFEST).read_text())["files"]
+
+
+def test_a_second_run_into_a_locked_folder_is_refused_naming_the_holder(tmp_path, capsys):
+    out = tmp_path / "run"
+    run(_config(), out, progress=None)
+    before = {p.name: p.stat().st_mtime_ns for p in out.iterdir()}
+    holder = rf.RunFolderLock(out).acquire()  # as another run holds it while it writes
+    try:
+        with pytest.raises(FileExistsError, match=r"being written by another glc_slam run \(pid"):
+            run(_config(), out, overwrite=True, progress=None)
+        assert cli.main(["run", "--out", str(out), "--overwrite", *TINY]) == 1
+        error = capsys.readouterr().err
+        assert str(out) in error and f"pid {os.getpid()}" in error
+        # Nothing of the running run was touched.
+        assert {p.name: p.stat().st_mtime_ns for p in out.iterdir() if p.name != rf.LOCK} == {
+            k: v for k, v in before.items() if k != rf.LOCK
+        }
+        empty = tmp_path / "empty"
+        empty.mkdir()
+        other = rf.RunFolderLock(empty).acquire()
+        with pytest.raises(FileExistsError, match="being written by another glc_slam run"):
+            run(_config(), empty, progress=None)
+        other.release()
+    finally:
+        holder.release()
+    run(_config(), out, overwrite=True, progress=None)  # free again
+
+
+def test_a_run_that_stops_early_releases_its_lock(tmp_path):
+    out = tmp_path / "run"
+    run(_config().with_overrides(["outputs.checkpoint_every=2"]), out, progress=None, stop_after=2)
+    assert not (out / rf.LOCK).exists()
+    assert rf.is_run_folder(out)  # the manifest is written with the config, before any frame
+    run(_config().with_overrides(["outputs.checkpoint_every=2"]), out, progress=None, resume=True)
+    assert (out / rf.METRICS).is_file()
