@@ -10,19 +10,10 @@ from glc_slam.app import cli
 from glc_slam.app import run_folder as rf
 from glc_slam.app.run import default_config_path, run
 from glc_slam.config import SystemConfig
+from test_cli_errors import FAST
 
-TINY = [
-    "data.max_frames=4",
-    "data.width=48",
-    "data.height=36",
-    "tracking.iterations=5",
-    "mapping.iterations=2",
-    "mapping.first_iterations=4",
-    "loop.enabled=false",
-    "outputs.mesh_voxel_size=0",
-    "outputs.renders=1",
-    "device=cpu",
-]
+# test_cli_errors' tiny synthetic run, with a render (renders/ is one of the run's folders)
+TINY = [*FAST, "outputs.renders=1", "device=cpu"]
 
 
 def _config():
