@@ -90,3 +90,25 @@ def test_a_run_that_stops_early_releases_its_lock(tmp_path):
     assert rf.is_run_folder(out)  # the manifest is written with the config, before any frame
     run(_config().with_overrides(["outputs.checkpoint_every=2"]), out, progress=None, resume=True)
     assert (out / rf.METRICS).is_file()
+
+
+def test_eval_never_presents_an_old_metric_it_could_not_recompute(tmp_path):
+    """A submap whose means became NaN: the rendering metrics cannot be recomputed, so they
+    are null in metrics.json with the reason, and absent from report.md — not the old
+    values beside an "unavailable" entry."""
+    from glc_slam.io.ply import read_gaussians_ply, write_gaussians_ply
+
+    out = tmp_path / "run"
+    before = run(_config(), out, progress=None)
+    assert before["psnr_db"] is not None
+    ply = out / rf.SUBMAPS / "submap_000.ply"
+    gaussians = read_gaussians_ply(ply)
+    gaussians["means"][:] = float("nan")
+    write_gaussians_ply(ply, **gaussians)
+    assert cli.main(["eval", str(out)]) == 0
+    after = json.loads((out / rf.METRICS).read_text())
+    assert after["psnr_db"] is None and after["ssim"] is None and after["depth_l1_m"] is None
+    assert "keyframe_metrics" in after["unavailable"]
+    assert after["ate_rmse_m"] == pytest.approx(before["ate_rmse_m"], abs=1e-6)  # recomputed
+    assert after["fps"] == before["fps"]  # kept: a timing cannot be recomputed
+    assert "PSNR at keyframes" not in (out / rf.REPORT).read_text()

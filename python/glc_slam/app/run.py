@@ -535,6 +535,15 @@ def _plots_and_report(out_dir, metrics, trajectory, gt, keyframe_frames, rows) -
     write_report(out_dir, metrics)
 
 
+# The metrics.json keys (and "unavailable" names) `glc-slam eval` recomputes, by prefix: always
+# (the trajectory metrics, the plots and report), and with render from the map and the frames.
+TRAJECTORY_METRICS = ("ate_", "plots_and_report")
+RENDERED_METRICS = (
+    "keyframes_rendered", "psnr_db", "ssim", "depth_", "heldout_", "mesh", "gt_mesh",
+    "ground_truth_mesh", "keyframe_metrics",
+)  # fmt: skip
+
+
 def evaluate_run(run_dir, render: bool = True) -> dict:
     """`glc-slam eval`: recomputes the trajectory metrics from traj_est.txt / traj_gt.txt and,
     when the dataset named in config.yaml is readable, the keyframe rendering and mesh metrics
@@ -542,7 +551,20 @@ def evaluate_run(run_dir, render: bool = True) -> dict:
     are kept), the plots and the report."""
     run_dir = rf.require_run_folder(run_dir)
     config = SystemConfig.from_yaml(run_dir / rf.CONFIG)
-    metrics = rf.read_json(run_dir / rf.METRICS) if (run_dir / rf.METRICS).is_file() else {}
+    previous = rf.read_json(run_dir / rf.METRICS) if (run_dir / rf.METRICS).is_file() else {}
+    # What eval recomputes is never carried over from the old metrics.json: a metric it cannot
+    # compute now is null with its reason under "unavailable", not the old value.
+    recomputed = TRAJECTORY_METRICS + (RENDERED_METRICS if render else ())
+    metrics = {
+        key: value
+        for key, value in previous.items()
+        if key != "unavailable" and not key.startswith(recomputed)
+    }
+    metrics["unavailable"] = {
+        name: reason
+        for name, reason in previous.get("unavailable", {}).items()
+        if not name.startswith(recomputed)
+    }
     _, trajectory, gt = rf.read_trajectories(run_dir)
     keyframes = rf.read_keyframes_meta(run_dir, len(trajectory))
     metrics["frames"] = len(trajectory)
@@ -582,6 +604,11 @@ def evaluate_run(run_dir, render: bool = True) -> dict:
         )
     else:
         metrics.update(trajectory_metrics(trajectory, gt))
+    for key in previous:  # recomputed before, not now: null (its reason is under unavailable)
+        if key.startswith(recomputed) and key not in metrics:
+            metrics[key] = None
+    if not metrics["unavailable"]:
+        del metrics["unavailable"]
     metrics.setdefault("loops", [])
     metrics.setdefault("sequence", str(run_dir))
     _write_metrics(run_dir, metrics)
