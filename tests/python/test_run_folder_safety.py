@@ -112,3 +112,42 @@ def test_eval_never_presents_an_old_metric_it_could_not_recompute(tmp_path):
     assert after["ate_rmse_m"] == pytest.approx(before["ate_rmse_m"], abs=1e-6)  # recomputed
     assert after["fps"] == before["fps"]  # kept: a timing cannot be recomputed
     assert "PSNR at keyframes" not in (out / rf.REPORT).read_text()
+
+
+def test_missing_weights_are_found_before_an_overwrite_removes_the_old_run(tmp_path):
+    out = tmp_path / "run"
+    run(_config(), out, progress=None)
+    before = sorted(rf.run_files(out))
+    missing = _config().with_overrides(
+        ["loop.enabled=true", f"loop.netvlad_checkpoint={tmp_path / 'missing.pth'}"]
+    )
+    with pytest.raises(FileNotFoundError, match="loop.netvlad_checkpoint: file not found"):
+        run(missing, out, overwrite=True, progress=None)
+    assert sorted(rf.run_files(out)) == before  # the old run is still there
+    with pytest.raises(FileNotFoundError):
+        run(missing, tmp_path / "new", progress=None)
+    assert not (tmp_path / "new").exists()
+
+
+def test_a_run_that_fails_at_its_first_frame_leaves_nothing_and_a_retry_runs(tmp_path):
+    damaged = tmp_path / "netvlad.pth"
+    damaged.write_bytes(b"")  # read when the first keyframe is described
+    failing = _config().with_overrides(["loop.enabled=true", f"loop.netvlad_checkpoint={damaged}"])
+    out = tmp_path / "run"
+    with pytest.raises(ValueError):
+        run(failing, out, progress=None)
+    assert not out.exists()  # created by the run, empty again: gone
+    empty = tmp_path / "empty"
+    empty.mkdir()
+    with pytest.raises(ValueError):
+        run(failing, empty, progress=None)
+    assert empty.is_dir() and not any(empty.iterdir())  # the user's empty folder stays
+    assert run(_config(), empty, progress=None)["frames"] == 4  # not "holds a run already"
+
+
+def test_an_empty_checkpoint_is_named_not_an_index_error(tmp_path):
+    out = tmp_path / "run"
+    run(_config().with_overrides(["outputs.checkpoint_every=2"]), out, progress=None, stop_after=2)
+    (out / rf.CHECKPOINT).write_bytes(b"")  # a 0-byte checkpoint.pt (was "list index out of range")
+    with pytest.raises(ValueError, match=r"checkpoint.pt: not a glc_slam checkpoint.*EOFError"):
+        run(_config(), out, progress=None, resume=True)

@@ -133,9 +133,10 @@ def load_checkpoint(out_dir: Path):
     try:
         state = torch.load(path, weights_only=True)  # plain data: torch's allow-list only
     except (pickle.UnpicklingError, RuntimeError, EOFError) as error:
+        reason = (str(error).splitlines() or [type(error).__name__])[0]  # EOFError: no text
         raise ValueError(
             f"{path}: not a glc_slam checkpoint, or a damaged one; it was not loaded "
-            f"({str(error).splitlines()[0][:300]})"
+            f"({reason[:300]})"
         ) from None
     if not isinstance(state, dict) or not {"system", "progress"} <= set(state):
         raise ValueError(f"{path}: not a glc_slam checkpoint (no system/progress)")
@@ -224,17 +225,9 @@ def run(
     if config.data.gt_mesh and not Path(config.data.gt_mesh).is_file():
         # Found missing before the run, not when its metrics are computed at the end.
         raise FileNotFoundError(f"data.gt_mesh: mesh file not found: {config.data.gt_mesh}")
-    out_dir, lock = rf.prepare_run_folder(out_dir, config.data.path, resume, overwrite)
-    try:
-        return _run_locked(config, out_dir, progress, resume, viewer, stop_after)
-    finally:
-        lock.release()
-
-
-def _run_locked(config, out_dir: Path, progress, resume: bool, viewer, stop_after) -> dict:
-    """run() with the run folder prepared and locked."""
-    from glc_slam.slam.system import System
-
+    weights = config.loop.netvlad_checkpoint
+    if config.loop.enabled and weights and not Path(weights).is_file():
+        raise FileNotFoundError(f"loop.netvlad_checkpoint: file not found: {weights}")
     if not resume:
         # config.yaml names the data absolutely: resume and eval work from any directory.
         absolute = {
@@ -243,7 +236,33 @@ def _run_locked(config, out_dir: Path, progress, resume: bool, viewer, stop_afte
             if value and Path(value).exists()
         }
         config = dataclasses.replace(config, data=dataclasses.replace(config.data, **absolute))
+    # The data is opened before the folder is touched: an --overwrite removes the old run
+    # only for a new one whose dataset can be read.
     sequence = open_sequence(config)
+    created = not Path(out_dir).exists()
+    out_dir, lock = rf.prepare_run_folder(out_dir, config.data.path, resume, overwrite)
+    started: list[bool] = []  # set once the first frame has gone through the System
+    try:
+        return _run_locked(config, sequence, out_dir, progress, resume, viewer, stop_after, started)
+    except BaseException:
+        if not resume and not started:
+            # A run that fails before its first frame leaves nothing (a retry into the same
+            # --out is not refused as "holds a run").
+            rf.remove_run_files(out_dir)
+        raise
+    finally:
+        lock.release()
+        if created and out_dir.is_dir() and not any(out_dir.iterdir()):
+            out_dir.rmdir()
+
+
+def _run_locked(
+    config, sequence, out_dir: Path, progress, resume: bool, viewer, stop_after, started
+) -> dict:
+    """run() with the sequence open and the run folder prepared and locked; appends to
+    `started` when the first frame has been processed."""
+    from glc_slam.slam.system import System
+
     if resume:
         system, done = load_checkpoint(out_dir)
         changed = config_differences(system.config.to_dict(), config.to_dict())
@@ -279,6 +298,8 @@ def _run_locked(config, out_dir: Path, progress, resume: bool, viewer, stop_afte
     ) as frames:
         for position, (frame, error) in frames:
             result = system.process(frame) if frame is not None else None
+            if not started:
+                started.append(True)
             if result is None or result.skipped:
                 reason = error if result is None else result.skipped
                 log.warning("frame %d skipped: %s", position, reason)

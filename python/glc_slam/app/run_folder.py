@@ -180,14 +180,21 @@ def prepare_run_folder(
     out_dir.mkdir(parents=True, exist_ok=True)
     lock = RunFolderLock(out_dir).acquire()  # before anything of the old run is removed
     if occupied:
-        for name in run_files(out_dir):
-            (out_dir / name).unlink()
-        for folder in RUN_FOLDERS:
-            path = out_dir / folder
-            if path.is_dir() and not path.is_symlink() and not any(path.iterdir()):
-                path.rmdir()
-        (out_dir / MANIFEST).unlink()
+        remove_run_files(out_dir)
     return out_dir, lock
+
+
+def remove_run_files(run_dir) -> None:
+    """The run's files (run_files), the folders they leave empty and the manifest; nothing
+    else of the folder."""
+    run_dir = Path(run_dir)
+    for name in run_files(run_dir):
+        (run_dir / name).unlink()
+    for folder in RUN_FOLDERS:
+        path = run_dir / folder
+        if path.is_dir() and not path.is_symlink() and not any(path.iterdir()):
+            path.rmdir()
+    (run_dir / MANIFEST).unlink(missing_ok=True)
 
 
 def next_free_folder(path) -> Path:

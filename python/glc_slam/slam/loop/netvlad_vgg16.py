@@ -47,9 +47,10 @@ def _load_weights(path: Path):
         with torch.serialization.safe_globals(numpy_data):
             return torch.load(path, map_location="cpu", weights_only=True)
     except (pickle.UnpicklingError, RuntimeError, EOFError) as error:
+        reason = (str(error).splitlines() or [type(error).__name__])[0]  # EOFError: no text
         raise ValueError(
             f"{path}: not read as a NetVLAD checkpoint: it holds more than tensors, containers "
-            f"and numbers, or is damaged ({str(error).splitlines()[0]})"
+            f"and numbers, or is damaged ({reason})"
         ) from None
 
 
