@@ -151,3 +151,35 @@ def test_an_empty_checkpoint_is_named_not_an_index_error(tmp_path):
     (out / rf.CHECKPOINT).write_bytes(b"")  # a 0-byte checkpoint.pt (was "list index out of range")
     with pytest.raises(ValueError, match=r"checkpoint.pt: not a glc_slam checkpoint.*EOFError"):
         run(_config(), out, progress=None, resume=True)
+
+
+def test_eval_export_and_resume_never_write_through_a_link(tmp_path, capsys):
+    """A run folder received from someone else whose point_cloud.ply, report.md or plots/ are
+    symbolic links to files elsewhere: refused, naming the link; the files elsewhere stay."""
+    out = tmp_path / "run"
+    run(_config().with_overrides(["outputs.checkpoint_every=2"]), out, progress=None, stop_after=2)
+    elsewhere = tmp_path / "elsewhere"
+    elsewhere.mkdir()
+    (elsewhere / "precious.ply").write_text("not glc_slam's")
+    (out / rf.POINT_CLOUD).symlink_to(elsewhere / "precious.ply")
+    with pytest.raises(ValueError, match=r"point_cloud.ply is a symbolic link"):
+        run(_config().with_overrides(["outputs.checkpoint_every=2"]), out, resume=True)
+    assert (elsewhere / "precious.ply").read_text() == "not glc_slam's"
+    (out / rf.POINT_CLOUD).unlink()
+    run(_config().with_overrides(["outputs.checkpoint_every=2"]), out, resume=True, progress=None)
+    for name in (rf.REPORT, rf.PLOTS, rf.POINT_CLOUD):
+        target = elsewhere / f"target_of_{name}"
+        if (out / name).is_dir():
+            (out / name).rename(target)
+        else:
+            target.write_text("not glc_slam's")
+            (out / name).unlink()
+        (out / name).symlink_to(target)
+        for command in (["eval", str(out)], ["export", str(out)]):
+            assert cli.main(command) == 1
+            assert f"{out / name} is a symbolic link" in capsys.readouterr().err
+        (out / name).unlink()
+        if target.is_dir():
+            target.rename(out / name)
+    assert (elsewhere / f"target_of_{rf.REPORT}").read_text() == "not glc_slam's"
+    assert cli.main(["eval", str(out)]) == 0  # links gone: fine again

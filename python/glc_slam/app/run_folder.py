@@ -80,6 +80,27 @@ def run_files(run_dir) -> list[str]:
     return sorted(found)
 
 
+def refuse_links(run_dir) -> None:
+    """A ValueError naming the first of the run's files or folders (RUN_FILES, RUN_FOLDERS, the
+    manifest) that is a symbolic link: a run folder received from someone else must not make
+    eval, export or a resumed run write to a file elsewhere."""
+    run_dir = Path(run_dir)
+    names = [*RUN_FILES, MANIFEST, *RUN_FOLDERS]
+    for folder, patterns in RUN_FOLDERS.items():
+        if (run_dir / folder).is_dir():
+            names += [
+                f"{folder}/{f.name}"
+                for pattern in patterns
+                for f in (run_dir / folder).glob(pattern)
+            ]
+    for name in names:
+        if (run_dir / name).is_symlink():
+            raise ValueError(
+                f"{run_dir / name} is a symbolic link: glc_slam never writes through a link in a "
+                "run folder; replace it with the file or folder itself, or remove it"
+            )
+
+
 def write_manifest(run_dir) -> Path:
     """The run's manifest with the run files present now (atomically: a kill leaves the old
     one or the new one)."""
@@ -164,6 +185,7 @@ def prepare_run_folder(
                 f"{out_dir / CHECKPOINT}: no checkpoint to resume from (run with "
                 "--checkpoint-every)"
             )
+        refuse_links(out_dir)
         return out_dir, RunFolderLock(out_dir).acquire()
     if out_dir.exists() and not out_dir.is_dir():
         raise FileExistsError(f"--out {out_dir} is a file, not a folder")
@@ -226,6 +248,7 @@ def require_run_folder(run_dir) -> Path:
     run_dir = Path(run_dir)
     if not (run_dir / CONFIG).is_file():
         raise FileNotFoundError(f"{run_dir} is not a glc_slam run folder (no {CONFIG})")
+    refuse_links(run_dir)
     return run_dir
 
 
