@@ -85,9 +85,9 @@ def test_the_mapping_runs_on_another_thread_and_is_applied_before_the_next_keyfr
     events = []
     run, apply = SubmapOptimiser.run, SubmapOptimiser.apply
 
-    def spy_run(self, submap, iterations):
+    def spy_run(self, submap, iterations, include_current=None):
         events.append(("run", threading.get_ident() != main))
-        return run(self, submap, iterations)
+        return run(self, submap, iterations, include_current)
 
     def spy_apply(self, submap, result, prune=True):
         events.append(("apply", threading.get_ident() == main))
@@ -114,9 +114,9 @@ def test_with_a_lag_the_concurrent_run_does_not_depend_on_the_workers_speed(monk
     delay, applied = [0.0], []
     run, apply = SubmapOptimiser.run, SubmapOptimiser.apply
 
-    def slow_run(self, submap, iterations):
+    def slow_run(self, submap, iterations, include_current=None):
         time.sleep(delay[0])
-        return run(self, submap, iterations)
+        return run(self, submap, iterations, include_current)
 
     def spy_apply(self, submap, result, prune=True):
         applied[-1].append(len(system.records))  # the frames System has taken in so far
@@ -150,7 +150,7 @@ def test_with_a_lag_the_concurrent_run_does_not_depend_on_the_workers_speed(monk
 def test_an_error_in_the_mapping_thread_reaches_the_caller(monkeypatch):
     from glc_slam.slam.mapping import SubmapOptimiser
 
-    def broken(self, submap, iterations):
+    def broken(self, submap, iterations, include_current=None):
         raise RuntimeError("mapping broke")
 
     monkeypatch.setattr(SubmapOptimiser, "run", broken)

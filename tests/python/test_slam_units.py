@@ -330,3 +330,31 @@ def test_seeding_near_the_view_adds_what_seeding_against_the_whole_submap_adds(m
     whole = seeded()
     for name in restricted:
         np.testing.assert_allclose(restricted[name], whole[name], atol=1e-6, err_msg=name)
+
+
+def test_process_from_a_second_thread_while_one_runs_is_refused(monkeypatch):
+    import threading
+
+    from glc_slam.datasets import Synthetic
+    from glc_slam.slam.system import System
+
+    system = System({"device": "cpu", "loop": {"enabled": False}})
+    frames = Synthetic(width=32, height=24, num_frames=3)
+    entered, release = threading.Event(), threading.Event()
+    real = system._process
+
+    def slow(frame):
+        entered.set()
+        release.wait(10)
+        return real(frame)
+
+    monkeypatch.setattr(system, "_process", slow)
+    worker = threading.Thread(target=system.process, args=(frames[0],))
+    worker.start()
+    assert entered.wait(10)
+    with pytest.raises(RuntimeError, match="another call is running"):
+        system.process(frames[1])
+    release.set()
+    worker.join()
+    monkeypatch.setattr(system, "_process", real)
+    assert system.process(frames[1]).index == 1  # one at a time works: frame 0 was kept

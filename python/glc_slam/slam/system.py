@@ -15,6 +15,7 @@ from __future__ import annotations
 
 import ctypes
 import logging
+import threading
 import time
 from dataclasses import dataclass, field
 from pathlib import Path
@@ -215,6 +216,7 @@ class System:
         self._final_search_done = False  # finish() searches for loops once
         self.refinement_seconds: float | None = None  # finish()'s final refinement, once
         self._finished = False  # finish() was called: no more frames
+        self._in_process = threading.Lock()  # held by the process() call running
         self._flawed_frames = 0  # frames with pixels _sanitised masked
         self.image_size: tuple[int, int] | None = None  # (width, height) of the first frame
         if config.loop.enabled:
@@ -264,8 +266,18 @@ class System:
                 f"process(frame {frame.index if isinstance(frame, Frame) else '?'}) after "
                 "finish(): a finished System takes no more frames; start a new System"
             )
-        result = self._process(frame)
-        self._spill_frozen()
+        # Not thread-safe: a second call while one runs (another thread) would build its own
+        # half of the map; it is refused instead of waited for (frames would interleave).
+        if not self._in_process.acquire(blocking=False):
+            raise RuntimeError(
+                "System.process() called while another call is running (from another thread): "
+                "a System takes one frame at a time; call it from one thread"
+            )
+        try:
+            result = self._process(frame)
+            self._spill_frozen()
+        finally:
+            self._in_process.release()
         return result
 
     def _spill_frozen(self) -> None:
@@ -719,6 +731,7 @@ class System:
         worker = self.mapping_worker
         state = dict(self.__dict__)
         state["mapping_worker"] = None
+        state.pop("_in_process", None)  # a lock: this process's, not the run's
         state["_pending_mapping"] = worker.snapshot() if worker is not None else None
         return state
 
@@ -729,6 +742,7 @@ class System:
         self.__dict__.setdefault("_flawed_frames", 0)  # before session 23 these two
         self.__dict__.setdefault("_finished", False)
         self.__dict__.setdefault("refinement_seconds", None)  # older checkpoints lack it
+        self._in_process = threading.Lock()
         self.mapping_worker = self._new_mapping_worker()
         if self.mapping_worker is not None:
             self.mapping_worker.restore(pending)
