@@ -439,9 +439,43 @@ def _scalar(raw: str):
 _EXPONENT_NUMBER = re.compile(r"[+-]?(\d+\.?\d*|\.\d+)[eE][+-]?\d+")
 
 
+# Nodes a config may hold once its aliases are expanded: real configs hold a few hundred; a
+# "billion laughs" file (nested anchors, each alias repeating the one before) holds 10^9 in a
+# few hundred bytes, and validating or copying it would take minutes and gigabytes.
+MAX_EXPANDED_NODES = 100_000
+
+
 class _SafeLoader(yaml.SafeLoader):
     """yaml.safe_load's loader (plain data only, nothing constructed from tags), with numbers
-    in exponent notation without a dot ("1e-4", "5E3": strings to YAML 1.1) read as floats."""
+    in exponent notation without a dot ("1e-4", "5E3": strings to YAML 1.1) read as floats,
+    and documents whose aliases expand past MAX_EXPANDED_NODES refused."""
+
+    def get_single_node(self):
+        node = super().get_single_node()
+        if node is not None:
+            size = _expanded_size(node, {})
+            if size > MAX_EXPANDED_NODES:
+                raise yaml.YAMLError(
+                    f"its aliases expand to more than {MAX_EXPANDED_NODES} values (a config "
+                    "holds a few hundred): refused"
+                )
+        return node
+
+
+def _expanded_size(node, sizes: dict) -> int:
+    """Nodes of `node` with every alias expanded, counted in linear time (an aliased node is
+    one object, counted once and reused by its id)."""
+    key = id(node)
+    if key in sizes:
+        return sizes[key]
+    sizes[key] = 1  # a node met again while being counted (a recursive alias) counts once
+    total = 1
+    if isinstance(node, yaml.SequenceNode):
+        total += sum(_expanded_size(child, sizes) for child in node.value)
+    elif isinstance(node, yaml.MappingNode):
+        total += sum(_expanded_size(k, sizes) + _expanded_size(v, sizes) for k, v in node.value)
+    sizes[key] = min(total, MAX_EXPANDED_NODES + 1)  # no need to count further
+    return sizes[key]
 
 
 _SafeLoader.add_implicit_resolver(
@@ -478,26 +512,33 @@ def _refuse_stray_attributes(obj, prefix: str) -> None:
             _refuse_stray_attributes(value, prefix + key + ".")
 
 
+def _quoted(value, limit: int = 100) -> str:
+    """repr(value), cut to `limit` characters: a message never quotes a whole large value (an
+    alias-expanded list printed as megabytes)."""
+    text = repr(value)
+    return text if len(text) <= limit else text[: limit - 5] + " ...)"
+
+
 def _check(name: str, value: Any, kind, meta: dict) -> Any:
     if kind is bool:
         if not isinstance(value, bool):
-            raise ValueError(f"{name} must be true or false, got {value!r}")
+            raise ValueError(f"{name} must be true or false, got {_quoted(value)}")
     elif kind is int:
         if isinstance(value, bool) or not isinstance(value, int):
-            raise ValueError(f"{name} must be an integer, got {value!r}")
+            raise ValueError(f"{name} must be an integer, got {_quoted(value)}")
     elif kind is float:
         if (
             isinstance(value, bool)
             or not isinstance(value, (int, float))
             or not math.isfinite(value)
         ):
-            raise ValueError(f"{name} must be a finite number, got {value!r}")
+            raise ValueError(f"{name} must be a finite number, got {_quoted(value)}")
         value = float(value)
     elif kind is str and not isinstance(value, str):
-        raise ValueError(f"{name} must be a string, got {value!r}")
+        raise ValueError(f"{name} must be a string, got {_quoted(value)}")
     low, high, choices = meta.get("low"), meta.get("high"), meta.get("choices")
     if choices is not None and value not in choices:
-        raise ValueError(f"{name} must be one of {list(choices)}, got {value!r}")
+        raise ValueError(f"{name} must be one of {list(choices)}, got {_quoted(value)}")
     if low is not None and value < low:
         raise ValueError(f"{name} must be >= {low}, got {value}")
     if high is not None and value > high:

@@ -30,3 +30,24 @@ def test_replica_realtime_is_room0_with_a_lighter_schedule():
     # everything else is inherited
     assert realtime.data == accurate.data and realtime.seeding == accurate.seeding
     assert realtime.tracking.color_weight == accurate.tracking.color_weight
+
+
+def test_a_yaml_alias_bomb_is_refused_at_once_and_messages_stay_short(tmp_path):
+    import time
+
+    lines = ["a0: &a0 [x, x, x, x, x, x, x, x, x]"]
+    for level in range(1, 10):  # 9^10 values once expanded, in ~400 bytes
+        refs = ", ".join([f"*a{level - 1}"] * 9)
+        lines.append(f"a{level}: &a{level} [{refs}]")
+    lines.append("tracking:\n  iterations: *a9")
+    bomb = tmp_path / "bomb.yaml"
+    bomb.write_text("\n".join(lines) + "\n")
+    start = time.perf_counter()
+    with pytest.raises(ValueError, match=r"bomb.yaml.*aliases expand to more than"):
+        SystemConfig.from_yaml(bomb)
+    assert time.perf_counter() - start < 5  # was 91 s and 4 GB, then MemoryError
+    big = tmp_path / "big.yaml"
+    big.write_text("tracking:\n  iterations: [" + ", ".join(["1"] * 5000) + "]\n")
+    with pytest.raises(ValueError, match="tracking.iterations must be an integer") as error:
+        SystemConfig.from_yaml(big)
+    assert len(str(error.value)) < 300  # the value quoted in part, not 15 kB of it
