@@ -314,3 +314,24 @@ def test_a_damaged_gaussian_ply_is_refused_naming_the_file_and_the_fault(tmp_pat
             read_gaussians_ply(bad)
     with pytest.raises(FileNotFoundError, match="missing.ply"):
         read_gaussians_ply(tmp_path / "missing.ply")
+
+
+def test_a_mesh_header_promising_more_than_the_file_holds_is_refused_at_once(tmp_path):
+    import time
+
+    from glc_slam.io.mesh import read_mesh_ply
+
+    liar = tmp_path / "liar.ply"
+    liar.write_text(
+        "ply\nformat ascii 1.0\nelement vertex 3\nproperty float x\nproperty float y\n"
+        "property float z\nelement face 600000000\nproperty list uchar int vertex_indices\n"
+        "end_header\n0 0 0\n1 0 0\n0 1 0\n0 1 2\n"
+    )
+    start = time.perf_counter()
+    with pytest.raises(ValueError, match=r"liar.ply: its header promises .*600000000 face"):
+        read_mesh_ply(liar)
+    assert time.perf_counter() - start < 2  # was 150 s and 4.8 GB before "early end-of-file"
+    not_ply = tmp_path / "mesh.obj"
+    not_ply.write_text("v 0 0 0\n")
+    with pytest.raises(ValueError, match="mesh.obj: not a readable PLY mesh .it does not start"):
+        read_mesh_ply(not_ply)

@@ -225,6 +225,10 @@ def run(
     if config.data.gt_mesh and not Path(config.data.gt_mesh).is_file():
         # Found missing before the run, not when its metrics are computed at the end.
         raise FileNotFoundError(f"data.gt_mesh: mesh file not found: {config.data.gt_mesh}")
+    if config.data.gt_mesh:
+        from glc_slam.io.mesh import check_ply_header
+
+        check_ply_header(config.data.gt_mesh)  # not a PLY, or a damaged one: before the run
     weights = config.loop.netvlad_checkpoint
     if config.loop.enabled and weights and not Path(weights).is_file():
         raise FileNotFoundError(f"loop.netvlad_checkpoint: file not found: {weights}")

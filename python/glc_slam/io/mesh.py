@@ -28,6 +28,61 @@ def write_mesh_ply(path, vertices: np.ndarray, faces: np.ndarray) -> Path:
     return path
 
 
+_PLY_SIZES = {
+    **dict.fromkeys(("char", "uchar", "int8", "uint8"), 1),
+    **dict.fromkeys(("short", "ushort", "int16", "uint16"), 2),
+    **dict.fromkeys(("int", "uint", "float", "int32", "uint32", "float32"), 4),
+    **dict.fromkeys(("double", "float64"), 8),
+}
+MAX_PLY_HEADER = 1 << 16  # bytes; real headers are a few hundred
+
+
+def check_ply_header(path) -> None:
+    """A ValueError naming the file when it is not a PLY, or when its header promises more
+    elements than the file can hold: every element needs at least its scalar properties'
+    bytes (binary) or 2 bytes a value (ASCII: a digit and a separator), a list property at
+    least its count. Checked before anything is allocated (a 180-byte file claiming 6e8 faces
+    took minutes and gigabytes before "early end-of-file")."""
+    path = Path(path)
+    with open(path, "rb") as f:
+        head = f.read(MAX_PLY_HEADER)
+    if not head.startswith(b"ply"):
+        raise ValueError(f"{path}: not a readable PLY mesh (it does not start with 'ply')")
+    end = head.find(b"end_header")
+    if end < 0:
+        raise ValueError(
+            f"{path}: not a readable PLY mesh (no end_header in its first {MAX_PLY_HEADER} bytes)"
+        )
+    ascii_format, needed, element = False, end, None
+    counts: list[list] = []  # [element, count, minimal bytes of one]
+    for line in head[:end].decode("ascii", errors="replace").splitlines():
+        words = line.split()
+        if not words:
+            continue
+        if words[0] == "format" and len(words) > 1:
+            ascii_format = words[1] == "ascii"
+        elif words[0] == "element" and len(words) == 3:
+            try:
+                count = int(words[2])
+            except ValueError:
+                raise ValueError(f"{path}: element {words[1]} has count {words[2]!r}") from None
+            if count < 0:
+                raise ValueError(f"{path}: element {words[1]} has a negative count {count}")
+            element = [words[1], count, 0]
+            counts.append(element)
+        elif words[0] == "property" and element is not None and len(words) >= 3:
+            kind = words[2] if words[1] == "list" else words[1]
+            element[2] += 2 if ascii_format else _PLY_SIZES.get(kind, 1)
+    needed += sum(count * each for _, count, each in counts)
+    size = path.stat().st_size
+    if needed > size:
+        promised = ", ".join(f"{count} {name}" for name, count, _ in counts)
+        raise ValueError(
+            f"{path}: its header promises {promised}, at least {needed} bytes, but the file "
+            f"has {size}: truncated or damaged"
+        )
+
+
 def read_mesh_ply(path) -> tuple[np.ndarray, np.ndarray]:
     """Any PLY mesh, ASCII or binary (what write_mesh_ply writes; Replica's and ScanNet's
     ground-truth meshes), read with plyfile -> vertices (V, 3) float64, triangles (F, 3)
@@ -37,6 +92,7 @@ def read_mesh_ply(path) -> tuple[np.ndarray, np.ndarray]:
     path = Path(path)
     if not path.is_file():
         raise FileNotFoundError(f"mesh file not found: {path}")
+    check_ply_header(path)
     # Triangles as fixed-length lists are memory-mapped in one read; plyfile checks every
     # length and refuses otherwise, and polygons are then read one by one.
     triangles = {"face": {"vertex_indices": 3, "vertex_index": 3}}
