@@ -301,3 +301,51 @@ def test_sequence_options_are_checked(tmp_path):
     with warnings.catch_warnings():
         warnings.simplefilter("error")
         assert len(datasets.open(root, max_frames=2)) == 2
+
+
+def _png_claiming(path, width: int, height: int):
+    """A 57-byte PNG whose header claims width x height pixels (and holds none)."""
+    import struct
+    import zlib
+
+    def chunk(kind: bytes, data: bytes) -> bytes:
+        crc = struct.pack(">I", zlib.crc32(kind + data))
+        return struct.pack(">I", len(data)) + kind + data + crc
+
+    header = struct.pack(">IIBBBBB", width, height, 8, 2, 0, 0, 0)
+    path.write_bytes(b"\x89PNG\r\n\x1a\n" + chunk(b"IHDR", header) + chunk(b"IEND", b""))
+    return path
+
+
+def test_a_frame_whose_header_claims_a_huge_image_is_skipped_undecoded(tmp_path):
+    from glc_slam.app.run import default_config_path, run
+    from glc_slam.config import SystemConfig
+    from glc_slam.datasets.base import read_color
+
+    bomb = _png_claiming(tmp_path / "bomb.png", 20000, 20000)
+    with pytest.raises(datasets.DatasetError, match=r"bomb.png: unreadable image .*bomb"):
+        read_color(bomb)  # was Pillow's DecompressionBombError, which stopped the run
+    large = _png_claiming(tmp_path / "large.png", 12000, 9000)  # under Pillow's limit
+    with pytest.raises(datasets.DatasetError, match=r"large.png: its header says 12000x9000"):
+        read_color(large)  # was decoded (3.4 GB) before the frame was skipped for its size
+    sequence = datasets.Synthetic(width=48, height=36, num_frames=100, max_frames=4)
+    data = datasets.write_folder(tmp_path / "data", sequence, sequence.intrinsics)
+    second = sorted((data / "rgb").iterdir())[1]
+    _png_claiming(second, 20000, 20000)
+    config = SystemConfig.from_yaml(
+        default_config_path(),
+        [
+            "data.kind=folder",
+            f"data.path={data}",
+            "device=cpu",
+            "loop.enabled=false",
+            "mapping.iterations=2",
+            "mapping.first_iterations=4",
+            "outputs.mesh_voxel_size=0",
+            "outputs.renders=0",
+        ],
+    )
+    metrics = run(config, tmp_path / "run", progress=None)
+    assert metrics["frames"] == 3
+    assert [s["frame"] for s in metrics["skipped_frames"]] == [1]
+    assert "decompression bomb" in metrics["skipped_frames"][0]["reason"]

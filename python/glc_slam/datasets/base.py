@@ -46,14 +46,28 @@ def read_depth_png(path: Path, scale: float, invalid_values=(0,)) -> np.ndarray:
     return depth
 
 
+# Pixels a frame may have, read from the file's header before it is decoded: RGB-D sensors
+# give at most a few megapixels (4K is 8.3); a header claiming more is a damaged or hostile
+# file, and decoding it first would cost gigabytes (a 12000x9000 PNG: 3.4 GB).
+MAX_FRAME_PIXELS = 40_000_000
+
+
 def _open_image(path: Path) -> Image.Image:
     path = Path(path)
     if not path.is_file():
         raise DatasetError(f"{path}: file not found")
     try:
-        image = Image.open(path)
+        with warnings.catch_warnings():  # the size is checked below, against our own bound
+            warnings.simplefilter("ignore", Image.DecompressionBombWarning)
+            image = Image.open(path)  # reads the header only
+        width, height = image.size
+        if width * height > MAX_FRAME_PIXELS:
+            raise DatasetError(
+                f"{path}: its header says {width}x{height} pixels, more than a depth camera's "
+                f"frame can have ({MAX_FRAME_PIXELS}); not decoded"
+            )
         image.load()  # decodes now: a truncated file raises here, not later
-    except (UnidentifiedImageError, OSError, SyntaxError) as error:
+    except (UnidentifiedImageError, OSError, SyntaxError, Image.DecompressionBombError) as error:
         raise DatasetError(f"{path}: unreadable image ({error})") from error
     return image
 
