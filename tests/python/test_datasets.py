@@ -210,6 +210,11 @@ def _folder(tmp_path, n=3, h=24, w=32):
     return tmp_path
 
 
+def _intrinsics(root, **changes):
+    info = json.loads((root / "intrinsics.json").read_text())
+    (root / "intrinsics.json").write_text(json.dumps({**info, **changes}))
+
+
 def test_generic_folder(tmp_path):
     root = _folder(tmp_path)
     seq = datasets.open(root)
@@ -249,6 +254,12 @@ def test_write_folder_round_trips_and_never_mixes_into_another_dataset(tmp_path)
             r"0000.png: depth must be a single-channel 16-bit PNG",
         ),
         (lambda r: (r / "intrinsics.json").write_text('{"fx": 30}'), r"missing entry 'fy'"),
+        (
+            lambda r: _intrinsics(r, fx=1e-30),
+            r"intrinsics.json: fx = 1e-30 px gives a field of view outside 5-170 degrees",
+        ),
+        (lambda r: _intrinsics(r, fy=1e30), r"intrinsics.json: fy = 1e\+30 px gives a field"),
+        (lambda r: _intrinsics(r, cx=5000), r"intrinsics.json: cx = 5000 lies outside the image"),
     ],
 )
 def test_bad_folder_input_names_the_file(tmp_path, breakage, match):

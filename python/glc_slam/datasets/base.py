@@ -97,6 +97,22 @@ def intrinsics_entries(path: Path, entries: dict) -> tuple[Intrinsics, float]:
     fx, fy, cx, cy, width, height, depth_scale = (
         number(k) for k in ("fx", "fy", "cx", "cy", "width", "height", "depth_scale")
     )
+    for key, focal, size in (("fx", fx, width), ("fy", fy, height)):
+        # A field of view between 5 and 170 degrees: focal lengths off by orders of magnitude
+        # made every frame "lost (singular normal equations)" without a hint.
+        low, high = size / (2 * np.tan(np.radians(85))), size / (2 * np.tan(np.radians(2.5)))
+        if not low <= focal <= high:
+            name = entries[key][0]
+            raise DatasetError(
+                f"{path}: {name} = {focal:g} px gives a field of view outside 5-170 degrees "
+                f"for {size:g} pixels ({low:.3g} to {high:.3g} px would be): wrong units?"
+            )
+    for key, centre, size in (("cx", cx, width), ("cy", cy, height)):
+        if not 0 <= centre <= size:
+            name = entries[key][0]
+            raise DatasetError(
+                f"{path}: {name} = {centre:g} lies outside the image (0 to {size:g} pixels)"
+            )
     return Intrinsics(fx, fy, cx, cy, int(width), int(height)), depth_scale
 
 
