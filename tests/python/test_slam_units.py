@@ -358,3 +358,20 @@ def test_process_from_a_second_thread_while_one_runs_is_refused(monkeypatch):
     worker.join()
     monkeypatch.setattr(system, "_process", real)
     assert system.process(frames[1]).index == 1  # one at a time works: frame 0 was kept
+
+
+def test_a_frame_of_another_camera_mid_run_is_refused():
+    import dataclasses
+
+    from glc_slam.datasets import Synthetic
+    from glc_slam.slam.system import System
+
+    system = System({"device": "cpu", "loop": {"enabled": False}})
+    frames = Synthetic(width=32, height=24, num_frames=4)
+    system.process(frames[0])
+    system.process(frames[1])
+    other = dataclasses.replace(frames[2].intrinsics, fx=frames[2].intrinsics.fx * 1.2)
+    result = system.process(dataclasses.replace(frames[2], intrinsics=other))
+    assert result.index == -1 and "intrinsics fx fy cx cy" in result.skipped
+    assert "the sequence's are" in result.skipped
+    assert system.process(frames[3]).index == 2  # the sequence's camera again: tracked

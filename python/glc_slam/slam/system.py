@@ -146,6 +146,11 @@ def _warn_if_depth_looks_misscaled(frame: Frame) -> None:
     )
 
 
+def _camera(K) -> str:
+    K = np.asarray(K)
+    return " ".join(f"{v:g}" for v in (K[0, 0], K[1, 1], K[0, 2], K[1, 2]))
+
+
 def _resolve_device(name: str) -> torch.device:
     if name == "auto":
         from glc_slam.ops.render import cuda_usable
@@ -219,6 +224,7 @@ class System:
         self._in_process = threading.Lock()  # held by the process() call running
         self._flawed_frames = 0  # frames with pixels _sanitised masked
         self.image_size: tuple[int, int] | None = None  # (width, height) of the first frame
+        self.camera_K: np.ndarray | None = None  # (3, 3) the first frame's intrinsics
         if config.loop.enabled:
             from glc_slam.slam.loop.closer import LoopCloser
 
@@ -312,6 +318,7 @@ class System:
             )
         if index == 0:
             self.image_size = (frame.intrinsics.width, frame.intrinsics.height)
+            self.camera_K = np.array(frame.intrinsics.K, dtype=np.float64)
         if self.mapping_worker is not None and self.mapping_worker.due(index):
             self._complete_mapping(timings)  # the last keyframe's mapping, done or due
         # Copied (on the CPU, .to would alias them): keyframes and the previous-frame reference
@@ -512,6 +519,14 @@ class System:
             return (
                 f"frame {frame.index}: image {size[0]}x{size[1]}, the sequence's frames are "
                 f"{first[0]}x{first[1]}"
+            )
+        K = self.camera_K
+        if self.records and K is not None and not np.allclose(frame.intrinsics.K, K, rtol=1e-6):
+            # Keyframes, the map and the tracker's pyramids are the first frame's camera: a
+            # frame of another camera would be tracked as if it were this one.
+            return (
+                f"frame {frame.index}: intrinsics fx fy cx cy "
+                f"{_camera(frame.intrinsics.K)}, the sequence's are {_camera(K)}"
             )
         if not np.isfinite(frame.timestamp):
             return f"frame {frame.index}: timestamp {frame.timestamp} is not finite"
@@ -741,7 +756,8 @@ class System:
         self.__dict__.setdefault("image_size", None)  # checkpoints before session 11 lack it
         self.__dict__.setdefault("_flawed_frames", 0)  # before session 23 these two
         self.__dict__.setdefault("_finished", False)
-        self.__dict__.setdefault("refinement_seconds", None)  # older checkpoints lack it
+        self.__dict__.setdefault("refinement_seconds", None)  # older checkpoints lack these
+        self.__dict__.setdefault("camera_K", None)
         self._in_process = threading.Lock()
         self.mapping_worker = self._new_mapping_worker()
         if self.mapping_worker is not None:
