@@ -169,7 +169,7 @@ def test_the_plain_depth_term_pulls_every_pixel_alike():
     observed = torch.tensor([[1.0, 2.0], [0.0, 3.0]])  # one pixel without depth
     rendered = torch.tensor([[1.1, 0.0], [5.0, 3.0]], requires_grad=True)  # 0.1 off, 2 m off
     loss = plain_depth_l1(SimpleNamespace(depth=rendered), observed)
-    assert float(loss) == pytest.approx((0.1 + 2.0 + 0.0) / 3)
+    assert float(loss.detach()) == pytest.approx((0.1 + 2.0 + 0.0) / 3)
     loss.backward()
     # The pixel 2 m off is pulled as hard as the one 0.1 m off (Eq. 10's 1 / U would all but
     # ignore it); the pixel without depth not at all.
