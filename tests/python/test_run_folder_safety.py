@@ -105,10 +105,13 @@ def test_eval_never_presents_an_old_metric_it_could_not_recompute(tmp_path):
     gaussians = read_gaussians_ply(ply)
     gaussians["means"][:] = float("nan")
     write_gaussians_ply(ply, **gaussians)
+    timings = (out / rf.TIMINGS).read_text().splitlines()
+    (out / rf.TIMINGS).write_text("\n".join(timings[:-1]) + "\n")  # and a timing row lost
     assert cli.main(["eval", str(out)]) == 0
     after = json.loads((out / rf.METRICS).read_text())
     assert after["psnr_db"] is None and after["ssim"] is None and after["depth_l1_m"] is None
-    assert "keyframe_metrics" in after["unavailable"]
+    # Both reasons kept: the held-out views' (found first) and the keyframe metrics'.
+    assert {"keyframe_metrics", "heldout_views"} <= set(after["unavailable"])
     assert after["ate_rmse_m"] == pytest.approx(before["ate_rmse_m"], abs=1e-6)  # recomputed
     assert after["fps"] == before["fps"]  # kept: a timing cannot be recomputed
     assert "PSNR at keyframes" not in (out / rf.REPORT).read_text()

@@ -417,8 +417,9 @@ def _run_locked(
             config.outputs.heldout_every,
         ),
     )
-    metrics.update(
-        _evaluate(out_dir, config, output.trajectory, gt_kept, views, gaussians, sequence, heldout)
+    _merge(
+        metrics,
+        _evaluate(out_dir, config, output.trajectory, gt_kept, views, gaussians, sequence, heldout),
     )
     _write_metrics(out_dir, metrics)
     guarded(
@@ -534,8 +535,16 @@ def _evaluate(out_dir, config, trajectory, gt, views, gaussians, sequence, heldo
             config.outputs.mesh_depth_views,
         ),
     )
-    metrics.update(keyframe_metrics or {})
+    _merge(metrics, keyframe_metrics or {})
     return metrics
+
+
+def _merge(metrics: dict, new: dict) -> None:
+    """metrics.update(new), the reasons under "unavailable" of both kept."""
+    reasons = {**metrics.get("unavailable", {}), **new.get("unavailable", {})}
+    metrics.update(new)
+    if reasons:
+        metrics["unavailable"] = reasons
 
 
 def _plots_and_report(out_dir, metrics, trajectory, gt, keyframe_frames, rows) -> None:
@@ -624,11 +633,11 @@ def evaluate_run(run_dir, render: bool = True) -> dict:
                     config.outputs.heldout_every,
                 ),
             )
-        metrics.update(
-            _evaluate(run_dir, config, trajectory, gt, views, gaussians, sequence, heldout)
+        _merge(
+            metrics, _evaluate(run_dir, config, trajectory, gt, views, gaussians, sequence, heldout)
         )
     else:
-        metrics.update(trajectory_metrics(trajectory, gt))
+        _merge(metrics, trajectory_metrics(trajectory, gt))
     for key in previous:  # recomputed before, not now: null (its reason is under unavailable)
         if key.startswith(recomputed) and key not in metrics:
             metrics[key] = None
