@@ -46,25 +46,21 @@ def _kd_tree(points: np.ndarray) -> cKDTree:
 
 
 # How far outside the keyframe's view frustum the neighbours of a new Gaussian are looked
-# for (seed_gaussians); a new point whose k-th neighbour is farther is looked up among all.
+# for (seed_gaussians); a new point whose k-th neighbour may lie beyond is looked up among all.
 NEIGHBOUR_MARGIN = 0.1  # metres
 
 
-def near_view(means, cam_from_world, K, width: int, height: int, max_depth: float, margin: float):
-    """(N,) bool: the points `means` (N, 3, world) within `margin` metres of the camera's
-    view frustum (image borders, depth 0 .. max_depth), on means' device.
+def inside_frustum(cam, K, width: int, height: int, max_depth: float) -> torch.Tensor:
+    """(N,) signed distance, metres, of camera-frame points `cam` (N, 3) into the view
+    frustum (image borders one pixel out, depth 0 .. max_depth): > 0 inside, < 0 outside.
 
     Each side of the frustum is a plane through the camera centre: u >= u_min is
-    fx x + (cx - u_min) z >= 0 in camera coordinates, so n = (fx, 0, cx - u_min) / |.| is its
-    unit inward normal and n . p its signed distance; likewise u <= u_max, v >= v_min,
-    v <= v_max. A point more than `margin` outside any of the four planes, or the near (z = 0)
-    or far (z = max_depth) one, is farther than `margin` from every point of the frustum, so a
-    radius or nearest-neighbour search among the kept points misses none within `margin`."""
-    R = torch.as_tensor(cam_from_world[:3, :3], dtype=means.dtype, device=means.device)
-    t = torch.as_tensor(cam_from_world[:3, 3], dtype=means.dtype, device=means.device)
-    cam = means @ R.T + t  # (N, 3)
+    fx x + (cx - u_min) z >= 0, so n = (fx, 0, cx - u_min) / |.| is its unit inward normal
+    and n . p the signed distance; likewise u <= u_max, v >= v_min, v <= v_max; the near and
+    far planes are z = 0 and z = max_depth. The minimum over the six is a lower bound of the
+    distance to the frustum's outside (exact for points near a face)."""
     fx, fy, cx, cy = (float(K[0, 0]), float(K[1, 1]), float(K[0, 2]), float(K[1, 2]))
-    u_min, u_max, v_min, v_max = -1.0, width, -1.0, height  # a pixel beyond the border
+    u_min, u_max, v_min, v_max = -1.0, width, -1.0, height
     normals = torch.tensor(
         [
             [fx, 0.0, cx - u_min],
@@ -72,12 +68,23 @@ def near_view(means, cam_from_world, K, width: int, height: int, max_depth: floa
             [0.0, fy, cy - v_min],
             [0.0, -fy, v_max - cy],
         ],
-        dtype=means.dtype,
-        device=means.device,
+        dtype=cam.dtype,
+        device=cam.device,
     )
     normals = normals / normals.norm(dim=1, keepdim=True)
-    inside = ((cam @ normals.T) >= -margin).all(1)
-    return inside & (cam[:, 2] >= -margin) & (cam[:, 2] <= max_depth + margin)
+    sides = (cam @ normals.T).amin(1)
+    return torch.minimum(sides, torch.minimum(cam[:, 2], max_depth - cam[:, 2]))
+
+
+def near_view(means, cam_from_world, K, width: int, height: int, max_depth: float, margin: float):
+    """(N,) bool: the points `means` (N, 3, world) within `margin` metres of the camera's view
+    frustum (inside_frustum >= -margin), on means' device. A point left out lies, along the
+    plane it is outside of, more than margin + d from any point d inside the frustum (signed
+    distances to a plane change no faster than position): a radius or nearest-neighbour
+    search from a point d inside misses none of them within margin + d."""
+    R = torch.as_tensor(cam_from_world[:3, :3], dtype=means.dtype, device=means.device)
+    t = torch.as_tensor(cam_from_world[:3, 3], dtype=means.dtype, device=means.device)
+    return inside_frustum(means @ R.T + t, K, width, height, max_depth) >= -margin
 
 
 def _sample_indices(count: int, size: int, generator: torch.Generator) -> np.ndarray:
@@ -133,7 +140,7 @@ def seed_gaussians(
             points, distance_upper_bound=config.radius, workers=-1
         )
         fresh = ~np.isfinite(distance)  # inf: nothing within the radius
-        points, colors = points[fresh], colors[fresh]
+        points, colors, cam = points[fresh], colors[fresh], cam[fresh]
     if len(points) == 0:
         return 0
     k = min(config.neighbours, len(all_means) + len(points) - 1)
@@ -144,7 +151,9 @@ def seed_gaussians(
         cloud = np.concatenate([all_means.cpu().numpy().astype(np.float64), points])
     distance, index = _kd_tree(cloud).query(points, k=k + 1, workers=-1)  # on all cores
     neighbours = cloud[index[:, 1:]]  # (M, k, 3), without the point itself
-    far = distance[:, -1] > margin  # a neighbour beyond the margin: maybe not the nearest
+    # Exact where the k-th neighbour is nearer than every Gaussian left out (near_view).
+    depth_inside = inside_frustum(torch.from_numpy(cam), K, width, height, config.max_depth)
+    far = distance[:, -1] > margin + depth_inside.numpy()
     if far.any() and len(cloud) < len(all_means) + len(points):
         whole = np.concatenate([all_means.cpu().numpy().astype(np.float64), points])
         _, far_index = _kd_tree(whole).query(points[far], k=k + 1, workers=-1)
