@@ -462,15 +462,17 @@ class System:
             self._refine_whole(submap, iterations)
         return self._clock() - start
 
-    def _refine_whole(self, submap: Submap, iterations: int) -> None:
-        """`iterations` mapping iterations on `submap` with every keyframe of it alike (the
-        selection's coverage labels, not the newest keyframe, decide), on the compute
-        device; the submap goes back where it was."""
+    def _refine_whole(
+        self, submap: Submap, iterations: int, prune: bool = True, include_current=False
+    ) -> None:
+        """`iterations` mapping iterations on `submap` on the compute device (the submap goes
+        back where it was), by default with every keyframe of it alike (the selection's
+        coverage labels, not the newest keyframe, decide; None: mapping.include_current)."""
         if iterations == 0 or submap.count == 0:
             return
         home = submap.device
         submap.to(self.device)
-        self.optimisers[submap.id].optimise(submap, iterations, include_current=False)
+        self.optimisers[submap.id].optimise(submap, iterations, prune, include_current)
         submap.to(home)
 
     # --- internals --------------------------------------------------------------------------
@@ -814,10 +816,9 @@ class System:
             ):
                 log.info("loop: frozen submap refinement stopped at its time budget")
                 break
-            home = submap.device
-            submap.to(self.device)
-            self.optimisers[submap.id].optimise(submap, cfg.frozen_refine_iterations, prune=False)
-            submap.to(home)
+            self._refine_whole(
+                submap, cfg.frozen_refine_iterations, prune=False, include_current=None
+            )
             refined.append(submap.id)
         return refined
 
