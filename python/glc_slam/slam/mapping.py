@@ -96,6 +96,28 @@ def _sample_indices(count: int, size: int, generator: torch.Generator) -> np.nda
     return np.random.default_rng(seed).choice(count, size, replace=False, shuffle=False)
 
 
+def _nearest(tree: cKDTree, queries: np.ndarray, k: int, skip_first: bool = False):
+    """The k nearest points of `tree` to each query (M, 3) -> distances (M, k) ascending and
+    points (M, k, 3); inf distances (and the query itself as the point) where the tree holds
+    fewer than k. skip_first drops the first hit (a query that is one of the tree's points)."""
+    distance, index = tree.query(queries, k=k, workers=-1)  # on all cores
+    distance, index = distance.reshape(len(queries), k), index.reshape(len(queries), k)
+    if skip_first:
+        distance, index = distance[:, 1:], index[:, 1:]
+    missing = index >= tree.n
+    points = tree.data[np.where(missing, 0, index)]
+    points[missing] = np.broadcast_to(queries[:, None], points.shape)[missing]
+    return distance, points
+
+
+def _merge_nearest(first, second, k: int):
+    """The k nearest of two (distances (M, a), points (M, a, 3)) candidate sets."""
+    distance = np.concatenate([first[0], second[0]], 1)
+    points = np.concatenate([first[1], second[1]], 1)
+    order = np.argsort(distance, axis=1, kind="stable")[:, :k]
+    return np.take_along_axis(distance, order, 1), np.take_along_axis(points, order[..., None], 1)
+
+
 def seed_gaussians(
     submap,
     rgb,
@@ -135,8 +157,10 @@ def seed_gaussians(
         all_means, np.linalg.inv(world_from_cam), K, width, height, config.max_depth, margin
     )
     existing = all_means[near].cpu().numpy().astype(np.float64)
-    if len(existing) and config.radius > 0:
-        distance, _ = _kd_tree(existing).query(
+    # One tree over them, for the radius test and the neighbours.
+    existing_tree = _kd_tree(existing) if len(existing) else None
+    if existing_tree is not None and config.radius > 0:
+        distance, _ = existing_tree.query(
             points, distance_upper_bound=config.radius, workers=-1
         )
         fresh = ~np.isfinite(distance)  # inf: nothing within the radius
@@ -146,18 +170,24 @@ def seed_gaussians(
     k = min(config.neighbours, len(all_means) + len(points) - 1)
     if k < 3:
         return 0
-    cloud = np.concatenate([existing, points]) if len(existing) else points
-    if len(cloud) <= k:  # too few near the view: all of them
-        cloud = np.concatenate([all_means.cpu().numpy().astype(np.float64), points])
-    distance, index = _kd_tree(cloud).query(points, k=k + 1, workers=-1)  # on all cores
-    neighbours = cloud[index[:, 1:]]  # (M, k, 3), without the point itself
-    # Exact where the k-th neighbour is nearer than every Gaussian left out (near_view).
+    # The k nearest of each new point among the others and the submap's Gaussians: the k
+    # nearest among the new points (the first hit, itself, dropped) merged with the k nearest
+    # among those near the view (the tree the radius test built), one KD-tree per set instead
+    # of one over their union. Exact where the k-th is nearer than every Gaussian near_view
+    # left out; the rest also look among those left out (a third, lazily built tree).
+    distance, neighbours = _nearest(_kd_tree(points), points, k + 1, skip_first=True)
+    if existing_tree is not None:
+        distance, neighbours = _merge_nearest(
+            (distance, neighbours), _nearest(existing_tree, points, k), k
+        )
     depth_inside = inside_frustum(torch.from_numpy(cam), K, width, height, config.max_depth)
     far = distance[:, -1] > margin + depth_inside.numpy()
-    if far.any() and len(cloud) < len(all_means) + len(points):
-        whole = np.concatenate([all_means.cpu().numpy().astype(np.float64), points])
-        _, far_index = _kd_tree(whole).query(points[far], k=k + 1, workers=-1)
-        neighbours[far] = whole[far_index[:, 1:]]
+    left_out = ~near
+    if far.any() and bool(left_out.any()):
+        others = all_means[left_out].cpu().numpy().astype(np.float64)
+        distance[far], neighbours[far] = _merge_nearest(
+            (distance[far], neighbours[far]), _nearest(_kd_tree(others), points[far], k), k
+        )
     offsets = neighbours - points[:, None]
     mean_sq = (offsets**2).sum(-1).mean(1)
     spread = np.sqrt(mean_sq)  # typical neighbour distance
