@@ -160,9 +160,7 @@ def seed_gaussians(
     # One tree over them, for the radius test and the neighbours.
     existing_tree = _kd_tree(existing) if len(existing) else None
     if existing_tree is not None and config.radius > 0:
-        distance, _ = existing_tree.query(
-            points, distance_upper_bound=config.radius, workers=-1
-        )
+        distance, _ = existing_tree.query(points, distance_upper_bound=config.radius, workers=-1)
         fresh = ~np.isfinite(distance)  # inf: nothing within the radius
         points, colors, cam = points[fresh], colors[fresh], cam[fresh]
     if len(points) == 0:
