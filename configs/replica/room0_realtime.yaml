@@ -1,11 +1,15 @@
-# Replica room0 at 1200x680 with a mapping schedule light enough for real time on one GPU
-# (issue 17's >= 5 fps: 8.4 fps on an H200, 11.3 with mapping.concurrent; BENCHMARKS.md,
-# session 13):
-# room0.yaml with fewer mapping iterations and render-loss tracking steps. room0.yaml stays
-# the accuracy setting.
+# Replica room0 at 1200x680 at real-time speed: room0.yaml with fewer mapping iterations per
+# keyframe (20 instead of 100) run beside tracking (mapping.concurrent, applied two frames
+# later), fewer render-loss tracking steps, and every submap refined over all its keyframes
+# at the end (System.finish(), timed apart from the on-line frames). room0.yaml stays the
+# accuracy setting; bench/quality_speed.py measures the two side by side (BENCHMARKS.md,
+# map quality).
 inherit_from: room0.yaml
 tracking:
   refine_iterations: 10
 mapping:
-  iterations: 40
+  iterations: 20
   first_iterations: 150
+  final_iterations: 500
+  concurrent: true
+  concurrent_lag: 2

@@ -14,8 +14,14 @@ tracking:
   translation_lr: 0.01
   rotation_lr: 0.003
 mapping:
+  # A light schedule per keyframe for real time, each submap refined over all its keyframes
+  # when it is frozen and at the end (System.finish()): at 640x480 on the shared clip as
+  # good a map at keyframes as redkitchen_accuracy.yaml's 100 iterations per keyframe
+  # (BENCHMARKS.md, map quality).
   iterations: 10
   first_iterations: 40
+  freeze_iterations: 50
+  final_iterations: 300
   pruning_opacity: 0.1
 seeding:
   first_points: 8000
