@@ -1,7 +1,7 @@
 # TUM RGB-D at real-time speed: fr1_desk.yaml with a light mapping schedule per keyframe
-# (10 iterations instead of 100) and fewer new Gaussians per keyframe (8000 candidates instead
-# of 20000: a third of the Gaussians, seeding and mapping 2-3x cheaper, PSNR at keyframes
-# within 0.2 dB), every submap refined over all its keyframes once at the end
+# (10 iterations instead of 100) and fewer new Gaussians per keyframe (5000 candidates instead
+# of 20000: a quarter of the Gaussians, seeding and mapping 3-4x cheaper, PSNR at keyframes
+# within 0.5 dB of the accuracy setting), every submap refined over all its keyframes once at the end
 # (System.finish(), timed apart from the on-line frames). fr1_desk.yaml stays the accuracy
 # setting; bench/quality_speed.py measures the two side by side (BENCHMARKS.md, map quality).
 inherit_from: fr1_desk.yaml
@@ -11,4 +11,4 @@ mapping:
   final_iterations: 200
 seeding:
   first_points: 20000
-  points_per_keyframe: 8000
+  points_per_keyframe: 5000
