@@ -1,7 +1,7 @@
 """Two builds of glc_slam side by side: bench/slam_bench.py of each, run in alternation on
 the same machine in one call, and the ratios new / baseline. Not a test.
 
-A speed claim against earlier code is only fair on the same card in the same session (GPU
+A speed claim against earlier code is only fair on the same card in the same call (GPU
 clocks, host load and driver state drift between calls), so the runs alternate
 (baseline, new, baseline, new, ...) and each ratio uses the medians over the repeats.
 

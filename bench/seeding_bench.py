@@ -94,7 +94,7 @@ def best_ms(function, argument, repeats: int) -> tuple[float, tuple]:
 
 def print_draw_times(frame, config: SeedingConfig, repeats: int) -> None:
     """The first keyframe's candidate draw alone: seeding.first_points of its valid pixels,
-    by mapping._sample_indices (session 18) and by a full torch.randperm (before)."""
+    by mapping._sample_indices and by a full torch.randperm (before)."""
     if not hasattr(mapping, "_sample_indices"):
         print("this glc_slam draws candidates with torch.randperm; no draw comparison")
         return
@@ -139,7 +139,7 @@ def main() -> None:
     print(f"| all | | {sum(first_added)} | {total:.1f} |")
 
     print_draw_times(frames[0], config, max(args.repeats, 10))
-    if not hasattr(mapping, "symmetric_eigen_3x3"):  # code before session 17 (a baseline)
+    if not hasattr(mapping, "symmetric_eigen_3x3"):  # older code (a baseline)
         print("this glc_slam fits neighbourhoods with np.linalg.eigh itself; no fit comparison")
         return
     covariances = seeding_covariances(frames, config)

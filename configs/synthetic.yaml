@@ -2,10 +2,8 @@
 # resolution and budget that run on a 2-core CPU in a few minutes.
 inherit_from: base.yaml
 data:
-  kind: synthetic
   width: 120
   height: 90
-  synthetic_frames: 100
 tracking:
   iterations: 30
   translation_lr: 0.02

@@ -12,4 +12,3 @@ mapping:
   first_iterations: 150
   final_iterations: 500
   concurrent: true
-  concurrent_lag: 2

@@ -11,7 +11,6 @@ tracking:
   # base's 0.3 (per-frame translation error 0.29 -> 0.24 cm median at 640x480, ATE 1.17 cm
   # both; BENCHMARKS.md, tracking).
   photometric_weight: 0.1
-  translation_lr: 0.01
   rotation_lr: 0.003
 mapping:
   # A light schedule per keyframe for real time, each submap refined over all its keyframes
@@ -22,7 +21,6 @@ mapping:
   first_iterations: 40
   freeze_iterations: 50
   final_iterations: 300
-  pruning_opacity: 0.1
 seeding:
   first_points: 8000
   points_per_keyframe: 3000

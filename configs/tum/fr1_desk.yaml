@@ -1,5 +1,5 @@
-# TUM RGB-D fr1/desk. Gaussian-SLAM's TUM values: 200 tracking iterations, colour weight 0.6,
-# steps 2e-3 / 1e-2, crop 50 px after undistortion, pruning 0.5.
+# TUM RGB-D fr1/desk. Gaussian-SLAM's TUM values (colour weight 0.6 and steps 2e-3 / 1e-2 are
+# the defaults): 200 tracking iterations, crop 50 px after undistortion, pruning 0.5.
 inherit_from: ../base.yaml
 data:
   kind: tum
@@ -7,12 +7,8 @@ data:
   crop_edge: 50
 tracking:
   iterations: 200
-  color_weight: 0.6
-  rotation_lr: 0.002
-  translation_lr: 0.01
 mapping:
   iterations: 100
-  first_iterations: 100
   pruning_opacity: 0.5
   # A depth L1 over every pixel beside Eq. 10's 1/U-weighted one: on the teddy clip's first 40
   # frames (160x120, configs/tum/realtime.yaml) depth L1 at keyframes 20.1 -> 2.8 cm, PSNR

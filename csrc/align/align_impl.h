@@ -7,8 +7,8 @@
 //
 //   X <- exp(delta^) X,
 //
-// as everywhere in glc_slam (DESIGN.md section 11), so that the Gauss-Newton Hessian below is
-// the information of the pose in exactly the coordinates the pose graph uses.
+// as everywhere in glc_slam (ARCHITECTURE.md, conventions), so that the Gauss-Newton Hessian
+// below is the information of the pose in exactly the coordinates the pose graph uses.
 //
 // Reference views r (the map rendered at the predicted pose; optionally the previous frame)
 // come with their own cam_from_world C_r. A live pixel u with depth z back-projects to

@@ -13,7 +13,7 @@ void BindTensorArg(py::module_& m) {
   py::class_<TensorArg>(m, "TensorArg",
                         "A tensor as the core receives it: address, shape, element type "
                         "('float32', 'int32', 'uint8'), device (-1 = host, k = CUDA device k) "
-                        "and contiguity; built by glc_slam.ops._tensor_ptr.tensor_arg.")
+                        "and contiguity; built by glc_slam.ops._tensor_arg.tensor_arg.")
       .def(py::init([](uintptr_t data, std::vector<int64_t> shape, std::string dtype, int device,
                        bool contiguous) {
              return TensorArg{data, std::move(shape), std::move(dtype), device, contiguous};

@@ -1,6 +1,6 @@
 // How a tensor crosses from Python into the core, the same for every binding and backend.
 //
-// Python hands over a TensorArg (glc_slam/ops/_tensor_ptr.py: address, shape, element type,
+// Python hands over a TensorArg (glc_slam/ops/_tensor_arg.py: address, shape, element type,
 // device, contiguity) or None; a binding turns each into a typed pointer through one
 // TensorChecker, which checks what the core cannot see from a pointer — shape, element type,
 // device, contiguity — and throws std::invalid_argument (Python's ValueError) naming the

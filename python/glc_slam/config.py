@@ -17,6 +17,20 @@ from typing import Any, get_type_hints
 
 import yaml
 
+CONFIG_DIR = Path(__file__).parent / "configs"  # installed inside the package
+
+
+def default_config_path() -> Path:
+    """The built-in default config (the synthetic loop): what `glc-slam run` and `System()`
+    with no config use."""
+    for candidate in (
+        CONFIG_DIR / "synthetic.yaml",
+        Path(__file__).parents[2] / "configs" / "synthetic.yaml",  # a source checkout
+    ):
+        if candidate.is_file():
+            return candidate
+    raise FileNotFoundError("the built-in configs/synthetic.yaml was not installed with glc_slam")
+
 
 def _range(low=None, high=None, choices=None):
     return {"low": low, "high": high, "choices": choices}
@@ -64,6 +78,7 @@ class TrackingConfig:
     # --- gauss_newton ---
     align_levels: int = _f(3, low=1, high=6, doc="pyramid levels")
     align_iterations: int = _f(10, low=1, high=200, doc="Gauss-Newton steps per level, at most")
+    # 0.3 measured best of 0.1 / 0.3 / 1 / 3 on the 7-Scenes clip and the synthetic loop.
     photometric_weight: float = _f(0.3, low=0.0, doc="weight of the intensity term")
     intensity_sigma: float = _f(0.02, low=1e-6, high=1.0, doc="intensity noise, [0, 1] units")
     depth_sigma_base: float = _f(0.0012, low=1e-6, doc="depth noise at 0.4 m, metres")
@@ -105,9 +120,10 @@ class TrackingConfig:
         2.5, low=1.0, doc="robust cost per residual above this x its running median: failed"
     )
     # --- render (and render-loss refinement) ---
-    iterations: int = _f(40, low=1, high=10000)
+    # Gaussian-SLAM's values (60 iterations, steps 2e-3 / 1e-2).
+    iterations: int = _f(60, low=1, high=10000)
     rotation_lr: float = _f(2e-3, low=0.0, high=1.0, doc="Adam step on the twist's rotation")
-    translation_lr: float = _f(5e-3, low=0.0, high=1.0, doc="Adam step, metres")
+    translation_lr: float = _f(1e-2, low=0.0, high=1.0, doc="Adam step, metres")
     color_weight: float = _f(0.6, low=0.0, high=1.0, doc="lambda_c of Eq. 7")
     alpha_threshold: float = _f(0.95, low=0.0, high=1.0, doc="M_alpha: rendered alpha above")
     inlier_factor: float = _f(20.0, low=1.0, doc="M_inlier: |depth error| < factor x median")
@@ -202,8 +218,8 @@ class MappingConfig:
     cuda_graph: bool = _f(
         True,
         doc="on CUDA, a mapping run's iterations from the third on replay one captured CUDA "
-        "graph (implies bounded_binning; glc_slam.slam.mapping_graph). On by default since "
-        "session 25: mapping 2.2x (7-Scenes 640x480) / 2.5x (Replica 1200x680) faster at "
+        "graph (implies bounded_binning; glc_slam.slam.mapping_graph). On by default: "
+        "mapping 2.2x (7-Scenes 640x480) / 2.5x (Replica 1200x680) faster at "
         "equal ATE on an H100 (BENCHMARKS.md); false gives the eager iterations",
     )
     # Adam steps; the upper bounds are ~100x the defaults (beyond, the map runs away within a
@@ -221,9 +237,12 @@ class SeedingConfig:
     depth_error_factor: float = _f(20.0, low=1.0, doc="large error: > factor x median")
     points_per_keyframe: int = _f(20000, low=1)
     first_points: int = _f(40000, low=1, doc="for the first keyframe of a submap")
-    radius: float = _f(0.02, low=0.0, doc="metres; no new Gaussian within this of an old one")
+    radius: float = _f(0.01, low=0.0, doc="metres; no new Gaussian within this of an old one")
     neighbours: int = _f(8, low=3, doc="k of the nearest-neighbour scale estimate")
     initial_opacity: float = _f(0.5, low=1e-4, high=0.9999)
+    # Depth cameras see the far background too (TUM teddy: 6-9 m behind the bear); left
+    # unseeded it renders black (keyframe PSNR 16 dB with a 6 m cut-off, 25 dB seeded;
+    # BENCHMARKS.md, map quality). 15 m: beyond what indoor sensors measure.
     max_depth: float = _f(15.0, low=0.0, doc="metres; farther points are not seeded")
 
 

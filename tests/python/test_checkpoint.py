@@ -196,7 +196,7 @@ def test_a_checkpoint_of_another_format_is_refused(tmp_path):
 
 
 def test_a_system_state_from_before_the_newer_attributes_still_runs():
-    """Format-6 checkpoints written before sessions 11 / 23 lack image_size, _flawed_frames
+    """Format-6 checkpoints written by older code lack image_size, _flawed_frames
     and _finished: __setstate__ fills them in, so such a checkpoint resumes."""
     from glc_slam import System, datasets
 

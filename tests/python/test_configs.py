@@ -51,3 +51,57 @@ def test_a_yaml_alias_bomb_is_refused_at_once_and_messages_stay_short(tmp_path):
     with pytest.raises(ValueError, match="tracking.iterations must be an integer") as error:
         SystemConfig.from_yaml(big)
     assert len(str(error.value)) < 300  # the value quoted in part, not 15 kB of it
+
+
+def _restated(prefix: str, values: dict, inherited) -> list[str]:
+    """The keys of a YAML mapping whose value equals what the config would have without them."""
+    found = []
+    for key, value in values.items():
+        if key == "inherit_from":
+            continue
+        if isinstance(value, dict):
+            found += _restated(f"{prefix}{key}.", value, getattr(inherited, key))
+        elif getattr(inherited, key) == value:
+            found.append(f"{prefix}{key}: {value!r}")
+    return found
+
+
+@pytest.mark.parametrize("path", CONFIGS, ids=lambda p: f"{p.parent.name}/{p.name}")
+def test_a_shipped_config_holds_only_what_it_changes(path):
+    """One source of defaults: the dataclasses. A YAML key that repeats the value its parent
+    (or, for a config without one, the dataclass default) gives is a second source that can
+    silently disagree later."""
+    import yaml
+
+    values = yaml.safe_load(path.read_text()) or {}
+    parent = values.get("inherit_from")
+    inherited = SystemConfig.from_yaml(path.parent / parent) if parent else SystemConfig()
+    assert _restated("", values, inherited) == [], f"{path} restates inherited values"
+
+
+def test_the_check_for_restated_values_finds_one(tmp_path):
+    (tmp_path / "parent.yaml").write_text("mapping:\n  iterations: 12\n")
+    values = {"inherit_from": "parent.yaml", "mapping": {"iterations": 12, "first_iterations": 7}}
+    inherited = SystemConfig.from_yaml(tmp_path / "parent.yaml")
+    assert _restated("", values, inherited) == ["mapping.iterations: 12"]
+    assert _restated("", {"seed": SystemConfig().seed}, SystemConfig()) == ["seed: 0"]
+
+
+def test_system_without_a_config_runs_what_glc_slam_run_runs(monkeypatch, tmp_path):
+    import glc_slam.app.run as run_module
+    from glc_slam.app import cli
+    from glc_slam.slam.system import System
+
+    default = SystemConfig.from_yaml(default_config_path())
+    assert System(None).config == default
+    seen = {}
+
+    def recorded(config, out, **kwargs):
+        seen["config"] = config
+        return {"frames": 0, "fps": 0.0, "skipped_frames": []}
+
+    monkeypatch.setattr(run_module, "run", recorded)
+    assert cli.main(["run", "--out", str(tmp_path / "run")]) == 0
+    assert seen["config"] == default
+    # base.yaml adds nothing: a dataset config starts from the dataclass defaults.
+    assert SystemConfig.from_yaml(default_config_path().parent / "base.yaml") == SystemConfig()

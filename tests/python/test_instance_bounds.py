@@ -311,7 +311,7 @@ def test_bounded_render_tracking_does_not_synchronise_in_the_core():
     # Counted, an iteration synchronises in the core (the tile count); bounded, not at all:
     # the pose step runs on the device (glc_slam.ops.pose_adam), so no pose goes up and no
     # gradient comes down. A sync in every iteration would add 6; the one allowed is set-up
-    # noise (the mapping count above varied by one between runs on an H200, session 13).
+    # noise (the mapping count above varied by one between runs on an H200).
     from torch.profiler import ProfilerActivity, profile
 
     system = _mapping_system("cuda")

@@ -67,7 +67,7 @@ def test_loop_closure_on_the_synthetic_loop_closes_the_revisit_and_lowers_the_at
     tracker: 2.15 vs 6.73 cm on 2026-12-16, the loop 91 -> 0 registered by the dense aligner
     because PnP found only 8 ORB inliers in the low-texture room; two false candidates that
     the dense aligner "registered" from the match's pose were refused by the plausible-drift
-    check (corrections of 1.8 and 2.2 m); with the render tracker, session 4: 2.48 vs 6.83 cm).
+    check (corrections of 1.8 and 2.2 m); with the render tracker: 2.48 vs 6.83 cm).
     """
     ates = {}
     for enabled in (False, True):

@@ -23,7 +23,7 @@ namespace {
 // same for every key (the exponent's high byte, mostly) is skipped. On 128 k depths this took
 // a sixth of the time of std::sort on the indices compared through `projected` (a cache miss
 // a comparison; a one-off check), the order used before; in a render of 400 k Gaussians at
-// 120x90 the forward pass is ~15 % faster (BENCHMARKS.md, session 12).
+// 120x90 the forward pass is ~15 % faster (BENCHMARKS.md, rasterizer).
 template <typename T>
 std::vector<int32_t> VisibleInDepthOrder(const std::vector<Projected<T>>& projected) {
   using Key = std::conditional_t<sizeof(T) == 4, uint32_t, uint64_t>;

@@ -26,7 +26,7 @@ import numpy as np
 import torch
 
 from glc_slam.app import run_folder as rf
-from glc_slam.config import SystemConfig
+from glc_slam.config import SystemConfig, default_config_path  # noqa: F401 (re-exported)
 from glc_slam.datasets.prefetch import read_ahead
 from glc_slam.evaluation.guarded import (
     guarded,
@@ -39,18 +39,6 @@ from glc_slam.io.plain_state import PlainDecoder, PlainEncoder
 
 log = logging.getLogger("glc_slam")
 SPILL_DIR = rf.SPILL
-
-CONFIG_DIR = Path(__file__).parents[1] / "configs"  # installed inside the package
-
-
-def default_config_path() -> Path:
-    for candidate in (
-        CONFIG_DIR / "synthetic.yaml",
-        Path(__file__).parents[3] / "configs" / "synthetic.yaml",  # a source checkout
-    ):
-        if candidate.is_file():
-            return candidate
-    raise FileNotFoundError("the built-in configs/synthetic.yaml was not installed with glc_slam")
 
 
 def open_sequence(config: SystemConfig):

@@ -124,7 +124,7 @@ def tsdf_mesh(
 
     Open3D's ScalableTSDFVolume was the first choice, but its 0.20 wheel returns empty
     meshes on Debian 12 even for a single fronto-parallel plane (so does the tensor
-    VoxelBlockGrid; re-checked in session 11), so the fusion is written here."""
+    VoxelBlockGrid), so the fusion is written here."""
     tsdf, weight, lo = tsdf_volume(
         frames, world_from_cams, voxel_size, depth_max, truncation, bounds
     )

@@ -23,7 +23,7 @@ from pathlib import Path
 import numpy as np
 import torch
 
-from glc_slam.config import SystemConfig
+from glc_slam.config import SystemConfig, default_config_path
 from glc_slam.frame import Frame
 from glc_slam.ops.render import rasterize
 from glc_slam.ops.se3 import orthonormalised, relative_motion
@@ -183,9 +183,11 @@ class System:
         """spill_dir: where frozen submaps go when config.submaps.offload is on (default: a
         temporary folder, removed by finish()). A folder of the caller's is created if missing
         and must not hold spill files (submap_*.pt) already: they would be overwritten, or be
-        another System's, read back as this one's."""
+        another System's, read back as this one's. config None is the built-in default
+        (configs/synthetic.yaml, what `glc-slam run` runs); a dict is applied on top of the
+        SystemConfig defaults."""
         if config is None:
-            config = SystemConfig()
+            config = SystemConfig.from_yaml(default_config_path())
         elif isinstance(config, dict):
             config = SystemConfig.from_dict(config)
         elif isinstance(config, (str, Path)):
@@ -755,8 +757,8 @@ class System:
     def __setstate__(self, state: dict) -> None:
         pending = state.pop("_pending_mapping", None)
         self.__dict__.update(state)
-        self.__dict__.setdefault("image_size", None)  # checkpoints before session 11 lack it
-        self.__dict__.setdefault("_flawed_frames", 0)  # before session 23 these two
+        self.__dict__.setdefault("image_size", None)  # older format-6 checkpoints lack it
+        self.__dict__.setdefault("_flawed_frames", 0)  # and these two
         self.__dict__.setdefault("_finished", False)
         self.__dict__.setdefault("refinement_seconds", None)  # older checkpoints lack these
         self.__dict__.setdefault("camera_K", None)

@@ -416,7 +416,7 @@ class LoopCloser:
         RGB-D, from `start` (cam_from_world, the registration against the submap). The edge
         joins the two keyframes' poses; the submap is fused from several keyframes at their
         own, drifted estimates, and a pose registered to it is biased by their disagreement
-        (on the hard synthetic loop 1-2.5 cm against 0.2-0.5 cm: BENCHMARKS.md, session 8)."""
+        (on the hard synthetic loop 1-2.5 cm against 0.2-0.5 cm: BENCHMARKS.md, loop closure)."""
         device = rgb.device
         reference = View(
             match.rgb.to(device), match.depth.to(device), np.linalg.inv(match.world_from_cam)
