@@ -193,22 +193,3 @@ def test_a_checkpoint_of_another_format_is_refused(tmp_path):
     torch.save(state, folder / "checkpoint.pt")
     with pytest.raises(ValueError, match="checkpoint format 1 .* start the run again"):
         load_checkpoint(folder)
-
-
-def test_a_system_state_from_before_the_newer_attributes_still_runs():
-    """Format-6 checkpoints written by older code lack image_size, _flawed_frames
-    and _finished: __setstate__ fills them in, so such a checkpoint resumes."""
-    from glc_slam import System, datasets
-
-    frames = list(datasets.Synthetic(width=64, height=48, num_frames=100, max_frames=4))
-    config = SystemConfig.from_yaml(default_config_path(), OVERRIDES)
-    system = System(config)
-    for frame in frames[:3]:
-        system.process(frame)
-    state = system.__getstate__()
-    for name in ("image_size", "_flawed_frames", "_finished"):
-        del state[name]
-    restored = System.__new__(System)
-    restored.__setstate__(state)
-    assert restored.process(frames[3]).skipped == ""
-    assert len(restored.finish().trajectory) == 4

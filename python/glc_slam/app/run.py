@@ -89,7 +89,8 @@ class _Progress:
 
 # Bumped whenever what a checkpoint holds changes shape; another format is refused on resume.
 # 6: plain data (glc_slam.io.plain_state) instead of pickled glc_slam objects.
-CHECKPOINT_FORMAT = 6
+# 7: frozen submaps in versioned spill files (glc_slam.slam.spill_files), never rewritten.
+CHECKPOINT_FORMAT = 7
 
 
 def save_checkpoint(out_dir: Path, system, progress: _Progress) -> Path:
@@ -98,6 +99,7 @@ def save_checkpoint(out_dir: Path, system, progress: _Progress) -> Path:
     path = Path(out_dir) / rf.CHECKPOINT
     partial = path.with_suffix(".partial")
     encoder = PlainEncoder(_checkpoint_classes())
+    referenced = system.spilled_files()  # the frozen submaps' files this state reads
     state = {
         "format": CHECKPOINT_FORMAT,
         "glc_slam_version": __version__,
@@ -107,6 +109,7 @@ def save_checkpoint(out_dir: Path, system, progress: _Progress) -> Path:
     }
     torch.save(state, partial)
     os.replace(partial, path)  # atomic: a kill mid-write keeps the previous checkpoint
+    system.checkpoint_written(referenced)  # only now may the previous one's files go
     return path
 
 
@@ -144,7 +147,7 @@ def load_checkpoint(out_dir: Path):
     if not isinstance(progress, _Progress) or not isinstance(system, System):
         raise ValueError(f"{path}: not a glc_slam checkpoint (no System and progress in it)")
     # The run folder may have been moved or copied since: its frozen submaps are here now.
-    system.move_spill_dir(Path(out_dir) / SPILL_DIR)
+    system.resumed_in(Path(out_dir) / SPILL_DIR)
     return system, progress
 
 
@@ -166,7 +169,15 @@ def _checkpoint_classes() -> list:
     with an error naming where it sits (tests/python/test_checkpoint.py), never silently."""
     import glc_slam.config as config_module
     from glc_slam.ops.posegraph import PoseGraph
-    from glc_slam.slam import gaussians, mapping, slam_map, system, tracking, uncertainty
+    from glc_slam.slam import (
+        gaussians,
+        mapping,
+        slam_map,
+        spill_files,
+        system,
+        tracking,
+        uncertainty,
+    )
     from glc_slam.slam.loop import closer, descriptors, netvlad_vgg16
 
     configs = [
@@ -190,6 +201,7 @@ def _checkpoint_classes() -> list:
         _Progress,
         system.System,
         system._PoseRecord,
+        spill_files.SpillFiles,
         tracking.Tracker,
         uncertainty.KeyframeSelector,
     ]

@@ -32,6 +32,7 @@ from glc_slam.slam.keyframes import observed_gaussians, overlap_ratio
 from glc_slam.slam.mapping import SubmapOptimiser, seed_gaussians
 from glc_slam.slam.mapping_worker import MappingWorker
 from glc_slam.slam.slam_map import Correction, SlamMap
+from glc_slam.slam.spill_files import SpillFiles
 from glc_slam.slam.tracking import Tracker
 
 log = logging.getLogger("glc_slam")
@@ -201,14 +202,15 @@ class System:
             )
         self.config = config
         self.device = _resolve_device(config.device)
-        self.spill_dir, self._owns_spill_dir = None, False
+        self.spill_files, self._owns_spill_dir = None, False
         if config.submaps.offload:
             import tempfile
 
             self._owns_spill_dir = spill_dir is None
-            self.spill_dir = Path(spill_dir or tempfile.mkdtemp(prefix="glc_slam_submaps_"))
+            folder = Path(spill_dir or tempfile.mkdtemp(prefix="glc_slam_submaps_"))
             if not self._owns_spill_dir:
-                _claim_spill_dir(self.spill_dir)
+                _claim_spill_dir(folder)
+            self.spill_files = SpillFiles(folder)
         self.generator = torch.Generator().manual_seed(config.seed)
         self.tracker = Tracker(config.tracking)
         self._previous_frame = None  # (rgb, depth, cam_from_world) of the last tracked frame
@@ -256,15 +258,32 @@ class System:
             return np.zeros((0, 4, 4))
         return np.stack([self._world_from_cam(r) for r in self.records])
 
-    def move_spill_dir(self, folder) -> None:
-        """Frozen submaps spilled to disk are in `folder` now (a resumed run folder that was
-        moved or copied): the System reads and writes them there, never in the old place."""
-        if self.spill_dir is None:
+    @property
+    def spill_dir(self) -> Path | None:  # where frozen submaps are spilled (submaps.offload)
+        return None if self.spill_files is None else self.spill_files.folder
+
+    def spilled_files(self) -> list[Path]:
+        """The files this state reads its spilled frozen submaps from: what a checkpoint of
+        it refers to (glc_slam.slam.spill_files)."""
+        return [s.spill_path for s in self.submaps if not s.loaded and s.spill_path is not None]
+
+    def checkpoint_written(self, referenced) -> None:
+        """A checkpoint referring to the spill files `referenced` (spilled_files() when it
+        was encoded) is on disk: those are kept until the next one, older versions deleted."""
+        if self.spill_files is not None:
+            self.spill_files.pin(referenced)
+
+    def resumed_in(self, folder) -> None:
+        """This System was read from a checkpoint whose frozen submaps are in `folder` now (a
+        resumed run folder, maybe moved or copied): they are read and written there, never
+        in the old place, and spill files the checkpoint does not refer to (written after it
+        by the run that was killed) are removed."""
+        if self.spill_files is None:
             return
-        self.spill_dir = Path(folder)
         for submap in self.submaps:
             if submap.spill_path is not None:
-                submap.spill_path = self.spill_dir / Path(submap.spill_path).name
+                submap.spill_path = Path(folder) / Path(submap.spill_path).name
+        self.spill_files.adopt(folder, self.spilled_files())
 
     def process(self, frame: Frame) -> FrameResult:
         if self._finished:
@@ -290,12 +309,15 @@ class System:
 
     def _spill_frozen(self) -> None:
         """Frozen submaps read back this frame (loop closure, registration) leave memory again."""
-        if self.spill_dir is None:
+        if self.spill_files is None:
             return
         spilled = False
         for submap in self.submaps[:-1]:
             if submap.loaded:
-                submap.spill(self.spill_dir / f"submap_{submap.id:03d}.pt")
+                # A new version each time, never the file the last checkpoint refers to.
+                previous = submap.spill_path
+                submap.spill(self.spill_files.next_path(submap.id))
+                self.spill_files.superseded(previous)
                 spilled = True
         if spilled:
             _return_freed_memory()
@@ -757,11 +779,6 @@ class System:
     def __setstate__(self, state: dict) -> None:
         pending = state.pop("_pending_mapping", None)
         self.__dict__.update(state)
-        self.__dict__.setdefault("image_size", None)  # older format-6 checkpoints lack it
-        self.__dict__.setdefault("_flawed_frames", 0)  # and these two
-        self.__dict__.setdefault("_finished", False)
-        self.__dict__.setdefault("refinement_seconds", None)  # older checkpoints lack these
-        self.__dict__.setdefault("camera_K", None)
         self._in_process = threading.Lock()
         self.mapping_worker = self._new_mapping_worker()
         if self.mapping_worker is not None:
