@@ -53,8 +53,8 @@ class DataConfig:
     )
     stride: int = _f(1, low=1)
     max_frames: int = _f(0, low=0, doc="0 = all")
-    width: int = _f(0, low=0, doc="resize to this width (0 = native)")
-    height: int = _f(0, low=0)
+    width: int = _f(0, low=0, high=16384, doc="resize to this width (0 = native)")
+    height: int = _f(0, low=0, high=16384)
     crop_edge: int = _f(0, low=0, doc="TUM: border cropped after undistortion, pixels")
     synthetic_frames: int = _f(100, low=2)
     synthetic_seed: int = _f(0)
@@ -464,10 +464,47 @@ _EXPONENT_NUMBER = re.compile(r"[+-]?(\d+\.?\d*|\.\d+)[eE][+-]?\d+")
 MAX_EXPANDED_NODES = 100_000
 
 
+# Sections and lists nested deeper than this are refused: a config nests three levels; PyYAML
+# composes nodes recursively, and 20 000 levels ended in a RecursionError naming no file.
+MAX_DEPTH = 64
+
+
 class _SafeLoader(yaml.SafeLoader):
     """yaml.safe_load's loader (plain data only, nothing constructed from tags), with numbers
     in exponent notation without a dot ("1e-4", "5E3": strings to YAML 1.1) read as floats,
-    and documents whose aliases expand past MAX_EXPANDED_NODES refused."""
+    and refused: documents whose aliases expand past MAX_EXPANDED_NODES, nesting deeper than
+    MAX_DEPTH, a key given twice in one mapping (YAML keeps the last silently: a second
+    `data:` block would drop the first's keys)."""
+
+    _depth = 0
+
+    def compose_node(self, parent, index):
+        if self._depth >= MAX_DEPTH:
+            raise yaml.composer.ComposerError(
+                None, None, f"nested deeper than {MAX_DEPTH} levels", self.peek_event().start_mark
+            )
+        self._depth += 1
+        try:
+            return super().compose_node(parent, index)
+        finally:
+            self._depth -= 1
+
+    def construct_mapping(self, node, deep=False):
+        first: dict = {}  # (tag, key text) -> the key's node where it first appears
+        for key_node, _ in node.value:
+            if not isinstance(key_node, yaml.ScalarNode) or key_node.value == "<<":
+                continue
+            seen = first.setdefault((key_node.tag, key_node.value), key_node)
+            if seen is not key_node:
+                raise yaml.constructor.ConstructorError(
+                    None,
+                    None,
+                    f"key {_quoted(key_node.value)} given twice (lines "
+                    f"{seen.start_mark.line + 1} and {key_node.start_mark.line + 1}): "
+                    "merge the two into one",
+                    key_node.start_mark,
+                )
+        return super().construct_mapping(node, deep)
 
     def get_single_node(self):
         node = super().get_single_node()
@@ -545,6 +582,8 @@ def _check(name: str, value: Any, kind, meta: dict) -> Any:
     elif kind is int:
         if isinstance(value, bool) or not isinstance(value, int):
             raise ValueError(f"{name} must be an integer, got {_quoted(value)}")
+        if not -(2**63) <= value < 2**63:  # beyond that torch and NumPy fail naming no key
+            raise ValueError(f"{name} must fit in 64 bits, got {_quoted(value)}")
     elif kind is float:
         if (
             isinstance(value, bool)

@@ -53,6 +53,31 @@ def test_a_yaml_alias_bomb_is_refused_at_once_and_messages_stay_short(tmp_path):
     assert len(str(error.value)) < 300  # the value quoted in part, not 15 kB of it
 
 
+def test_deep_nesting_duplicate_keys_and_huge_integers_are_errors_naming_the_file(tmp_path):
+    deep = tmp_path / "deep.yaml"
+    deep.write_text("data:\n  path: " + "[" * 20000 + "]" * 20000 + "\n")
+    with pytest.raises(ValueError, match=r"deep.yaml:2: .*nested deeper than 64 levels"):
+        SystemConfig.from_yaml(deep)  # was a RecursionError naming no file
+    twice = tmp_path / "twice.yaml"
+    twice.write_text("data:\n  width: 64\ntracking:\n  iterations: 5\ndata:\n  height: 48\n")
+    with pytest.raises(ValueError, match=r"twice.yaml:5: .*'data' given twice \(lines 1 and 5\)"):
+        SystemConfig.from_yaml(twice)  # YAML kept the second data: block, dropped width
+    inner = tmp_path / "inner.yaml"
+    inner.write_text("tracking:\n  iterations: 5\n  iterations: 6\n")
+    with pytest.raises(ValueError, match=r"'iterations' given twice \(lines 2 and 3\)"):
+        SystemConfig.from_yaml(inner)
+    merged = tmp_path / "merged.yaml"  # a merge key's keys may be overridden: not a duplicate
+    merged.write_text("common: &c {iterations: 5}\ntracking:\n  <<: *c\n  iterations: 7\n")
+    with pytest.raises(ValueError, match="unknown config key 'common'"):
+        SystemConfig.from_yaml(merged)
+    huge = tmp_path / "huge.yaml"
+    huge.write_text("data:\n  synthetic_seed: 12345678901234567890123\n")
+    with pytest.raises(ValueError, match=r"data.synthetic_seed must fit in 64 bits"):
+        SystemConfig.from_yaml(huge)  # was "Overflow when unpacking long long" at the run
+    with pytest.raises(ValueError, match=r"data.width must be <= 16384"):
+        SystemConfig.from_yaml(huge, ["data.synthetic_seed=1", "data.width=100000"])
+
+
 def _restated(prefix: str, values: dict, inherited) -> list[str]:
     """The keys of a YAML mapping whose value equals what the config would have without them."""
     found = []
