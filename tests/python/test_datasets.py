@@ -248,7 +248,14 @@ def test_write_folder_round_trips_and_never_mixes_into_another_dataset(tmp_path)
             lambda r: (r / "rgb/0002.png").write_bytes((r / "rgb/0002.png").read_bytes()[:60]),
             r"0002.png: unreadable image",
         ),
-        (lambda r: _rgb(r / "rgb/0002.png", 20, 32), r"0002.png is 32x20 but .*0002.png is 32x24"),
+        (
+            lambda r: _rgb(r / "rgb/0002.png", 20, 32),
+            r"0002.png: its header says 32x20 pixels, the sequence's frames are 32x24",
+        ),
+        (
+            lambda r: _rgb(r / "rgb/0001.jpg"),
+            r"rgb/0001.png and .*rgb/0001.jpg: two colour images for frame 0001",
+        ),
         (
             lambda r: Image.fromarray(np.zeros((24, 32), np.uint8)).save(r / "depth/0000.png"),
             r"0000.png: depth must be a single-channel 16-bit PNG",
@@ -326,6 +333,15 @@ def _png_claiming(path, width: int, height: int):
     header = struct.pack(">IIBBBBB", width, height, 8, 2, 0, 0, 0)
     path.write_bytes(b"\x89PNG\r\n\x1a\n" + chunk(b"IHDR", header) + chunk(b"IEND", b""))
     return path
+
+
+def test_a_frame_of_another_size_than_the_sequences_is_refused_from_its_header(tmp_path):
+    """A frame whose header differs from intrinsics.json's size is a DatasetError naming it
+    before decoding (the header-only file would be "unreadable" if it were decoded)."""
+    root = _folder(tmp_path / "data", n=3)
+    _png_claiming(root / "depth/0002.png", 640, 480)
+    with pytest.raises(DatasetError, match=r"0002.png: its header says 640x480 pixels, the seq"):
+        datasets.open(root)[2]
 
 
 def test_a_frame_whose_header_claims_a_huge_image_is_skipped_undecoded(tmp_path):

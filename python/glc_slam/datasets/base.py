@@ -21,16 +21,21 @@ class DatasetError(ValueError):
     """A dataset file is missing, unreadable or inconsistent; the message names it."""
 
 
-def read_color(path: Path) -> np.ndarray:  # -> (H, W, 3) float32 in [0, 1]
-    image = _open_image(path)
+def read_color(path: Path, size: tuple[int, int] | None = None) -> np.ndarray:
+    """-> (H, W, 3) float32 in [0, 1]. size: (width, height) the sequence's frames have; a
+    file whose header says otherwise is a DatasetError, without decoding it."""
+    image = _open_image(path, size)
     if image.mode not in ("RGB", "RGBA", "L", "P"):
         raise DatasetError(f"{path}: colour image has unsupported mode {image.mode}")
     return np.asarray(image.convert("RGB"), dtype=np.float32) / 255.0
 
 
-def read_depth_png(path: Path, scale: float, invalid_values=(0,)) -> np.ndarray:
-    """uint16 PNG -> float32 metres (value / scale); `invalid_values` become 0."""
-    image = _open_image(path)
+def read_depth_png(
+    path: Path, scale: float, invalid_values=(0,), size: tuple[int, int] | None = None
+) -> np.ndarray:
+    """uint16 PNG -> float32 metres (value / scale); `invalid_values` become 0. size: as
+    read_color's."""
+    image = _open_image(path, size)
     raw = np.asarray(image)
     if raw.dtype not in (np.uint16, np.int32) or raw.ndim != 2:
         raise DatasetError(
@@ -52,7 +57,7 @@ def read_depth_png(path: Path, scale: float, invalid_values=(0,)) -> np.ndarray:
 MAX_FRAME_PIXELS = 40_000_000
 
 
-def _open_image(path: Path) -> Image.Image:
+def _open_image(path: Path, size: tuple[int, int] | None = None) -> Image.Image:
     path = Path(path)
     if not path.is_file():
         raise DatasetError(f"{path}: file not found")
@@ -65,6 +70,11 @@ def _open_image(path: Path) -> Image.Image:
             raise DatasetError(
                 f"{path}: its header says {width}x{height} pixels, more than a depth camera's "
                 f"frame can have ({MAX_FRAME_PIXELS}); not decoded"
+            )
+        if size is not None and (width, height) != tuple(size):
+            raise DatasetError(
+                f"{path}: its header says {width}x{height} pixels, the sequence's frames are "
+                f"{size[0]}x{size[1]}; not decoded"
             )
         image.load()  # decodes now: a truncated file raises here, not later
     except (UnidentifiedImageError, OSError, SyntaxError, Image.DecompressionBombError) as error:

@@ -19,7 +19,6 @@ from glc_slam.camera import Intrinsics
 from glc_slam.datasets.base import (
     DatasetError,
     Sequence,
-    check_same_size,
     intrinsics_entries,
     read_color,
     read_depth_png,
@@ -52,11 +51,14 @@ class Folder(Sequence):
             info_path, {k: (k, info[k]) for k in INTRINSICS_KEYS}
         )
         depths = {p.stem: p for p in (self.path / "depth").glob("*.png")}
-        colors = {
-            p.stem: p
-            for ext in ("png", "jpg", "jpeg")
-            for p in (self.path / "rgb").glob(f"*.{ext}")
-        }
+        colors: dict[str, Path] = {}
+        for ext in ("png", "jpg", "jpeg"):
+            for p in sorted((self.path / "rgb").glob(f"*.{ext}")):
+                other = colors.setdefault(p.stem, p)
+                if other != p:  # which one the camera gave cannot be told
+                    raise DatasetError(
+                        f"{other} and {p}: two colour images for frame {p.stem}; keep one"
+                    )
         if not depths:
             raise DatasetError(f"{self.path / 'depth'}: no .png depth images")
         missing_rgb = sorted(set(depths) - set(colors))
@@ -90,14 +92,9 @@ class Folder(Sequence):
 
     def _load(self, raw_index: int) -> Frame:
         name = self.names[raw_index]
-        rgb = read_color(self.colors[name])
-        depth = read_depth_png(self.depths[name], self.depth_scale)
-        check_same_size(rgb, depth, self.colors[name], self.depths[name])
-        if rgb.shape[:2] != (self.intrinsics.height, self.intrinsics.width):
-            raise DatasetError(
-                f"{self.colors[name]}: image is {rgb.shape[1]}x{rgb.shape[0]}, "
-                f"intrinsics.json says {self.intrinsics.width}x{self.intrinsics.height}"
-            )
+        size = (self.intrinsics.width, self.intrinsics.height)  # intrinsics.json's
+        rgb = read_color(self.colors[name], size)
+        depth = read_depth_png(self.depths[name], self.depth_scale, size=size)
         return Frame(
             raw_index,
             float(self.stamps[raw_index]),

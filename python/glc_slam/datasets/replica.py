@@ -13,7 +13,6 @@ import numpy as np
 from glc_slam.datasets.base import (
     DatasetError,
     Sequence,
-    check_same_size,
     intrinsics_entries,
     read_color,
     read_depth_png,
@@ -91,14 +90,9 @@ class Replica(Sequence):
         return None if self.poses is None else self.poses[raw_index]
 
     def _load(self, raw_index: int) -> Frame:
-        rgb = read_color(self.colors[raw_index])
-        depth = read_depth_png(self.depths[raw_index], self.depth_scale)
-        check_same_size(rgb, depth, self.colors[raw_index], self.depths[raw_index])
-        if rgb.shape[:2] != (self.intrinsics.height, self.intrinsics.width):
-            raise DatasetError(
-                f"{self.colors[raw_index]}: image is {rgb.shape[1]}x{rgb.shape[0]}, "
-                f"cam_params.json says {self.intrinsics.width}x{self.intrinsics.height}"
-            )
+        size = (self.intrinsics.width, self.intrinsics.height)  # cam_params.json's
+        rgb = read_color(self.colors[raw_index], size)
+        depth = read_depth_png(self.depths[raw_index], self.depth_scale, size=size)
         number = self.numbers[raw_index]
         return Frame(raw_index, float(number), rgb, depth, self.intrinsics, self._pose(raw_index))
 

@@ -12,7 +12,6 @@ import numpy as np
 from glc_slam.datasets.base import (
     DatasetError,
     Sequence,
-    check_same_size,
     intrinsics_from_K,
     read_color,
     read_depth_png,
@@ -76,7 +75,7 @@ class SevenScenes(Sequence):
     def _load(self, raw_index: int) -> Frame:
         number, stem = self.stems[raw_index]
         color_path, depth_path = self._color_path(stem), self.folder / f"{stem}.depth.png"
-        rgb = read_color(color_path)
-        depth = read_depth_png(depth_path, 1000.0, invalid_values=(0, 65535))
-        check_same_size(rgb, depth, color_path, depth_path)
+        size = (self.intrinsics.width, self.intrinsics.height)  # the first frame's
+        rgb = read_color(color_path, size)
+        depth = read_depth_png(depth_path, 1000.0, invalid_values=(0, 65535), size=size)
         return Frame(raw_index, float(number), rgb, depth, self.intrinsics, self._pose(raw_index))

@@ -16,7 +16,6 @@ from glc_slam.camera import Intrinsics
 from glc_slam.datasets.base import (
     DatasetError,
     Sequence,
-    check_same_size,
     read_color,
     read_depth_png,
 )
@@ -135,12 +134,8 @@ class TumRgbd(Sequence):
     def _load(self, raw_index: int) -> Frame:
         stamp, rgb_name, depth_name = self.entries[raw_index]
         rgb_path, depth_path = self.path / rgb_name, self.path / depth_name
-        rgb, depth = read_color(rgb_path), read_depth_png(depth_path, 5000.0)
-        check_same_size(rgb, depth, rgb_path, depth_path)
-        if rgb.shape[:2] != (self.native.height, self.native.width):
-            raise DatasetError(
-                f"{rgb_path}: TUM images are 640x480, got {rgb.shape[1]}x{rgb.shape[0]}"
-            )
+        size = (self.native.width, self.native.height)  # TUM's 640x480
+        rgb, depth = read_color(rgb_path, size), read_depth_png(depth_path, 5000.0, size=size)
         rgb, depth = self._undistort(rgb, False), self._undistort(depth, True)
         if self.crop_edge:
             e = self.crop_edge
