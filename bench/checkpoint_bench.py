@@ -1,7 +1,7 @@
 """A run's checkpoint: its size on disk, and the time to write and to read it back. Not a test.
 
 Runs the default config (the synthetic loop) for --frames frames, then writes checkpoint.pt
-(glc_slam.app.run.save_checkpoint) and reads it (load_checkpoint, which rebuilds the System,
+(glc_slam.app.checkpoint.save_checkpoint) and reads it (load_checkpoint, which rebuilds the System,
 the place recognizer's backbone from the package included) --repeats times each into a
 temporary run folder; prints the size and the fastest and slowest of each, and the time
 that building the place recognizer (what a read spends most on) takes alone.
@@ -16,13 +16,8 @@ import tempfile
 import time
 from pathlib import Path
 
-from glc_slam.app.run import (
-    _Progress,
-    default_config_path,
-    load_checkpoint,
-    open_sequence,
-    save_checkpoint,
-)
+from glc_slam.app.checkpoint import Progress, load_checkpoint, save_checkpoint
+from glc_slam.app.run import default_config_path, open_sequence
 from glc_slam.config import SystemConfig
 from glc_slam.slam.loop.descriptors import PlaceRecognizer
 from glc_slam.slam.system import System
@@ -48,12 +43,15 @@ def main() -> None:
     config = SystemConfig.from_yaml(default_config_path(), overrides)
     sequence = open_sequence(config)
     system = System(config)
+    done = Progress()
     for i in range(len(sequence)):
-        system.process(sequence[i])
+        result = system.process(sequence[i])
+        done.next_position = i + 1
+        if not result.skipped:
+            done.kept.append(i)
+            done.rows.append({"frame": i, **result.timings})
     with tempfile.TemporaryDirectory(prefix="glc_checkpoint_bench_") as folder:
-        saves, path = _timed(
-            lambda: save_checkpoint(Path(folder), system, _Progress()), args.repeats
-        )
+        saves, path = _timed(lambda: save_checkpoint(Path(folder), system, done), args.repeats)
         loads, _ = _timed(lambda: load_checkpoint(Path(folder)), args.repeats)
         size = path.stat().st_size / 2**20
     keyframes, gaussians = len(system.map.keyframes), sum(s.count for s in system.submaps)

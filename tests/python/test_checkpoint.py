@@ -50,7 +50,7 @@ def _kill_after_first_checkpoint(out_dir) -> int:
     finally:
         process.send_signal(signal.SIGKILL)
         process.wait()
-    from glc_slam.app.run import load_checkpoint
+    from glc_slam.app.checkpoint import load_checkpoint
 
     return load_checkpoint(out_dir)[1].next_position
 
@@ -99,7 +99,7 @@ class _Payload:
 
 
 def test_a_crafted_or_damaged_checkpoint_is_refused_without_running_code(tmp_path):
-    from glc_slam.app.run import load_checkpoint
+    from glc_slam.app.checkpoint import load_checkpoint
 
     marker = tmp_path / "ran.txt"
     (tmp_path / "evil").mkdir()
@@ -118,7 +118,7 @@ def test_a_checkpoint_holds_plain_data_only(tmp_path):
     """No glc_slam object is pickled into it (glc_slam.io.plain_state): its pickle names only
     torch's and collections' globals, which torch.load(weights_only=True) admits with nothing
     added; the place recognizer's backbone, the package's own weights, is not repeated in it."""
-    from glc_slam.app.run import load_checkpoint
+    from glc_slam.app.checkpoint import load_checkpoint
 
     folder = _checkpointed(tmp_path)
     path = folder / "checkpoint.pt"
@@ -161,7 +161,7 @@ def test_a_copied_run_folder_resumes_into_itself_and_leaves_the_original_alone(t
 @pytest.mark.cuda
 def test_a_cuda_runs_checkpoint_is_plain_data_and_resumes_on_the_gpu(tmp_path):
     """The same plain data with the tensors on the GPU: read back there, and the run resumes."""
-    from glc_slam.app.run import load_checkpoint
+    from glc_slam.app.checkpoint import load_checkpoint
 
     folder = _checkpointed(tmp_path, "gpu", "device=cuda")
     names = pickled_globals((folder / "checkpoint.pt").read_bytes())
@@ -185,7 +185,7 @@ def test_resume_refuses_an_edited_config_naming_the_key(tmp_path):
 
 
 def test_a_checkpoint_of_another_format_is_refused(tmp_path):
-    from glc_slam.app.run import load_checkpoint
+    from glc_slam.app.checkpoint import load_checkpoint
 
     folder = _checkpointed(tmp_path)
     state = torch.load(folder / "checkpoint.pt", weights_only=True)
@@ -193,3 +193,91 @@ def test_a_checkpoint_of_another_format_is_refused(tmp_path):
     torch.save(state, folder / "checkpoint.pt")
     with pytest.raises(ValueError, match="checkpoint format 1 .* start the run again"):
         load_checkpoint(folder)
+
+
+@pytest.fixture(scope="module")
+def checkpointed_once(tmp_path_factory):
+    return _checkpointed(
+        tmp_path_factory.mktemp("base"),
+        "first",
+        "submaps.offload=true",
+        "submaps.translation_threshold=0.05",  # a few submaps: frozen ones are spilled
+    )
+
+
+def _records_int(system, progress):
+    system.records = 5
+
+
+def _tracker_string(system, progress):
+    system.tracker = "x"
+
+
+def _negative_position(system, progress):
+    progress.next_position = -3
+
+
+def _kept_out_of_range(system, progress):
+    progress.kept[0] = 999
+
+
+def _unknown_last_keyframe(system, progress):
+    system.last_keyframe = 77
+
+
+def _rows_short(system, progress):
+    progress.rows.pop()
+
+
+def _position_past_the_sequence(system, progress):
+    progress.next_position = 40
+
+
+@pytest.mark.parametrize(
+    "damage,match",
+    [
+        (_records_int, r"system.records must be a list, got 5"),
+        (_tracker_string, r"system.tracker must be a Tracker, got 'x'"),
+        (_negative_position, r"progress.next_position must be an integer >= 0, got -3"),
+        (_kept_out_of_range, r"progress.kept\[0\] must be in \[0, 6\), got 999"),
+        (_unknown_last_keyframe, r"system.last_keyframe must be a keyframe id, got 77"),
+        (_rows_short, r"progress.rows must be one per kept frame \(6\), got 5"),
+        (
+            _position_past_the_sequence,
+            r"progress.next_position is 40, but the sequence has 12 frames now",
+        ),
+    ],
+    ids=lambda v: getattr(v, "__name__", "")[1:],
+)
+def test_every_checkpoint_field_is_checked_on_resume_naming_the_field(
+    tmp_path, checkpointed_once, damage, match
+):
+    """A checkpoint of plain data whose fields are of the wrong type, out of range or at odds
+    with one another (hand-edited, or written by other code) is refused on resume naming the
+    file and the field; these were a TypeError, an AttributeError or an IndexError deep in
+    the pipeline, or (a negative position) a run that silently repeated frames."""
+    import shutil
+
+    from glc_slam.app.checkpoint import load_checkpoint, save_checkpoint
+
+    folder = tmp_path / "damaged"
+    shutil.copytree(checkpointed_once, folder)
+    system, progress = load_checkpoint(folder)
+    damage(system, progress)
+    save_checkpoint(folder, system, progress)
+    config = SystemConfig.from_yaml(folder / "config.yaml")
+    with pytest.raises(ValueError, match=rf"checkpoint.pt: a damaged glc_slam checkpoint: {match}"):
+        run(config, folder, progress=None, resume=True)
+
+
+def test_a_frozen_submap_file_gone_is_named_on_resume(tmp_path, checkpointed_once):
+    import shutil
+
+    folder = tmp_path / "lost"
+    shutil.copytree(checkpointed_once, folder)
+    spilled = sorted((folder / "frozen_submaps").glob("submap_*.pt"))
+    assert spilled, "the base run spilled no submap: the test is moot"
+    spilled[0].unlink()
+    config = SystemConfig.from_yaml(folder / "config.yaml")
+    with pytest.raises(ValueError, match=rf"the frozen submap file .*{spilled[0].name} it refers"):
+        run(config, folder, progress=None, resume=True)

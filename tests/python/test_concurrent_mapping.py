@@ -160,13 +160,13 @@ def test_an_error_in_the_mapping_thread_reaches_the_caller(monkeypatch):
 
 def _checkpoint_round_trip(system: System) -> System:
     """The System through plain data and a file, as a checkpoint writes and resume reads it."""
-    from glc_slam.app.run import _checkpoint_classes
+    from glc_slam.app.checkpoint import checkpoint_classes
     from glc_slam.io.plain_state import PlainDecoder, PlainEncoder
 
     buffer = io.BytesIO()
-    torch.save(PlainEncoder(_checkpoint_classes()).encode(system), buffer)
+    torch.save(PlainEncoder(checkpoint_classes()).encode(system), buffer)
     buffer.seek(0)
-    return PlainDecoder(_checkpoint_classes()).decode(torch.load(buffer, weights_only=True))
+    return PlainDecoder(checkpoint_classes()).decode(torch.load(buffer, weights_only=True))
 
 
 def test_a_run_resumed_from_a_checkpoint_taken_while_mapping_is_pending_repeats_the_run():

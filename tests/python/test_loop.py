@@ -48,16 +48,16 @@ def test_fitting_from_feature_maps_gives_the_descriptors_of_fitting_from_images(
 def test_a_checkpointed_recognizer_keeps_its_centres_and_rebuilds_its_backbone():
     """In a checkpoint (glc_slam.io.plain_state) the recognizer is its fitted centres; the
     backbone comes from the package again: the same descriptors after the round trip."""
-    from glc_slam.app.run import _checkpoint_classes
+    from glc_slam.app.checkpoint import checkpoint_classes
     from glc_slam.io.plain_state import PlainDecoder, PlainEncoder
 
     frames = list(datasets.Synthetic(width=96, height=72, num_frames=30, max_frames=6))
     recognizer = PlaceRecognizer(clusters=4)
     recognizer.fit([f.rgb for f in frames[:5]], seed=3)
-    encoded = PlainEncoder(_checkpoint_classes()).encode(recognizer)
+    encoded = PlainEncoder(checkpoint_classes()).encode(recognizer)
     stored = dict((key, value) for key, value in encoded["state"]["items"])
     assert set(stored) == {"device", "input_width", "centres", "initialised"}
-    resumed = PlainDecoder(_checkpoint_classes()).decode(encoded)
+    resumed = PlainDecoder(checkpoint_classes()).decode(encoded)
     assert resumed.backbone is not recognizer.backbone and resumed.vlad.initialised
     assert torch.equal(resumed.describe(frames[5].rgb), recognizer.describe(frames[5].rgb))
 
@@ -186,12 +186,12 @@ def test_official_netvlad_checkpoint_loader(tmp_path):
     assert d.shape == (8 * 512,) and torch.isclose(d.norm(), torch.tensor(1.0))
     # In a run's checkpoint the recognizer is its weights file's path (plain data), read
     # again on resume: the same descriptors.
-    from glc_slam.app.run import _checkpoint_classes
+    from glc_slam.app.checkpoint import checkpoint_classes
     from glc_slam.io.plain_state import PlainDecoder, PlainEncoder
 
-    encoded = PlainEncoder(_checkpoint_classes()).encode(recognizer)
+    encoded = PlainEncoder(checkpoint_classes()).encode(recognizer)
     assert encoded["state"]["items"][0] == ["checkpoint", {"~": "path", "value": str(path)}]
-    resumed = PlainDecoder(_checkpoint_classes()).decode(encoded)
+    resumed = PlainDecoder(checkpoint_classes()).decode(encoded)
     image = np.random.default_rng(1).random((48, 64, 3)).astype(np.float32)
     assert torch.equal(resumed.describe(image), recognizer.describe(image))
     torch.save({"state_dict": {"foo": torch.zeros(1)}}, tmp_path / "bad.pth")

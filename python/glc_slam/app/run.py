@@ -1,11 +1,11 @@
 """`glc-slam run` and `glc-slam eval`: a whole sequence through System, with progress,
-checkpoints, and the run folder described in glc_slam.app.run_folder.
+checkpoints (glc_slam.app.checkpoint), and the run folder described in
+glc_slam.app.run_folder.
 
 A frame that cannot be read (a corrupt or missing image) is skipped and logged with its
 index, as are the frames System.process refuses (duplicate or decreasing timestamps); the
 run goes on. Every `outputs.checkpoint_every` frames the whole System state is written to
-checkpoint.pt as plain data (glc_slam.io.plain_state; atomically: a kill while writing leaves
-the previous checkpoint); `resume=True` continues from it.
+checkpoint.pt; `resume=True` continues from it.
 """
 
 from __future__ import annotations
@@ -13,19 +13,18 @@ from __future__ import annotations
 import dataclasses
 import json
 import logging
-import os
 import resource
 import shutil
 import sys
 import time
 from contextlib import closing
-from dataclasses import dataclass, field
 from pathlib import Path
 
 import numpy as np
 import torch
 
 from glc_slam.app import run_folder as rf
+from glc_slam.app.checkpoint import Progress, config_differences, load_checkpoint, save_checkpoint
 from glc_slam.config import SystemConfig, default_config_path  # noqa: F401 (re-exported)
 from glc_slam.datasets.prefetch import read_ahead
 from glc_slam.evaluation.guarded import (
@@ -35,7 +34,6 @@ from glc_slam.evaluation.guarded import (
     trajectory_metrics,
     valid_ground_truth,
 )
-from glc_slam.io.plain_state import PlainDecoder, PlainEncoder
 
 log = logging.getLogger("glc_slam")
 SPILL_DIR = rf.SPILL
@@ -72,139 +70,6 @@ def _load_frame(sequence, position: int):
         return sequence[position], None
     except (OSError, ValueError) as error:  # corrupt/missing file: DatasetError, PIL errors
         return None, f"{type(error).__name__}: {error}"
-
-
-@dataclass
-class _Progress:
-    """What a run has done so far; saved with the System in checkpoint.pt."""
-
-    next_position: int = 0
-    kept: list = field(default_factory=list)  # dataset positions that became trajectory frames
-    skipped: list = field(default_factory=list)  # {"frame": position, "reason": text}
-    rows: list = field(default_factory=list)  # per-frame timing rows
-    # frames whose tracking needed a retry or failed: {"frame", "status", "reason", ...}
-    tracking: list = field(default_factory=list)
-    elapsed: float = 0.0
-
-
-# Bumped whenever what a checkpoint holds changes shape; another format is refused on resume.
-# 6: plain data (glc_slam.io.plain_state) instead of pickled glc_slam objects.
-# 7: frozen submaps in versioned spill files (glc_slam.slam.spill_files), never rewritten.
-CHECKPOINT_FORMAT = 7
-
-
-def save_checkpoint(out_dir: Path, system, progress: _Progress) -> Path:
-    from glc_slam import __version__
-
-    path = Path(out_dir) / rf.CHECKPOINT
-    partial = path.with_suffix(".partial")
-    encoder = PlainEncoder(_checkpoint_classes())
-    referenced = system.spilled_files()  # the frozen submaps' files this state reads
-    state = {
-        "format": CHECKPOINT_FORMAT,
-        "glc_slam_version": __version__,
-        "config": system.config.to_dict(),
-        "system": encoder.encode(system, "system"),
-        "progress": encoder.encode(progress, "progress"),
-    }
-    torch.save(state, partial)
-    os.replace(partial, path)  # atomic: a kill mid-write keeps the previous checkpoint
-    system.checkpoint_written(referenced)  # only now may the previous one's files go
-    return path
-
-
-def load_checkpoint(out_dir: Path):
-    path = Path(out_dir) / rf.CHECKPOINT
-    if not path.is_file():
-        raise FileNotFoundError(
-            f"{path}: no checkpoint to resume from (run with --checkpoint-every)"
-        )
-    import pickle
-
-    try:
-        state = torch.load(path, weights_only=True)  # plain data: torch's allow-list only
-    except (pickle.UnpicklingError, RuntimeError, EOFError) as error:
-        reason = (str(error).splitlines() or [type(error).__name__])[0]  # EOFError: no text
-        raise ValueError(
-            f"{path}: not a glc_slam checkpoint, or a damaged one; it was not loaded "
-            f"({reason[:300]})"
-        ) from None
-    if not isinstance(state, dict) or not {"system", "progress"} <= set(state):
-        raise ValueError(f"{path}: not a glc_slam checkpoint (no system/progress)")
-    if state.get("format") != CHECKPOINT_FORMAT:
-        raise ValueError(
-            f"{path}: checkpoint format {state.get('format', 1)} (glc_slam "
-            f"{state.get('glc_slam_version', 'before 0.2')}), this glc_slam reads format "
-            f"{CHECKPOINT_FORMAT}: start the run again"
-        )
-    from glc_slam.slam.system import System
-
-    decoder = PlainDecoder(_checkpoint_classes())
-    try:
-        system, progress = decoder.decode(state["system"]), decoder.decode(state["progress"])
-    except ValueError as error:
-        raise ValueError(f"{path}: a damaged glc_slam checkpoint ({error})") from None
-    if not isinstance(progress, _Progress) or not isinstance(system, System):
-        raise ValueError(f"{path}: not a glc_slam checkpoint (no System and progress in it)")
-    # The run folder may have been moved or copied since: its frozen submaps are here now.
-    system.resumed_in(Path(out_dir) / SPILL_DIR)
-    return system, progress
-
-
-def config_differences(a: dict, b: dict, prefix: str = "") -> list[str]:
-    """'key: a -> b' for every leaf that differs between two config dicts."""
-    out = []
-    for key in sorted(set(a) | set(b)):
-        x, y = a.get(key), b.get(key)
-        if isinstance(x, dict) and isinstance(y, dict):
-            out += config_differences(x, y, f"{prefix}{key}.")
-        elif x != y:
-            out.append(f"{prefix}{key}: {x!r} -> {y!r}")
-    return out
-
-
-def _checkpoint_classes() -> list:
-    """The classes a checkpoint may rebuild (glc_slam.io.plain_state): the System's own and
-    its config's. Everything else in it is plain data; a class missing here makes saving fail
-    with an error naming where it sits (tests/python/test_checkpoint.py), never silently."""
-    import glc_slam.config as config_module
-    from glc_slam.ops.posegraph import PoseGraph
-    from glc_slam.slam import (
-        gaussians,
-        mapping,
-        slam_map,
-        spill_files,
-        system,
-        tracking,
-        uncertainty,
-    )
-    from glc_slam.slam.loop import closer, descriptors, netvlad_vgg16
-
-    configs = [
-        getattr(config_module, name)
-        for name in dir(config_module)
-        if name.endswith("Config") and dataclasses.is_dataclass(getattr(config_module, name))
-    ]
-    return [
-        *configs,
-        gaussians.Keyframe,
-        gaussians.Submap,
-        closer.LoopCloser,
-        closer._Pending,
-        closer.Loop,
-        slam_map.SlamMap,
-        descriptors.KeyframeDatabase,
-        descriptors.PlaceRecognizer,
-        netvlad_vgg16.OfficialRecognizer,
-        mapping.SubmapOptimiser,
-        PoseGraph,
-        _Progress,
-        system.System,
-        system._PoseRecord,
-        spill_files.SpillFiles,
-        tracking.Tracker,
-        uncertainty.KeyframeSelector,
-    ]
 
 
 def run(
@@ -268,7 +133,7 @@ def _run_locked(
     from glc_slam.slam.system import System
 
     if resume:
-        system, done = load_checkpoint(out_dir)
+        system, done = load_checkpoint(out_dir, out_dir / SPILL_DIR, len(sequence))
         changed = config_differences(system.config.to_dict(), config.to_dict())
         if changed:
             raise ValueError(
@@ -280,7 +145,7 @@ def _run_locked(
     else:
         config.write(out_dir / rf.CONFIG)
         rf.write_manifest(out_dir)  # a run folder from here on (--overwrite, --resume)
-        system, done = System(config, spill_dir=out_dir / SPILL_DIR), _Progress()
+        system, done = System(config, spill_dir=out_dir / SPILL_DIR), Progress()
     if system.device.type == "cuda":
         torch.cuda.reset_peak_memory_stats()
     gt = sequence.ground_truth()
