@@ -194,6 +194,25 @@ def test_official_netvlad_checkpoint_loader(tmp_path):
     resumed = PlainDecoder(checkpoint_classes()).decode(encoded)
     image = np.random.default_rng(1).random((48, 64, 3)).astype(np.float32)
     assert torch.equal(resumed.describe(image), recognizer.describe(image))
+
+    # Damaged files name themselves and the tensor: were a state_dict error naming no file.
+    for name, match in [
+        (
+            "pool.conv.weight",
+            r"pool.conv.weight must be a tensor of shape \(8, 512, 1, 1\), got none",
+        ),
+        ("encoder.28.weight", r"not a NetVLAD VGG16 checkpoint \(.*Missing key.*28.weight"),
+    ]:
+        damaged = tmp_path / f"without_{name}.pth.tar"
+        torch.save({"state_dict": {k: v for k, v in state.items() if k != name}}, damaged)
+        with pytest.raises(ValueError, match=rf"without_{name}.pth.tar: {match}"):
+            OfficialNetVLAD.from_checkpoint(damaged)
+    misshapen = tmp_path / "misshapen.pth.tar"
+    torch.save({**state, "pool.conv.weight": torch.zeros(8, 256, 1, 1)}, misshapen)
+    with pytest.raises(
+        ValueError, match=r"misshapen.pth.tar: pool.conv.weight must be .* got \(8, 256"
+    ):
+        OfficialNetVLAD.from_checkpoint(misshapen)
     torch.save({"state_dict": {"foo": torch.zeros(1)}}, tmp_path / "bad.pth")
     with pytest.raises(ValueError, match="not a NetVLAD checkpoint"):
         OfficialNetVLAD.from_checkpoint(tmp_path / "bad.pth")

@@ -73,17 +73,31 @@ class OfficialNetVLAD(torch.nn.Module):
                 f"{path}: not a NetVLAD checkpoint (no pool.centroids in its state_dict)"
             )
         state = {k.removeprefix("module."): v for k, v in state.items()}
-        model = cls(state["pool.centroids"].shape[0])
+        centroids = state["pool.centroids"]
+        if not isinstance(centroids, torch.Tensor) or centroids.ndim != 2:
+            raise ValueError(f"{path}: pool.centroids must be a (clusters, 512) tensor")
+        model = cls(centroids.shape[0])
         encoder = {
             k.removeprefix("encoder."): v for k, v in state.items() if k.startswith("encoder.")
         }
-        model.encoder.load_state_dict(encoder, strict=True)
-        model.assign.weight.data = state["pool.conv.weight"].float()
-        bias = state.get("pool.conv.bias")
-        model.assign.bias.data = (
-            bias.float() if bias is not None else torch.zeros(len(model.centroids))
-        )
-        model.centroids.data = state["pool.centroids"].float()
+        try:
+            model.encoder.load_state_dict(encoder, strict=True)
+        except RuntimeError as error:  # missing, unexpected or misshapen VGG16 weights
+            problem = " ".join(str(error).split())[:200]
+            raise ValueError(f"{path}: not a NetVLAD VGG16 checkpoint ({problem})") from None
+        bias = state.get("pool.conv.bias", torch.zeros(len(model.centroids)))
+        expected = {
+            "pool.conv.weight": (state.get("pool.conv.weight"), model.assign.weight),
+            "pool.conv.bias": (bias, model.assign.bias),
+            "pool.centroids": (centroids, model.centroids),
+        }
+        for name, (value, target) in expected.items():
+            if not isinstance(value, torch.Tensor) or value.shape != target.shape:
+                got = tuple(value.shape) if isinstance(value, torch.Tensor) else "none"
+                raise ValueError(
+                    f"{path}: {name} must be a tensor of shape {tuple(target.shape)}, got {got}"
+                )
+            target.data = value.float()
         return model.eval()
 
     @torch.no_grad()
