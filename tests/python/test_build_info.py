@@ -40,3 +40,23 @@ def test_demo_writes_images(tmp_path):
     )
     for name in ("color.png", "depth.png", "timings.json"):
         assert (tmp_path / name).stat().st_size > 0
+
+
+def test_demo_refuses_to_overwrite_and_never_writes_through_a_link(tmp_path, capsys):
+    from glc_slam.app.cli import main
+
+    small = ["--width", "32", "--height", "24", "--gaussians", "100", "--repeats", "1"]
+    out = tmp_path / "demo"
+    assert main(["demo", "--out", str(out), *small]) == 0
+    before = (out / "timings.json").read_bytes()
+    assert main(["demo", "--out", str(out), *small]) == 1
+    assert (
+        "holds color.png, depth.png, timings.json already: --overwrite" in capsys.readouterr().err
+    )
+    assert (out / "timings.json").read_bytes() == before
+    victim = tmp_path / "somebody_elses.png"
+    victim.write_text("theirs")
+    (out / "color.png").unlink()
+    (out / "color.png").symlink_to(victim)
+    assert main(["demo", "--out", str(out), *small, "--overwrite"]) == 0
+    assert victim.read_text() == "theirs" and not (out / "color.png").is_symlink()

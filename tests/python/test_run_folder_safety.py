@@ -4,6 +4,7 @@ removes only what the run wrote, and one run at a time writes a folder (its lock
 import json
 import os
 
+import numpy as np
 import pytest
 
 from glc_slam.app import cli
@@ -186,3 +187,39 @@ def test_eval_export_and_resume_never_write_through_a_link(tmp_path, capsys):
             target.rename(out / name)
     assert (elsewhere / f"target_of_{rf.REPORT}").read_text() == "not glc_slam's"
     assert cli.main(["eval", str(out)]) == 0  # links gone: fine again
+
+
+def test_export_leaves_out_non_finite_gaussians_with_a_warning(tmp_path, caplog):
+    """A submap with NaN means (a damaged or hand-edited run): export writes the finite
+    Gaussians and says how many it left out, never a PLY of NaNs with exit 0; a map of
+    nothing but NaNs is an error."""
+    from glc_slam.io.ply import read_gaussians_ply, write_gaussians_ply
+
+    out = tmp_path / "run"
+    metrics = run(_config(), out, progress=None)
+    ply = out / rf.SUBMAPS / "submap_000.ply"
+    gaussians = read_gaussians_ply(ply)
+    gaussians["means"][:3] = float("nan")
+    gaussians["colors"][3] = float("inf")
+    write_gaussians_ply(ply, **gaussians)
+    target = tmp_path / "exported.ply"
+    with caplog.at_level("WARNING"):
+        assert cli.main(["export", str(out), "--out", str(target)]) == 0
+    assert f"4 of {metrics['gaussians']} Gaussians have non-finite parameters" in caplog.text
+    exported = read_gaussians_ply(target)
+    assert len(exported["means"]) == metrics["gaussians"] - 4
+    assert all(np.isfinite(v).all() for v in exported.values())
+    for submap in (out / rf.SUBMAPS).glob("submap_*.ply"):
+        everything = read_gaussians_ply(submap)
+        everything["means"][:] = float("nan")
+        write_gaussians_ply(submap, **everything)
+    assert cli.main(["export", str(out), "--out", str(target), "--overwrite"]) == 1
+
+
+def test_out_as_a_dangling_symbolic_link_is_named(tmp_path, capsys):
+    link = tmp_path / "out"
+    link.symlink_to(tmp_path / "gone")
+    assert cli.main(["run", *FAST, "data.max_frames=2", "--out", str(link)]) == 1
+    error = capsys.readouterr().err
+    assert f"--out {link} is a symbolic link to {tmp_path / 'gone'}, which does not exist" in error
+    assert not (tmp_path / "gone").exists()

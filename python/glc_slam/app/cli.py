@@ -12,7 +12,9 @@ from pathlib import Path
 def _demo(args: argparse.Namespace) -> int:
     from glc_slam.app.demo import run_demo
 
-    report = run_demo(Path(args.out), args.width, args.height, args.gaussians, args.repeats)
+    report = run_demo(
+        Path(args.out), args.width, args.height, args.gaussians, args.repeats, args.overwrite
+    )
     print(
         f"rendered {report['gaussians']} Gaussians at {report['width']}x{report['height']} on "
         f"the CPU ({report['threads']} threads): forward {report['forward_ms_median']:.1f} ms, "
@@ -189,6 +191,7 @@ def main(argv: list[str] | None = None) -> int:
     demo.add_argument("--height", type=int, default=480)
     demo.add_argument("--gaussians", type=int, default=20000)
     demo.add_argument("--repeats", type=int, default=3)
+    demo.add_argument("--overwrite", action="store_true", help="replace an earlier demo's files")
     demo.set_defaults(func=_demo)
     run = sub.add_parser("run", help="run SLAM on a sequence (default: the synthetic loop)")
     run.add_argument("config", nargs="?", help="YAML config (default: configs/synthetic.yaml)")

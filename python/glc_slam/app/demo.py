@@ -4,6 +4,7 @@ forward and backward passes."""
 from __future__ import annotations
 
 import json
+import os
 import time
 from pathlib import Path
 
@@ -27,7 +28,21 @@ def _depth_to_rgb(depth: np.ndarray) -> np.ndarray:  # (H, W) -> (H, W, 3) uint8
     return (255 * rgb).astype(np.uint8)
 
 
-def run_demo(out_dir: Path, width: int, height: int, num_gaussians: int, repeats: int) -> dict:
+OUTPUTS = ("color.png", "depth.png", "timings.json")
+
+
+def run_demo(
+    out_dir: Path, width: int, height: int, num_gaussians: int, repeats: int, overwrite=False
+) -> dict:
+    """Writes OUTPUTS into out_dir; files of those names there already are refused unless
+    overwrite (then replaced, a symbolic link itself rather than what it points to)."""
+    out_dir = Path(out_dir)
+    held = [n for n in OUTPUTS if (out_dir / n).exists() or (out_dir / n).is_symlink()]
+    if held and not overwrite:
+        raise FileExistsError(
+            f"{out_dir} holds {', '.join(held)} already: --overwrite replaces them, or choose "
+            "another --out"
+        )
     out_dir.mkdir(parents=True, exist_ok=True)
     cam_from_world, K = room_camera(width, height)
     scene = room_scene(num_gaussians, seed=0, clear_of=cam_from_world)
@@ -46,8 +61,8 @@ def run_demo(out_dir: Path, width: int, height: int, num_gaussians: int, repeats
 
     color = (out.color.detach().clamp(0, 1).numpy() * 255).astype(np.uint8)
     depth = (out.depth / out.alpha.clamp_min(1e-6)).detach().numpy() * (out.alpha > 0.5).numpy()
-    Image.fromarray(color).save(out_dir / "color.png")
-    Image.fromarray(_depth_to_rgb(depth)).save(out_dir / "depth.png")
+    _replace(out_dir / "color.png", lambda f: Image.fromarray(color).save(f, format="PNG"))
+    _replace(out_dir / "depth.png", lambda f: Image.fromarray(_depth_to_rgb(depth)).save(f, "PNG"))
     report = {
         "width": width,
         "height": height,
@@ -58,5 +73,14 @@ def run_demo(out_dir: Path, width: int, height: int, num_gaussians: int, repeats
         "mean_alpha": float(out.alpha.detach().mean()),
         "build": build_info(),
     }
-    (out_dir / "timings.json").write_text(json.dumps(report, indent=2))
+    _replace(out_dir / "timings.json", lambda f: f.write(json.dumps(report, indent=2).encode()))
     return report
+
+
+def _replace(path: Path, write) -> None:
+    """write(file) into a temporary file beside `path`, then os.replace: never through a
+    symbolic link at `path`, never a half-written file."""
+    partial = path.with_name(path.name + ".partial")
+    with open(partial, "wb") as f:
+        write(f)
+    os.replace(partial, path)

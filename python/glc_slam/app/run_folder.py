@@ -23,6 +23,7 @@ from __future__ import annotations
 import csv
 import fcntl
 import json
+import logging
 import os
 from dataclasses import dataclass
 from pathlib import Path
@@ -32,6 +33,8 @@ import torch
 
 from glc_slam.io.ply import read_gaussians_ply, write_gaussians_ply
 from glc_slam.io.tum import read_tum, write_tum
+
+log = logging.getLogger(__name__)
 
 CONFIG = "config.yaml"
 TRAJ_EST = "traj_est.txt"
@@ -187,6 +190,11 @@ def prepare_run_folder(
             )
         refuse_links(out_dir)
         return out_dir, RunFolderLock(out_dir).acquire()
+    if out_dir.is_symlink() and not out_dir.exists():
+        raise FileExistsError(
+            f"--out {out_dir} is a symbolic link to {os.readlink(out_dir)}, which does not "
+            "exist: create that folder, or choose another --out"
+        )
     if out_dir.exists() and not out_dir.is_dir():
         raise FileExistsError(f"--out {out_dir} is a file, not a folder")
     occupied = out_dir.is_dir() and any(p.name != LOCK for p in out_dir.iterdir())
@@ -386,6 +394,21 @@ def export_point_cloud(run_dir, out_path=None, overwrite: bool = False) -> tuple
             raise FileExistsError(f"--out {path}: the file exists; pass --overwrite to replace it")
     parts = [gaussians for gaussians, _ in read_submaps(run_dir)]
     merged = {k: torch.cat([p[k] for p in parts]) for k in parts[0]}
+    finite = torch.stack([v.isfinite().all(1) for v in merged.values()]).all(0)  # (N,)
+    if not finite.all():
+        bad = int((~finite).sum())
+        if bad == len(finite):
+            raise ValueError(
+                f"{run_dir / SUBMAPS}: every Gaussian has a non-finite parameter: nothing to export"
+            )
+        log.warning(
+            "%s: %d of %d Gaussians have non-finite parameters (NaN or inf): left out of %s",
+            run_dir / SUBMAPS,
+            bad,
+            len(finite),
+            path,
+        )
+        merged = {k: v[finite] for k, v in merged.items()}
     path.parent.mkdir(parents=True, exist_ok=True)
     write_gaussians_ply(path, **merged)
     return path, int(merged["means"].shape[0])
