@@ -19,6 +19,17 @@ class Frame:
     world_from_cam: np.ndarray | None = None  # (4, 4) float64 ground truth, OpenCV camera
 
     def __post_init__(self):
+        self.check_layout()
+        _check_colour_range(self.index, self.rgb)
+        if self.world_from_cam is not None:
+            self.world_from_cam = np.asarray(self.world_from_cam, dtype=np.float64)
+            if self.world_from_cam.shape != (4, 4):
+                raise ValueError(f"frame {self.index}: world_from_cam must be 4x4")
+
+    def check_layout(self) -> None:
+        """ValueError / TypeError naming the frame and the field unless rgb and depth are
+        float32 arrays of the intrinsics' size. Run at construction and again by
+        System.process: a Frame's fields may be replaced after it was built."""
         if not isinstance(self.intrinsics, Intrinsics):
             raise TypeError(
                 f"frame {self.index}: intrinsics must be a glc_slam.camera.Intrinsics "
@@ -38,11 +49,6 @@ class Frame:
                     f"frame {self.index}: {name} must be float32, got {image.dtype}"
                     f"{_DTYPE_HINTS.get((name, image.dtype.kind), '')}"
                 )
-        _check_colour_range(self.index, self.rgb)
-        if self.world_from_cam is not None:
-            self.world_from_cam = np.asarray(self.world_from_cam, dtype=np.float64)
-            if self.world_from_cam.shape != (4, 4):
-                raise ValueError(f"frame {self.index}: world_from_cam must be 4x4")
 
     @property
     def width(self) -> int:

@@ -165,6 +165,14 @@ def test_tum_fixture_association_and_crop(tmp_path):
         datasets.open(root, crop_edge=1.5)
     with pytest.raises(ValueError, match="max_dt must be >= 0"):
         datasets.open(root, max_dt=-1)
+    # Ground truth whose clock is shifted past every frame: said so, with both time spans.
+    write_tum(root / "groundtruth.txt", np.array([5000.0, 5000.1, 5000.2]), poses)
+    with pytest.raises(
+        DatasetError,
+        match=r"groundtruth.txt: no pose within 0.02 s of any frame \(its timestamps "
+        r"5000.000-5000.200 s, the frames' 100.000-100.300 s\): shifted timestamps",
+    ):
+        datasets.open(root)
 
 
 def test_tum_fr1_is_undistorted(tmp_path):

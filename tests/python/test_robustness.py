@@ -431,3 +431,23 @@ def test_no_non_finite_value_reaches_an_optimiser(monkeypatch):
         assert steps[0] > 20 and pose_steps[0] >= min_pose_steps and not bad, method
         assert all(np.isfinite(r.world_from_cam).all() for r in results)
         _assert_finite(system)
+
+
+def test_a_frame_whose_arrays_were_replaced_after_construction_is_refused_by_process():
+    """Frame checks its arrays against its intrinsics when built; a field replaced later (an
+    image of another size) is caught by System.process naming the frame and the field, not
+    inside the aligner (was "align: live rgb must have shape (48, 64, 3)")."""
+    from glc_slam import System, datasets
+
+    frames = list(datasets.Synthetic(width=64, height=48, num_frames=100, max_frames=3))
+    system = System({"device": "cpu", "loop": {"enabled": False}, "tracking": {"iterations": 2}})
+    system.process(frames[0])
+    frames[1].rgb = np.zeros((10, 10, 3), np.float32)
+    with pytest.raises(
+        ValueError, match=r"frame 1: rgb must be .* \(48, 64, 3\), got .*\(10, 10, 3\)"
+    ):
+        system.process(frames[1])
+    frames[2].depth = np.zeros(48, np.float32)
+    with pytest.raises(ValueError, match=r"frame 2: depth must be .* \(48, 64\)"):
+        system.process(frames[2])
+    assert len(system.trajectory()) == 1  # neither became a frame

@@ -166,6 +166,19 @@ def test_a_damaged_run_folder_file_is_named_in_one_line(
     assert error[0].startswith(f"glc-slam: error: {copy}/") and fault in error[0], error
 
 
+@pytest.mark.parametrize("index", [-1, 10**6])
+def test_a_keyframe_dataset_index_outside_the_sequence_is_named(run_dir, tmp_path, capsys, index):
+    """Was the last frame rendered as keyframe -1's, or NumPy's IndexError."""
+    copy = tmp_path / "copy"
+    shutil.copytree(run_dir[0], copy)
+    meta = json.loads((copy / rf.KEYFRAMES_META).read_text())
+    meta["keyframes"][0]["dataset_index"] = index
+    (copy / rf.KEYFRAMES_META).write_text(json.dumps(meta))
+    assert cli.main(["eval", str(copy)]) == 1
+    error = capsys.readouterr().err.splitlines()[0]
+    assert f"keyframes.json: keyframe 0 is dataset frame {index}, but " in error, error
+
+
 def test_export_merges_the_submaps(run_dir, tmp_path):
     out, metrics = run_dir
     target = tmp_path / "merged.ply"

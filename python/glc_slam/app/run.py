@@ -470,7 +470,12 @@ def evaluate_run(run_dir, render: bool = True) -> dict:
     if render:
         sequence = open_sequence(config)
         views = []
-        for kf in keyframes:
+        for number, kf in enumerate(keyframes):
+            if not 0 <= kf["dataset_index"] < len(sequence):
+                raise ValueError(
+                    f"{run_dir / rf.KEYFRAMES_META}: keyframe {number} is dataset frame "
+                    f"{kf['dataset_index']}, but {sequence} has {len(sequence)} frames"
+                )
             frame = sequence[kf["dataset_index"]]
             views.append(
                 rf.KeyframeView(

@@ -104,6 +104,16 @@ class TumRgbd(Sequence):
                 raise DatasetError(str(error)) from None
             match = associate(np.array([e[0] for e in self.entries]), gt_stamps, max_dt)
             self.gt = [None if j < 0 else gt_poses[j] for j in match]
+            if all(pose is None for pose in self.gt):  # else: "no usable frames", no reason
+                frames = (self.entries[0][0], self.entries[-1][0])
+                span = (
+                    f"{gt_stamps.min():.3f}-{gt_stamps.max():.3f} s" if len(gt_stamps) else "none"
+                )
+                raise DatasetError(
+                    f"{gt_path}: no pose within {max_dt} s of any frame (its timestamps "
+                    f"{span}, the frames' {frames[0]:.3f}-{frames[1]:.3f} s): shifted "
+                    "timestamps? frames without ground truth are skipped, so none is left"
+                )
         self.native = Intrinsics(fx, fy, cx, cy, 640, 480)
         self.intrinsics = self.native.cropped(self.crop_edge) if self.crop_edge else self.native
         self._maps = None

@@ -325,6 +325,7 @@ class System:
     def _process(self, frame: Frame) -> FrameResult:
         if not isinstance(frame, Frame):
             raise TypeError(f"process() takes a glc_slam.Frame, got {type(frame).__name__}")
+        frame.check_layout()  # its arrays may have been replaced since it was built
         timings: dict[str, float] = {}
         start = self._clock()
         index = len(self.records)
