@@ -133,6 +133,48 @@ def test_missing_weights_are_found_before_an_overwrite_removes_the_old_run(tmp_p
     assert not (tmp_path / "new").exists()
 
 
+def test_an_overwrite_that_fails_at_its_first_frame_gives_the_old_run_back(tmp_path):
+    """--overwrite moves the old run aside (.replaced_run/) and deletes it only once the new
+    run has processed a frame: a new run that fails at its first frame (weights that only
+    the first keyframe reads) leaves the old run as it was, byte for byte."""
+    import hashlib
+
+    def files(folder):
+        return {
+            str(p.relative_to(folder)): hashlib.sha256(p.read_bytes()).hexdigest()
+            for p in sorted(folder.rglob("*"))
+            if p.is_file() and p.name != rf.LOCK
+        }
+
+    out = tmp_path / "run"
+    run(_config(), out, progress=None)
+    (out / rf.PLOTS / "mine.txt").write_text("a user's note")  # not the run's: never moved
+    before = files(out)
+    damaged = tmp_path / "netvlad.pth"
+    damaged.write_bytes(b"")
+    failing = _config().with_overrides(["loop.enabled=true", f"loop.netvlad_checkpoint={damaged}"])
+    with pytest.raises(ValueError, match="netvlad.pth"):
+        run(failing, out, overwrite=True, progress=None)
+    assert files(out) == before and not (out / rf.STAGED).exists()
+    changed = _config().with_overrides(["mapping.iterations=3"])
+    assert run(changed, out, overwrite=True, progress=None)["frames"] == 4
+    assert not (out / rf.STAGED).exists()  # the old run is gone now that the new one ran
+    assert "iterations: 3" in (out / rf.CONFIG).read_text()
+    assert (out / rf.PLOTS / "mine.txt").read_text() == "a user's note"
+
+
+def test_a_staged_old_run_left_by_a_killed_overwrite_is_never_deleted(tmp_path, capsys):
+    out = tmp_path / "run"
+    run(_config(), out, progress=None)
+    rf.stage_run_files(out)  # what a kill between moving the old run aside and frame 1 leaves
+    staged = sorted(p.relative_to(out) for p in (out / rf.STAGED).rglob("*") if p.is_file())
+    assert cli.main(["run", "--out", str(out), "--overwrite", *TINY]) == 1
+    assert ".replaced_run holds the run an interrupted --overwrite was replacing" in (
+        capsys.readouterr().err
+    )
+    assert sorted(p.relative_to(out) for p in (out / rf.STAGED).rglob("*") if p.is_file()) == staged
+
+
 def test_a_run_that_fails_at_its_first_frame_leaves_nothing_and_a_retry_runs(tmp_path):
     damaged = tmp_path / "netvlad.pth"
     damaged.write_bytes(b"")  # read when the first keyframe is described

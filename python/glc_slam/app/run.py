@@ -116,8 +116,9 @@ def run(
     except BaseException:
         if not resume and not started:
             # A run that fails before its first frame leaves nothing (a retry into the same
-            # --out is not refused as "holds a run").
+            # --out is not refused as "holds a run"), and gives back a run it was to replace.
             rf.remove_run_files(out_dir)
+            rf.restore_staged(out_dir)
         raise
     finally:
         lock.release()
@@ -169,6 +170,7 @@ def _run_locked(
             result = system.process(frame) if frame is not None else None
             if not started:
                 started.append(True)
+                rf.drop_staged(out_dir)  # the run it replaces (--overwrite) goes only now
             if result is None or result.skipped:
                 reason = error if result is None else result.skipped
                 log.warning("frame %d skipped: %s", position, reason)

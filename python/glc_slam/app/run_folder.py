@@ -175,13 +175,20 @@ def prepare_run_folder(
     files) or a folder holding other things; an existing run folder (one with a manifest)
     only to resume it, or with overwrite, which first removes that run's files (run_files;
     nothing else in the folder is touched), so that no stale submap or render mixes into
-    the new run."""
+    the new run. The old run's files are only moved aside (stage_run_files) until the new
+    run has processed its first frame."""
     out_dir = Path(out_dir)
     if data_path:
         data = Path(data_path).resolve()
         target = out_dir.resolve()
         if target == data or data in target.parents:
             raise ValueError(f"--out {out_dir} is inside the dataset folder {data_path}")
+    staged = out_dir / STAGED
+    if staged.exists() or staged.is_symlink():
+        raise FileExistsError(
+            f"{staged} holds the run an interrupted --overwrite was replacing: move its files "
+            "back into the folder (or delete it), then run again"
+        )
     if resume:
         if not (out_dir / CHECKPOINT).is_file():
             raise FileNotFoundError(
@@ -208,10 +215,63 @@ def prepare_run_folder(
             f"--out {out_dir} holds a run already: --overwrite replaces it, --resume continues it"
         )
     out_dir.mkdir(parents=True, exist_ok=True)
-    lock = RunFolderLock(out_dir).acquire()  # before anything of the old run is removed
+    lock = RunFolderLock(out_dir).acquire()  # before anything of the old run is moved
     if occupied:
-        remove_run_files(out_dir)
+        try:
+            stage_run_files(out_dir)
+        except BaseException:
+            lock.release()
+            raise
     return out_dir, lock
+
+
+# Where --overwrite puts the old run's files until the new run has processed its first frame:
+# a new run that fails to start gives the old one back (restore_staged), one that started
+# deletes it (drop_staged).
+STAGED = ".replaced_run"
+
+
+def stage_run_files(run_dir) -> Path:
+    """Moves the run's files (run_files and the manifest) into run_dir/STAGED, keeping their
+    relative paths (renames within the folder: no copy, nothing lost if a kill comes)."""
+    run_dir = Path(run_dir)
+    staged = run_dir / STAGED
+    for name in [*run_files(run_dir), MANIFEST]:
+        if not ((run_dir / name).is_file() or (run_dir / name).is_symlink()):
+            continue
+        target = staged / name
+        target.parent.mkdir(parents=True, exist_ok=True)
+        os.replace(run_dir / name, target)
+    for folder in RUN_FOLDERS:
+        path = run_dir / folder
+        if path.is_dir() and not path.is_symlink() and not any(path.iterdir()):
+            path.rmdir()
+    return staged
+
+
+def restore_staged(run_dir) -> None:
+    """The new run failed before its first frame: its files go, the staged old run's come
+    back where they were."""
+    run_dir = Path(run_dir)
+    staged = run_dir / STAGED
+    if not staged.is_dir():
+        return
+    remove_run_files(run_dir)
+    for path in sorted(staged.rglob("*")):
+        if path.is_file() or path.is_symlink():
+            target = run_dir / path.relative_to(staged)
+            target.parent.mkdir(parents=True, exist_ok=True)
+            os.replace(path, target)
+    drop_staged(run_dir)
+
+
+def drop_staged(run_dir) -> None:
+    """The new run has started: the old run it replaces is deleted."""
+    import shutil
+
+    staged = Path(run_dir) / STAGED
+    if staged.is_dir() and not staged.is_symlink():
+        shutil.rmtree(staged)
 
 
 def remove_run_files(run_dir) -> None:
