@@ -242,6 +242,13 @@ def test_write_folder_round_trips_and_never_mixes_into_another_dataset(tmp_path)
     with pytest.raises(FileExistsError, match="holds a dataset already"):
         datasets.write_folder(root, frames[:1], sequence.intrinsics)
     assert len(datasets.open(root)) == 3  # untouched
+    elsewhere = tmp_path / "elsewhere"
+    elsewhere.mkdir()
+    (tmp_path / "linked").mkdir()
+    (tmp_path / "linked" / "rgb").symlink_to(elsewhere)
+    with pytest.raises(FileExistsError, match=r"linked/rgb is a symbolic link"):
+        datasets.write_folder(tmp_path / "linked", frames[:1], sequence.intrinsics)
+    assert not any(elsewhere.iterdir())  # nothing written through the link
 
 
 @pytest.mark.parametrize(

@@ -115,6 +115,9 @@ def write_folder(out_dir, frames, intrinsics: Intrinsics, depth_scale: float = 1
     from glc_slam.io.tum import write_tum
 
     out = Path(out_dir)
+    links = [n for n in ("intrinsics.json", "poses.txt", "rgb", "depth") if (out / n).is_symlink()]
+    if links:  # a frame written through it would land wherever the link points
+        raise FileExistsError(f"{out / links[0]} is a symbolic link: write into a plain folder")
     held = [
         name
         for name in ("intrinsics.json", "poses.txt", "rgb", "depth")
