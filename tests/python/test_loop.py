@@ -147,8 +147,8 @@ def test_false_loop_candidate_is_rejected_and_forced_false_edge_is_downweighted(
     closer = system.loop_closer
     first, last = system.keyframes[0], system.keyframes[max(system.keyframes)]
     # The last keyframe looks ~80 degrees away from the first: not the same place.
-    loop = closer._verify(system, last, first.id, similarity=0.9, kind="local")
-    assert not loop.accepted and loop.reason
+    verdict = closer._verify(system.map, last, first.id, similarity=0.9, kind="local")
+    assert not verdict.loop.accepted and verdict.loop.reason and verdict.edge is None
     # Force a grossly wrong loop edge (2 m off) into the graph as a robust edge: the Cauchy
     # loss keeps the keyframe poses where the sequential edges put them.
     before = closer.graph.poses()
@@ -270,12 +270,13 @@ def test_a_pair_without_enough_features_is_registered_densely_and_correctly(monk
         "register_features",
         lambda *args, **kw: FeatureRegistration(None, 3, 20),
     )
-    loop = closer._verify(system, query, match.id, similarity=0.9, kind="local")
+    verdict = closer._verify(system.map, query, match.id, similarity=0.9, kind="local")
+    loop = verdict.loop
     assert loop.accepted, loop.reason
     assert loop.registration in ("query_pose", "match_pose") and loop.inliers == 3
     sequence = datasets.Synthetic(width=96, height=72, num_frames=60, max_frames=14)
     truth = sequence.ground_truth()
-    _, _, match_from_query, _, _ = closer.graph.edges()[-1]
+    match_from_query = verdict.edge.match_from_query
     true = np.linalg.inv(truth[match.frame_index]) @ truth[query.frame_index]
     assert np.linalg.norm(match_from_query[:3, 3] - true[:3, 3]) < 0.03
 
@@ -349,7 +350,7 @@ def test_the_final_search_queries_the_newest_keyframes_against_the_older_submaps
     against the keyframes within temporal_gap of it; it stops
     after final_max_loops accepted loops. Place recognition is replaced by a stub that always
     offers the oldest keyframe."""
-    from glc_slam.slam.loop.closer import Loop
+    from glc_slam.slam.loop.closer import Loop, Verdict
 
     system = _short_run(frames=20, extra=["submaps.translation_threshold=0.3"])
     closer = system.loop_closer
@@ -372,8 +373,8 @@ def test_the_final_search_queries_the_newest_keyframes_against_the_older_submaps
 
     def verify(system_, query, match_id, similarity, kind, accept=False):
         queried.append((query.id, match_id, kind))
-        return Loop(query.id, match_id, query.frame_index, 0, kind, similarity, 0.0, 0, 0.0,
-                    accept, "stub")  # fmt: skip
+        return Verdict(Loop(query.id, match_id, query.frame_index, 0, kind, similarity, 0.0,
+                            0, 0.0, accept, "stub"))  # fmt: skip
 
     monkeypatch.setattr(closer.all_db, "ranked", ranked)
     monkeypatch.setattr(closer, "_verify", verify)
@@ -400,7 +401,7 @@ def test_the_final_search_queries_the_newest_keyframes_against_the_older_submaps
 def test_lower_ranked_candidates_are_registered_until_one_is_accepted(monkeypatch):
     """candidates_registered: rank 2 is verified when rank 1 is refused, and not when rank 1
     is accepted; the others go on record unregistered, with their rank."""
-    from glc_slam.slam.loop.closer import Loop
+    from glc_slam.slam.loop.closer import Loop, Verdict
 
     system = _short_run()
     closer = system.loop_closer
@@ -414,8 +415,8 @@ def test_lower_ranked_candidates_are_registered_until_one_is_accepted(monkeypatc
         def verify(slam_map, query, match_id, similarity, kind):
             verified.append(match_id)
             accept = ids.index(match_id) + 1 == accept_rank
-            return Loop(query.id, match_id, query.frame_index, 0, kind, similarity, 0.0, 0, 0.0,
-                        accept, "")  # fmt: skip
+            return Verdict(Loop(query.id, match_id, query.frame_index, 0, kind, similarity,
+                                0.0, 0, 0.0, accept, ""))  # fmt: skip
 
         monkeypatch.setattr(closer, "_verify", verify)
         monkeypatch.setattr(
@@ -463,8 +464,6 @@ def test_a_room_shaped_like_the_mapped_one_but_looking_different_is_refused():
     mapped = _short_run(frames=10)
     other = _short_run(frames=10, seed=1)
     closer = mapped.loop_closer
-    edges = []
-    closer.graph.add_edge = lambda *args, **kwargs: edges.append(args)
     for k in sorted(other.keyframes)[:4]:
         seen = other.keyframes[k]
         match = min(
@@ -475,10 +474,9 @@ def test_a_room_shaped_like_the_mapped_one_but_looking_different_is_refused():
             id=10_000 + k, rgb=seen.rgb.clone(), depth=seen.depth.clone(), K=seen.K,
             world_from_cam=seen.world_from_cam.copy(), frame_index=seen.frame_index,
         )  # fmt: skip
-        loop = closer._verify(mapped, query, match.id, similarity=0.9, kind="local")
-        assert not loop.accepted, (k, loop)
-        assert loop.reason
-    assert not edges
+        verdict = closer._verify(mapped.map, query, match.id, similarity=0.9, kind="local")
+        assert not verdict.loop.accepted, (k, verdict.loop)
+        assert verdict.loop.reason and verdict.edge is None  # no edge for the pose graph
 
 
 @pytest.mark.parametrize("mode", ["isotropic", "hessian"])
@@ -526,10 +524,11 @@ def test_the_loop_edge_is_measured_against_the_match_keyframe_where_it_overlaps(
             rgb, depth = sequence.render(truth[match.frame_index] @ turn)
             match.rgb = torch.from_numpy(rgb).to(match.rgb.device)
             match.depth = torch.from_numpy(depth).to(match.depth.device)
-        loop = closer._verify(system, query, match.id, similarity=0.9, kind="local")
+        verdict = closer._verify(system.map, query, match.id, similarity=0.9, kind="local")
+        loop = verdict.loop
         print(loop)
         assert loop.accepted, loop.reason
-        _, _, match_from_query, _, _ = closer.graph.edges()[-1]
+        match_from_query = verdict.edge.match_from_query
         errors[turned] = (loop, *relative_motion(true, match_from_query))
         print(f"edge vs truth: {100 * errors[turned][1]:.2f} cm / {errors[turned][2]:.2f} deg")
     loop, metres, degrees = errors[False]

@@ -174,7 +174,6 @@ def _check_progress(progress: Progress, frames: int | None) -> None:
 
 def _check_system(system, progress: Progress) -> None:
     from glc_slam.config import SystemConfig
-    from glc_slam.slam.gaussians import Keyframe, Submap
     from glc_slam.slam.loop.closer import LoopCloser
     from glc_slam.slam.mapping import SubmapOptimiser
     from glc_slam.slam.slam_map import SlamMap
@@ -216,7 +215,25 @@ def _check_system(system, progress: Progress) -> None:
     spill = system.__dict__.get("spill_files")
     if config.submaps.offload:
         _expect(isinstance(spill, SpillFiles), "system.spill_files", "a SpillFiles", spill)
-    the_map = system.map
+    _check_map(system.map, records)
+    last = system.__dict__.get("last_keyframe")
+    _expect(
+        last is None or last in system.map.keyframes, "system.last_keyframe", "a keyframe id", last
+    )
+    for key, optimiser in system.optimisers.items():
+        _expect(
+            isinstance(optimiser, SubmapOptimiser) and key in range(len(system.map.submaps)),
+            f"system.optimisers[{key!r}]",
+            "a SubmapOptimiser of a submap",
+            optimiser,
+        )
+
+
+def _check_map(the_map, records: list) -> None:
+    """Submaps in id order, each loaded or spilled; keyframes of known submaps and frames;
+    every pose record relative to a keyframe, finite."""
+    from glc_slam.slam.gaussians import Keyframe, Submap
+
     _expect(isinstance(the_map.submaps, list), "system.map.submaps", "a list", the_map.submaps)
     for i, submap in enumerate(the_map.submaps):
         _expect(isinstance(submap, Submap), f"system.map.submaps[{i}]", "a Submap", submap)
@@ -257,15 +274,6 @@ def _check_system(system, progress: Progress) -> None:
             f"system.records[{i}].kf_from_cam",
             "a finite 4x4 array",
             pose,
-        )
-    last = system.__dict__.get("last_keyframe")
-    _expect(last is None or last in keyframes, "system.last_keyframe", "a keyframe id", last)
-    for key, optimiser in system.optimisers.items():
-        _expect(
-            isinstance(optimiser, SubmapOptimiser) and key in range(len(the_map.submaps)),
-            f"system.optimisers[{key!r}]",
-            "a SubmapOptimiser of a submap",
-            optimiser,
         )
 
 

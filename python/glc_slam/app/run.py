@@ -129,8 +129,24 @@ def run(
 def _run_locked(
     config, sequence, out_dir: Path, progress, resume: bool, viewer, stop_after, started
 ) -> dict:
-    """run() with the sequence open and the run folder prepared and locked; appends to
-    `started` when the first frame has been processed."""
+    """run() with the sequence open and the run folder prepared and locked: open the run (a
+    new System, or the checkpoint's) -> stream the frames through it (checkpoints) -> finish
+    and write the outputs, then the evaluation. Appends to `started` when the first frame
+    has been processed."""
+    system, done = _open_run(config, sequence, out_dir, resume)
+    if system.device.type == "cuda":
+        torch.cuda.reset_peak_memory_stats()
+    stream = _FrameStream(system, done, sequence, out_dir, progress, viewer)
+    if not stream.run(stop_after, started):
+        return {}  # stopped after stop_after frames, as a kill would
+    if not done.kept:
+        raise RuntimeError(f"{sequence}: no frame could be processed (see the skipped frames)")
+    return _finish_and_write(config, sequence, out_dir, system, done, viewer)
+
+
+def _open_run(config, sequence, out_dir: Path, resume: bool):
+    """-> (System, Progress): the checkpoint's (its config must be the run's), or new ones
+    (config.yaml and the manifest written: a run folder from here on)."""
     from glc_slam.slam.system import System
 
     if resume:
@@ -147,117 +163,104 @@ def _run_locked(
         config.write(out_dir / rf.CONFIG)
         rf.write_manifest(out_dir)  # a run folder from here on (--overwrite, --resume)
         system, done = System(config, spill_dir=out_dir / SPILL_DIR), Progress()
-    if system.device.type == "cuda":
-        torch.cuda.reset_peak_memory_stats()
-    gt = sequence.ground_truth()
-    gt_valid = valid_ground_truth(gt) if gt is not None else None
-    every = config.outputs.checkpoint_every
-    total = len(sequence)
-    start = time.perf_counter() - done.elapsed
-    bar = None
-    if progress is not None:
-        from tqdm import tqdm
+    return system, done
 
-        bar = tqdm(total=total, initial=done.next_position, file=progress, unit="frame", leave=True)
-    with closing(
-        read_ahead(
-            lambda position: _load_frame(sequence, position),
-            range(done.next_position, total),
-            config.data.prefetch,
-        )
-    ) as frames:
-        for position, (frame, error) in frames:
-            result = system.process(frame) if frame is not None else None
-            if not started:
-                started.append(True)
-                rf.drop_staged(out_dir)  # the run it replaces (--overwrite) goes only now
-            if result is None or result.skipped:
-                reason = error if result is None else result.skipped
-                log.warning("frame %d skipped: %s", position, reason)
-                done.skipped.append({"frame": position, "reason": reason})
-            else:
-                done.kept.append(position)
-                done.rows.append(
-                    {
-                        "frame": position,
-                        "keyframe": int(result.is_keyframe),
-                        "submap": result.submap_id,
-                        **result.timings,
-                    }
+
+class _FrameStream:
+    """The frame loop of a run: frames read ahead, through the System, each kept or skipped
+    into the Progress, a checkpoint every outputs.checkpoint_every frames, a progress bar
+    with the running ATE."""
+
+    def __init__(self, system, done: Progress, sequence, out_dir: Path, progress, viewer):
+        self.system, self.done, self.sequence = system, done, sequence
+        self.out_dir, self.viewer = out_dir, viewer
+        self.gt = sequence.ground_truth()
+        self.gt_valid = valid_ground_truth(self.gt) if self.gt is not None else None
+        self.bar = None
+        if progress is not None:
+            from tqdm import tqdm
+
+            self.bar = tqdm(
+                total=len(sequence), initial=done.next_position, file=progress, unit="frame"
+            )
+
+    def run(self, stop_after: int | None, started: list) -> bool:
+        """-> False when stopped after `stop_after` frames, True at the sequence's end."""
+        done, config = self.done, self.system.config
+        every = config.outputs.checkpoint_every
+        start = time.perf_counter() - done.elapsed
+        try:
+            with closing(
+                read_ahead(
+                    lambda position: _load_frame(self.sequence, position),
+                    range(done.next_position, len(self.sequence)),
+                    config.data.prefetch,
                 )
-                if result.tracking:
-                    done.tracking.append({"frame": position, **result.tracking})
-                if viewer is not None:
-                    viewer.log_frame(frame, result, system)
-            done.next_position = position + 1
-            done.elapsed = time.perf_counter() - start
-            n = len(done.kept)
-            if gt is not None and n >= 3 and (n % 10 == 0 or position == total - 1):
-                # Only a progress display: a failure (degenerate motion, bad ground truth) is
-                # reported once at the end, in metrics.json.
-                running = running_ate(system.trajectory(), gt[done.kept], gt_valid[done.kept])
-                if bar is not None and running is not None:
-                    bar.set_postfix_str(f"ATE {running * 100:.2f} cm", refresh=False)
-            if bar is not None:
-                bar.update(1)
-            if every and done.next_position % every == 0:
-                save_checkpoint(out_dir, system, done)
-                rf.write_manifest(out_dir)
-            if stop_after is not None and done.next_position >= stop_after:
-                if bar is not None:
-                    bar.close()
-                return {}
-    if bar is not None:
-        bar.close()
-    if not done.kept:
-        raise RuntimeError(f"{sequence}: no frame could be processed (see the skipped frames)")
+            ) as frames:
+                for position, (frame, error) in frames:
+                    result = self.system.process(frame) if frame is not None else None
+                    if not started:
+                        started.append(True)
+                        rf.drop_staged(self.out_dir)  # the run it replaces goes only now
+                    self._record(position, frame, result, error)
+                    done.next_position = position + 1
+                    done.elapsed = time.perf_counter() - start
+                    self._show(position)
+                    if every and done.next_position % every == 0:
+                        save_checkpoint(self.out_dir, self.system, done)
+                        rf.write_manifest(self.out_dir)
+                    if stop_after is not None and done.next_position >= stop_after:
+                        return False
+        finally:
+            if self.bar is not None:
+                self.bar.close()
+        return True
+
+    def _record(self, position: int, frame, result, error) -> None:
+        done = self.done
+        if result is None or result.skipped:
+            reason = error if result is None else result.skipped
+            log.warning("frame %d skipped: %s", position, reason)
+            done.skipped.append({"frame": position, "reason": reason})
+            return
+        done.kept.append(position)
+        done.rows.append(
+            {
+                "frame": position,
+                "keyframe": int(result.is_keyframe),
+                "submap": result.submap_id,
+                **result.timings,
+            }
+        )
+        if result.tracking:
+            done.tracking.append({"frame": position, **result.tracking})
+        if self.viewer is not None:
+            self.viewer.log_frame(frame, result, self.system)
+
+    def _show(self, position: int) -> None:
+        if self.bar is None:
+            return
+        done, gt = self.done, self.gt
+        n = len(done.kept)
+        if gt is not None and n >= 3 and (n % 10 == 0 or position == len(self.sequence) - 1):
+            # Only a progress display: a failure (degenerate motion, bad ground truth) is
+            # reported once at the end, in metrics.json.
+            running = running_ate(self.system.trajectory(), gt[done.kept], self.gt_valid[done.kept])
+            if running is not None:
+                self.bar.set_postfix_str(f"ATE {running * 100:.2f} cm", refresh=False)
+        self.bar.update(1)
+
+
+def _finish_and_write(config, sequence, out_dir: Path, system, done: Progress, viewer) -> dict:
+    """System.finish() -> the outputs (trajectory, timings, submaps, keyframes, point cloud:
+    on disk before any metric is computed, so that no evaluation failure can lose them) ->
+    the evaluation, plots and report; the checkpoint and spill folder go at the end."""
     finish_start = time.perf_counter()
     output = system.finish()
-    finish_s = time.perf_counter() - finish_start
-    metrics = {
-        "sequence": str(sequence),
-        "frames": len(done.kept),
-        "wall_time_s": done.elapsed,
-        "fps": len(done.kept) / max(done.elapsed, 1e-9),
-        # finish(): the last loop search and mapping.final_iterations (refinement_s of it)
-        "finish_s": finish_s,
-        "refinement_s": output.refinement_s,
-        "fps_with_refinement": len(done.kept) / max(done.elapsed + finish_s, 1e-9),
-        "seconds_per_frame": _per_frame(done.rows),
-        "keyframes": len(output.keyframe_frames),
-        "submaps": len(output.submaps),
-        "gaussians": int(sum(s.count for s in output.submaps)),
-        "device": str(system.device),
-        "peak_host_memory_mib": resource.getrusage(resource.RUSAGE_SELF).ru_maxrss / 1024,
-        "skipped_frames": done.skipped,
-        "tracking_method": config.tracking.method,
-        "tracking_issues": getattr(done, "tracking", []),
-        "frames_lost": sum(1 for t in getattr(done, "tracking", []) if t["status"] == "lost"),
-        "loops": [dataclasses.asdict(loop) for loop in output.loops],
-    }
-    if system.device.type == "cuda":
-        metrics["peak_gpu_memory_mib"] = torch.cuda.max_memory_allocated() / 2**20
+    metrics = _run_metrics(config, sequence, system, done, output, finish_start)
+    gt = sequence.ground_truth()
     gt_kept = gt[done.kept] if gt is not None else None
-    # Outputs first: the trajectory, timings, keyframes and map are on disk before any metric
-    # is computed, so that no evaluation failure can lose them.
-    rf.write_trajectories(
-        out_dir, output.timestamps, output.trajectory, gt_kept, output.keyframe_frames
-    )
-    rf.write_timings(out_dir, done.rows)
-    keyframe_frame_of = {kf.id: kf.frame_index for kf in output.keyframes}
-    rf.write_submaps(out_dir, output.submaps, keyframe_frame_of)
-    rf.write_keyframes_meta(
-        out_dir,
-        [
-            {
-                "keyframe_id": kf.id,
-                "frame": kf.frame_index,
-                "dataset_index": done.kept[kf.frame_index],
-                "submap": output.keyframe_submap[kf.id],
-            }
-            for kf in output.keyframes
-        ],
-    )
+    _write_outputs(out_dir, output, done, gt_kept)
     guarded(metrics, "point_cloud", lambda: rf.export_point_cloud(out_dir))
     _write_metrics(out_dir, metrics)
     views = [
@@ -305,6 +308,57 @@ def _run_locked(
     if viewer is not None:
         viewer.close()
     return metrics
+
+
+def _run_metrics(config, sequence, system, done: Progress, output, finish_start) -> dict:
+    """What the run measured of itself: frames, speed, map size, memory, skips, loops."""
+    finish_s = time.perf_counter() - finish_start
+    tracking = done.tracking
+    metrics = {
+        "sequence": str(sequence),
+        "frames": len(done.kept),
+        "wall_time_s": done.elapsed,
+        "fps": len(done.kept) / max(done.elapsed, 1e-9),
+        # finish(): the last loop search and mapping.final_iterations (refinement_s of it)
+        "finish_s": finish_s,
+        "refinement_s": output.refinement_s,
+        "fps_with_refinement": len(done.kept) / max(done.elapsed + finish_s, 1e-9),
+        "seconds_per_frame": _per_frame(done.rows),
+        "keyframes": len(output.keyframe_frames),
+        "submaps": len(output.submaps),
+        "gaussians": int(sum(s.count for s in output.submaps)),
+        "device": str(system.device),
+        "peak_host_memory_mib": resource.getrusage(resource.RUSAGE_SELF).ru_maxrss / 1024,
+        "skipped_frames": done.skipped,
+        "tracking_method": config.tracking.method,
+        "tracking_issues": tracking,
+        "frames_lost": sum(1 for t in tracking if t["status"] == "lost"),
+        "loops": [dataclasses.asdict(loop) for loop in output.loops],
+    }
+    if system.device.type == "cuda":
+        metrics["peak_gpu_memory_mib"] = torch.cuda.max_memory_allocated() / 2**20
+    return metrics
+
+
+def _write_outputs(out_dir: Path, output, done: Progress, gt_kept) -> None:
+    rf.write_trajectories(
+        out_dir, output.timestamps, output.trajectory, gt_kept, output.keyframe_frames
+    )
+    rf.write_timings(out_dir, done.rows)
+    keyframe_frame_of = {kf.id: kf.frame_index for kf in output.keyframes}
+    rf.write_submaps(out_dir, output.submaps, keyframe_frame_of)
+    rf.write_keyframes_meta(
+        out_dir,
+        [
+            {
+                "keyframe_id": kf.id,
+                "frame": kf.frame_index,
+                "dataset_index": done.kept[kf.frame_index],
+                "submap": output.keyframe_submap[kf.id],
+            }
+            for kf in output.keyframes
+        ],
+    )
 
 
 def _write_metrics(out_dir: Path, metrics: dict) -> None:

@@ -168,43 +168,55 @@ def seed_gaussians(
     k = min(config.neighbours, len(all_means) + len(points) - 1)
     if k < 3:
         return 0
-    # The k nearest of each new point among the others and the submap's Gaussians: the k
-    # nearest among the new points (the first hit, itself, dropped) merged with the k nearest
-    # among those near the view (the tree the radius test built), one KD-tree per set instead
-    # of one over their union. Exact where the k-th is nearer than every Gaussian near_view
-    # left out; the rest also look among those left out (a third, lazily built tree).
+    inside = inside_frustum(torch.from_numpy(cam), K, width, height, config.max_depth).numpy()
+    far_from = margin + inside  # a neighbour farther than this may be one near_view left out
+    neighbours = _neighbours(points, k, existing_tree, all_means, ~near, far_from)
+    submap.append(_gaussians_at(points, colors, neighbours, config), keyframe_id)
+    return len(points)
+
+
+def _neighbours(points, k: int, existing_tree, all_means, left_out, far_from) -> np.ndarray:
+    """(M, k, 3): the k nearest of each new point among the others and the submap's
+    Gaussians: the k nearest among the new points (the first hit, itself, dropped) merged with
+    the k nearest among those near the view (existing_tree), one KD-tree per set instead of one
+    over their union. Exact where the k-th is nearer than `far_from` (every Gaussian near_view
+    left out is farther); the rest also look among those (all_means[left_out]: a third,
+    lazily built tree)."""
     distance, neighbours = _nearest(_kd_tree(points), points, k + 1, skip_first=True)
     if existing_tree is not None:
         distance, neighbours = _merge_nearest(
             (distance, neighbours), _nearest(existing_tree, points, k), k
         )
-    depth_inside = inside_frustum(torch.from_numpy(cam), K, width, height, config.max_depth)
-    far = distance[:, -1] > margin + depth_inside.numpy()
-    left_out = ~near
+    far = distance[:, -1] > far_from
     if far.any() and bool(left_out.any()):
         others = all_means[left_out].cpu().numpy().astype(np.float64)
         distance[far], neighbours[far] = _merge_nearest(
             (distance[far], neighbours[far]), _nearest(_kd_tree(others), points[far], k), k
         )
+    return neighbours
+
+
+def _gaussians_at(points, colors, neighbours, config: SeedingConfig) -> dict:
+    """New Gaussians (name -> (M, width) float32) at `points`, shaped by a PCA of their
+    `neighbours` (M, k, 3): axes the eigenvectors (ascending, the normal first, a right-handed
+    frame), scales their square roots clipped to [0.1, 1] x the typical neighbour distance."""
+    k = neighbours.shape[1]
     offsets = neighbours - points[:, None]
     mean_sq = (offsets**2).sum(-1).mean(1)
     spread = np.sqrt(mean_sq)  # typical neighbour distance
     centred = neighbours - neighbours.mean(1, keepdims=True)
     cov = centred.transpose(0, 2, 1) @ centred / k
-    # Ascending, the normal first; the axes a right-handed frame, so a rotation.
     eigenvalues, eigenvectors = symmetric_eigen_3x3(cov)
     scales = np.clip(np.sqrt(np.maximum(eigenvalues, 0)), 0.1 * spread[:, None], spread[:, None])
     quats = quat_wxyz_from_rotations(eigenvectors)
     logit = float(np.log(config.initial_opacity / (1 - config.initial_opacity)))
-    new = dict(
+    return dict(
         means=torch.from_numpy(points).float(),
         quats_wxyz=torch.from_numpy(quats).float(),
         log_scales=torch.from_numpy(np.log(np.maximum(scales, 1e-6))).float(),
         opacity_logits=torch.full((len(points), 1), logit),
         colors=torch.from_numpy(colors).float(),
     )
-    submap.append(new, keyframe_id)
-    return len(points)
 
 
 def mapping_pixel_terms(out, rgb, depth, config: MappingConfig) -> torch.Tensor:

@@ -90,6 +90,41 @@ class _Flaws:
     depth: int  # pixels with non-finite or negative depth
 
 
+@dataclass
+class _Step:
+    """One frame on its way through System._process."""
+
+    frame: Frame
+    index: int  # its row of the trajectory
+    start: float  # System._clock() when it arrived
+    rgb: np.ndarray | torch.Tensor  # (H, W, 3) sanitised; a tensor on the device once uploaded
+    depth: np.ndarray | torch.Tensor  # (H, W)
+    usable: float  # share of pixels with depth
+    timings: dict = field(default_factory=dict)  # stage -> seconds
+    world_from_cam: np.ndarray | None = None  # (4, 4) once tracked
+    loss: float = float("nan")  # tracking's final loss
+    fallback: bool = False
+    quality: dict = field(default_factory=dict)  # TrackingResult.quality() when not "tracked"
+    information: np.ndarray | None = None  # (6, 6) tracking's, for the pose graph
+
+    @property
+    def K(self) -> np.ndarray:  # (3, 3)
+        return self.frame.intrinsics.K
+
+
+def _first_pose(frame: Frame) -> np.ndarray:
+    """The first frame's world_from_cam: its ground truth where it has one (orthonormalised:
+    7-Scenes' KinectFusion poses are off by ~1e-4), else the identity."""
+    gt = frame.world_from_cam
+    if gt is not None and np.isfinite(gt).all():
+        return orthonormalised(gt)
+    if gt is not None:
+        log.warning(
+            "frame %d: its ground-truth pose is not finite; starts at identity", frame.index
+        )
+    return np.eye(4)
+
+
 def _sanitised(frame: Frame) -> tuple[np.ndarray, np.ndarray, float, _Flaws | None]:
     """Non-finite colour or depth and negative depth become "no measurement" (depth 0,
     colour 0), so that nothing non-finite reaches an optimiser. -> rgb, depth, share of
@@ -323,118 +358,112 @@ class System:
             _return_freed_memory()
 
     def _process(self, frame: Frame) -> FrameResult:
+        """One frame through the pipeline: admit -> start (first frame) or predict (Eq. 6)
+        and track -> keyframe decision -> seed, map and close loops (keyframes)."""
+        step = self._admit(frame)
+        if isinstance(step, str):
+            return self._skipped(step)
+        if self.mapping_worker is not None and self.mapping_worker.due(step.index):
+            self._complete_mapping(step.timings)  # the last keyframe's mapping, done or due
+        self._upload(step)
+        if step.index == 0:
+            step.world_from_cam = _first_pose(frame)
+        else:
+            t = self._clock()
+            init = self._predict(frame)
+            if step.usable < MIN_DEPTH_FRACTION:
+                return self._extrapolated(step, init)
+            self._track(step, init)
+            step.timings["tracking"] = self._clock() - t
+        # The last tracked frame with its own pose: a frame skipped for lack of depth must not
+        # pair these images with its extrapolated pose.
+        self._previous_frame = (step.rgb, step.depth, np.linalg.inv(step.world_from_cam))
+        t = self._clock()
+        is_keyframe = step.index == 0 or self._needs_keyframe(
+            step.world_from_cam, step.K, step.depth
+        )
+        step.timings["keyframe_check"] = self._clock() - t
+        if not is_keyframe:
+            return self._record_non_keyframe(step)
+        return self._record_keyframe(step)
+
+    def _admit(self, frame) -> _Step | str:
+        """The frame's checks (-> the reason it is refused) and its sanitised images; the
+        first frame also fixes the sequence's image size and camera."""
         if not isinstance(frame, Frame):
             raise TypeError(f"process() takes a glc_slam.Frame, got {type(frame).__name__}")
         frame.check_layout()  # its arrays may have been replaced since it was built
-        timings: dict[str, float] = {}
         start = self._clock()
-        index = len(self.records)
         refusal = self._refusal(frame)
         if refusal:
-            return self._skipped(refusal)
-        rgb_np, depth_np, usable, flaws = _sanitised(frame)
+            return refusal
+        rgb, depth, usable, flaws = _sanitised(frame)
         if flaws is not None:
             self._report(flaws)
+        index = len(self.records)
         if index == 0:
             _warn_if_depth_looks_misscaled(frame)
-        if index == 0 and usable < MIN_DEPTH_FRACTION:
-            return self._skipped(
-                f"frame {frame.index}: only {usable:.1%} of the first frame has depth"
-            )
-        if index == 0:
+            if usable < MIN_DEPTH_FRACTION:
+                return f"frame {frame.index}: only {usable:.1%} of the first frame has depth"
             self.image_size = (frame.intrinsics.width, frame.intrinsics.height)
             self.camera_K = np.array(frame.intrinsics.K, dtype=np.float64)
-        if self.mapping_worker is not None and self.mapping_worker.due(index):
-            self._complete_mapping(timings)  # the last keyframe's mapping, done or due
+        return _Step(frame, index, start, rgb, depth, usable)
+
+    def _upload(self, step: _Step) -> None:
         # Copied (on the CPU, .to would alias them): keyframes and the previous-frame reference
         # keep these images, and a caller may refill the same arrays for its next frame.
-        rgb = torch.from_numpy(rgb_np).to(self.device, copy=True)
-        depth = torch.from_numpy(depth_np).to(self.device, copy=True)
-        K = frame.intrinsics.K
-        self.timestamps.append(frame.timestamp)
+        step.rgb = torch.from_numpy(step.rgb).to(self.device, copy=True)
+        step.depth = torch.from_numpy(step.depth).to(self.device, copy=True)
+        self.timestamps.append(step.frame.timestamp)
 
-        tracking_quality = {}
-        if index == 0:
-            # The dataset's frame (ground truth is not always exactly orthonormal: 7-Scenes'
-            # KinectFusion poses are off by ~1e-4).
-            gt = frame.world_from_cam
-            world_from_cam = np.eye(4)
-            if gt is not None and np.isfinite(gt).all():
-                world_from_cam = orthonormalised(gt)
-            elif gt is not None:
-                log.warning(
-                    "frame %d: its ground-truth pose is not finite; starts at identity", frame.index
-                )
-            loss, fallback = float("nan"), False
-        else:
-            t = self._clock()
-            previous = self._world_from_cam(self.records[-1])
-            before = self._world_from_cam(self.records[-2]) if index >= 2 else previous
-            init = np.linalg.inv(previous @ self._velocity_step(before, previous, frame))
-        if index > 0 and usable < MIN_DEPTH_FRACTION:
-            # Nothing to track against: keep the constant-velocity pose, add nothing to the map.
-            log.warning(
-                "frame %d: only %.1f%% of the pixels have depth; pose extrapolated at constant "
-                "velocity, frame not mapped",
-                frame.index,
-                100 * usable,
-            )
-            world_from_cam = np.linalg.inv(init)
-            return self._record_non_keyframe(index, world_from_cam, timings, start, usable)
-        if index > 0:
-            result = self.tracker.track(
-                self.active_submap,
-                rgb,
-                depth,
-                K,
-                init,
-                np.linalg.inv(previous),
-                has_velocity=index >= 2,
-                previous_frame=getattr(self, "_previous_frame", None),
-            )
-            world_from_cam = np.linalg.inv(result.cam_from_world)
-            loss, fallback = result.final_loss, result.fallback
-            if result.status != "tracked":
-                tracking_quality = result.quality()
-                log.warning(
-                    "frame %d: tracking %s (%s); pose from the %s attempt, %d iterations",
-                    frame.index,
-                    result.status,
-                    result.reason,
-                    result.attempt,
-                    result.iterations,
-                )
-            timings["tracking"] = self._clock() - t
-        # The last tracked frame with its own pose: a frame skipped for lack of depth must not
-        # pair these images with its extrapolated pose.
-        self._previous_frame = (rgb, depth, np.linalg.inv(world_from_cam))
+    def _predict(self, frame: Frame) -> np.ndarray:
+        """Eq. 6: the constant-velocity prediction of this frame's cam_from_world (4, 4)."""
+        previous = self._world_from_cam(self.records[-1])
+        before = self._world_from_cam(self.records[-2]) if len(self.records) >= 2 else previous
+        return np.linalg.inv(previous @ self._velocity_step(before, previous, frame))
 
-        t = self._clock()
-        is_keyframe = index == 0 or self._needs_keyframe(world_from_cam, K, depth)
-        timings["keyframe_check"] = self._clock() - t
-        if not is_keyframe:
-            return self._record_non_keyframe(
-                index, world_from_cam, timings, start, usable, loss, fallback, tracking_quality
-            )
-        new_submap = index == 0 or self._exceeds_submap_motion(world_from_cam)
-        information = result.information if index > 0 else None
-        self._insert_keyframe(
-            index, world_from_cam, rgb, depth, K, new_submap, timings, information
+    def _track(self, step: _Step, init: np.ndarray) -> None:
+        result = self.tracker.track(
+            self.active_submap,
+            step.rgb,
+            step.depth,
+            step.K,
+            init,
+            np.linalg.inv(self._world_from_cam(self.records[-1])),
+            has_velocity=step.index >= 2,
+            previous_frame=self._previous_frame,
         )
+        step.world_from_cam = np.linalg.inv(result.cam_from_world)
+        step.loss, step.fallback = result.final_loss, result.fallback
+        step.information = result.information
+        if result.status != "tracked":
+            step.quality = result.quality()
+            log.warning(
+                "frame %d: tracking %s (%s); pose from the %s attempt, %d iterations",
+                step.frame.index,
+                result.status,
+                result.reason,
+                result.attempt,
+                result.iterations,
+            )
+
+    def _extrapolated(self, step: _Step, init: np.ndarray) -> FrameResult:
+        """Nothing to track against: the constant-velocity pose, nothing added to the map."""
+        log.warning(
+            "frame %d: only %.1f%% of the pixels have depth; pose extrapolated at constant "
+            "velocity, frame not mapped",
+            step.frame.index,
+            100 * step.usable,
+        )
+        step.world_from_cam = np.linalg.inv(init)
+        return self._record_non_keyframe(step)
+
+    def _record_keyframe(self, step: _Step) -> FrameResult:
+        new_submap = step.index == 0 or self._exceeds_submap_motion(step.world_from_cam)
+        self._insert_keyframe(step, new_submap)
         self.records.append(_PoseRecord(self.last_keyframe, np.eye(4)))
         self.frames_since_keyframe = 0
-        return self._result(
-            index,
-            world_from_cam,
-            True,
-            new_submap,
-            timings,
-            start,
-            usable,
-            loss,
-            fallback,
-            tracking_quality,
-        )
+        return self._result(step, is_keyframe=True, new_submap=new_submap)
 
     def finish(self) -> SlamOutput:
         """The result. With loop closure, a last loop search first (the sequence may end
@@ -568,73 +597,40 @@ class System:
     def _skipped(self, reason: str) -> FrameResult:
         active = self.active_submap
         return FrameResult(
-            -1,  # no row of the trajectory
-            self._world_from_cam(self.records[-1]) if self.records else np.eye(4),
-            False,
-            active.id if active else -1,
-            False,
+            index=-1,  # no row of the trajectory
+            world_from_cam=self._world_from_cam(self.records[-1]) if self.records else np.eye(4),
+            is_keyframe=False,
+            submap_id=active.id if active else -1,
+            new_submap=False,
             skipped=reason,
         )
 
-    def _record_non_keyframe(
-        self,
-        index,
-        world_from_cam,
-        timings,
-        start,
-        usable,
-        loss=float("nan"),
-        fallback=False,
-        tracking_quality=None,
-    ) -> FrameResult:
+    def _record_non_keyframe(self, step: _Step) -> FrameResult:
         world_from_kf = self.keyframes[self.last_keyframe].world_from_cam
         self.records.append(
-            _PoseRecord(self.last_keyframe, np.linalg.inv(world_from_kf) @ world_from_cam)
+            _PoseRecord(self.last_keyframe, np.linalg.inv(world_from_kf) @ step.world_from_cam)
         )
         self.frames_since_keyframe += 1
-        self._background_mapping(index, timings)
-        return self._result(
-            index,
-            world_from_cam,
-            False,
-            False,
-            timings,
-            start,
-            usable,
-            loss,
-            fallback,
-            tracking_quality,
-        )
+        self._background_mapping(step.index, step.timings)
+        return self._result(step, is_keyframe=False, new_submap=False)
 
-    def _result(
-        self,
-        index,
-        world_from_cam,
-        is_keyframe,
-        new_submap,
-        timings,
-        start,
-        usable,
-        loss,
-        fallback,
-        tracking_quality=None,
-    ) -> FrameResult:
-        timings["total"] = self._clock() - start
+    def _result(self, step: _Step, is_keyframe: bool, new_submap: bool) -> FrameResult:
+        step.timings["total"] = self._clock() - step.start
         active = self.active_submap
         return FrameResult(
-            index,
+            index=step.index,
             # A copy: a keyframe's pose is the map's own array, and a caller may change the
             # result in place (to its own frame, say) without moving the keyframe.
-            world_from_cam.copy(),
-            is_keyframe,
-            active.id,
-            new_submap,
-            timings,
-            loss,
-            fallback,
-            active.count,
-            depth_fraction=usable,
-            tracking=tracking_quality or {},
+            world_from_cam=step.world_from_cam.copy(),
+            is_keyframe=is_keyframe,
+            submap_id=active.id,
+            new_submap=new_submap,
+            timings=step.timings,
+            tracking_loss=step.loss,
+            tracking_fallback=step.fallback,
+            gaussians=active.count,
+            depth_fraction=step.usable,
+            tracking=step.quality,
         )
 
     def _clock(self) -> float:
@@ -668,9 +664,11 @@ class System:
         cfg = self.config.submaps
         return translation > cfg.translation_threshold or rotation > cfg.rotation_threshold
 
-    def _insert_keyframe(
-        self, index, world_from_cam, rgb, depth, K, new_submap, timings, information=None
-    ):
+    def _insert_keyframe(self, step: _Step, new_submap: bool) -> None:
+        """The keyframe (a new submap first when due), its seeded Gaussians, its mapping
+        (here, or submitted to the worker) and its loop search."""
+        index, world_from_cam, timings = step.index, step.world_from_cam, step.timings
+        rgb, depth, K = step.rgb, step.depth, step.K
         # One keyframe's mapping at a time: the previous one is applied (and its loop search
         # run) before this keyframe changes the map.
         self._complete_mapping(timings)
@@ -684,7 +682,7 @@ class System:
                 self.config.mapping, self.config.keyframes.observed_weight, self.generator
             )
         submap = self.active_submap
-        keyframe = self.map.add_keyframe(index, world_from_cam, rgb, depth, K, information)
+        keyframe = self.map.add_keyframe(index, world_from_cam, rgb, depth, K, step.information)
         keyframe_id = keyframe.id
         self.last_keyframe = keyframe_id
 

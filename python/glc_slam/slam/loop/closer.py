@@ -108,6 +108,24 @@ class LoopSearch:
 
 
 @dataclass
+class LoopEdge:
+    """An accepted loop's pose-graph edge: the match keyframe to the query keyframe."""
+
+    match_id: int
+    query_id: int
+    match_from_query: np.ndarray  # (4, 4)
+    information: np.ndarray  # (6, 6)
+
+
+@dataclass
+class Verdict:
+    """A candidate's verification: its record, and its edge when it was accepted."""
+
+    loop: Loop
+    edge: LoopEdge | None = None
+
+
+@dataclass
 class _Pending:
     keyframes: list = field(default_factory=list)
 
@@ -170,13 +188,15 @@ class LoopCloser:
         pending.clear()
 
     # --- pose graph ---
-    def _add_to_graph(self, keyframe) -> None:
+    def _add_to_graph(self, keyframe, keyframes: dict) -> None:
+        """The keyframe's node and its odometry edge from the previous keyframe (keyframes:
+        the map's, id -> Keyframe)."""
         self.graph.add_node(keyframe.id, keyframe.world_from_cam)
         if self.previous_keyframe is not None:
-            previous = self._keyframes[self.previous_keyframe]
+            previous = keyframes[self.previous_keyframe]
             relative = np.linalg.inv(previous.world_from_cam) @ keyframe.world_from_cam
             info = edge_information(
-                self._hessian(getattr(keyframe, "tracking_information", None)),
+                self._hessian(keyframe.tracking_information),
                 self.config.odometry_sigma_m,
                 np.radians(self.config.odometry_sigma_deg),
             )
@@ -192,8 +212,7 @@ class LoopCloser:
         """The keyframe just added to the map (`slam_map`: the SlamMap, read only) into the
         pose graph and the databases, and its loop search; an accepted loop closes the graph
         and the result carries the correction for the caller to apply."""
-        self._keyframes = slam_map.keyframes
-        self._add_to_graph(keyframe)
+        self._add_to_graph(keyframe, slam_map.keyframes)
         self.pending.keyframes.append([keyframe, new_submap, None])
         self._describe_pending()
         if keyframe.id not in self.descriptors:
@@ -301,7 +320,8 @@ class LoopCloser:
     def _search(self, slam_map, keyframe, database, exclude, threshold: float, kind: str):
         """The keyframe's `candidates_registered` most similar candidates in `database`
         (outside `exclude`) that reach `threshold` are verified, best first, until one is
-        accepted; the rest of the `candidates_recorded` ranked go on record, unregistered."""
+        accepted (its edge goes into the pose graph); the rest of the `candidates_recorded`
+        ranked go on record, unregistered. -> the Loop records."""
         cfg = self.config
         query = self.descriptors[keyframe.id]
         count = max(cfg.candidates_recorded, cfg.candidates_registered)
@@ -312,7 +332,16 @@ class LoopCloser:
         for rank, (match_id, similarity) in enumerate(ranked, start=1):
             accepted = any(lp.accepted for lp in found)
             if rank <= cfg.candidates_registered and similarity >= threshold and not accepted:
-                loop = self._verify(slam_map, keyframe, match_id, similarity, kind)
+                verdict = self._verify(slam_map, keyframe, match_id, similarity, kind)
+                loop, edge = verdict.loop, verdict.edge
+                if edge is not None:
+                    self.graph.add_edge(
+                        edge.match_id,
+                        edge.query_id,
+                        edge.match_from_query,
+                        edge.information,
+                        robust=True,
+                    )
             else:
                 loop = _candidate(keyframe, slam_map.keyframes[match_id], kind, similarity)
                 loop.registered = False
@@ -327,26 +356,68 @@ class LoopCloser:
             found.append(loop)
         return found
 
-    def _verify(self, slam_map, query, match_id: int, similarity: float, kind: str) -> Loop:
+    def _verify(self, slam_map, query, match_id: int, similarity: float, kind: str) -> Verdict:
+        """A candidate's checks, in order: registration (PnP, else dense alignment), the
+        edge's measurement, overlap, appearance, plausibility. -> the verdict: the Loop record
+        (the reason it was refused), and the edge when it was accepted."""
         cfg = self.config
         match = slam_map.keyframes[match_id]
         submap = slam_map.submaps[slam_map.keyframe_submap[match_id]]
         loop = _candidate(query, match, kind, similarity)
+        device = submap.device
+        rgb, depth = query.rgb.to(device), query.depth.to(device)
+        pnp, result = self._register(loop, submap, query, match, rgb, depth)
+        if result is None:
+            return Verdict(loop)
+        loop.residual = result.final_loss
+        cam_from_query, information = self._edge_measurement(loop, query, match, result, rgb, depth)
+        world_from_query = np.linalg.inv(cam_from_query)
+        seen_query = observed_gaussians(
+            submap, world_from_query, query.K, query.depth.shape, self.observed_weight
+        )
+        seen_match = observed_gaussians(
+            submap, match.world_from_cam, match.K, match.depth.shape, self.observed_weight
+        )
+        loop.overlap = overlap_ratio(seen_query, seen_match)
+        if loop.overlap < cfg.min_overlap:
+            loop.reason = f"geometry check: overlap {loop.overlap:.2f} < {cfg.min_overlap}"
+            return Verdict(loop)
+        loop.photometric_ncc = photometric_agreement(self.tracker, submap, world_from_query, query)
+        if not loop.photometric_ncc >= cfg.min_photometric_ncc:
+            loop.reason = (
+                f"appearance check: intensity correlation {loop.photometric_ncc:.2f} < "
+                f"{cfg.min_photometric_ncc} with the match's submap at the registered pose"
+            )
+            return Verdict(loop)
+        implausible = self._implausible_correction(slam_map, query, match, world_from_query)
+        if implausible:
+            loop.reason = implausible
+            return Verdict(loop)
+        # A dense registration counts as a PnP one with the fewest inliers accepted.
+        scale = np.sqrt(100.0 / max(loop.inliers if pnp else cfg.min_inliers, 1))
+        sigma_t, sigma_r = cfg.loop_sigma_m * scale, np.radians(cfg.loop_sigma_deg) * scale
+        info = edge_information(self._hessian(information), sigma_t, sigma_r)
+        loop.accepted = True
+        match_from_query = np.linalg.inv(match.world_from_cam) @ world_from_query
+        return Verdict(loop, LoopEdge(match_id, query.id, match_from_query, info))
+
+    def _register(self, loop: Loop, submap, query, match, rgb, depth):
+        """The query registered to the match's submap: tracked from the PnP pose, or, with too
+        few features for PnP (low texture, small images), from the query's own, drifted
+        estimate and from the match's pose (place recognition says the two views are close),
+        the best attempt that is not lost. -> (PnP used, TrackingResult or None with
+        loop.reason set)."""
+        cfg = self.config
         features = register_features(
             query, match, cfg.min_inliers, cfg.pnp_max_error_px, seed=cfg.seed
         )
-        query_from_match, inliers = features.query_from_match, features.inliers
-        loop.inliers = inliers
+        query_from_match, loop.inliers = features.query_from_match, features.inliers
         if query_from_match is not None:
             starts = {"pnp": match.world_from_cam @ np.linalg.inv(query_from_match)}
         else:
-            # Too few features for PnP (low texture, small images): the dense aligner decides,
-            # started from the query's own, drifted estimate and from the match's pose (place
-            # recognition says the two views are close). Only an alignment that passes the
-            # tracker's quality checks registers the loop; the overlap check follows.
+            # Only an alignment that passes the tracker's quality checks registers the loop;
+            # the overlap check follows.
             starts = {"query_pose": query.world_from_cam, "match_pose": match.world_from_cam}
-        device = submap.device
-        rgb, depth = query.rgb.to(device), query.depth.to(device)
         result = None
         for name, world_from_start in starts.items():
             start = np.linalg.inv(world_from_start)
@@ -359,57 +430,23 @@ class LoopCloser:
             loop.reason = (
                 "registration failed (tracking against the match's submap lost)"
                 if query_from_match is not None
-                else f"registration failed (too few PnP inliers: {inliers}; dense alignment lost)"
+                else "registration failed (too few PnP inliers: "
+                f"{loop.inliers}; dense alignment lost)"
             )
-            return loop
-        loop.residual = result.final_loss
+        return query_from_match is not None, result
+
+    def _edge_measurement(self, loop: Loop, query, match, result, rgb, depth):
+        """The edge's measurement: the query aligned to the match keyframe itself when that
+        alignment fits (and enough of it agrees), else the registration to the submap.
+        -> (cam_from_query (4, 4), its information (6, 6))."""
         edge = self._align_to_keyframe(query, match, result.cam_from_world, rgb, depth)
         loop.keyframe_inlier_ratio = edge.inlier_ratio
         keyframe_fits = not alignment_failure(edge, self.tracker.config, result.cam_from_world)
-        if keyframe_fits and edge.inlier_ratio >= cfg.min_keyframe_inlier_ratio:
-            loop.edge_measured, cam_from_query, information = (
-                "keyframe",
-                edge.cam_from_world,
-                edge.information,
-            )
-        else:
-            loop.edge_measured, cam_from_query, information = (
-                "submap",
-                result.cam_from_world,
-                result.information,
-            )
-        world_from_query = np.linalg.inv(cam_from_query)
-        seen_query = observed_gaussians(
-            submap, world_from_query, query.K, query.depth.shape, self.observed_weight
-        )
-        seen_match = observed_gaussians(
-            submap, match.world_from_cam, match.K, match.depth.shape, self.observed_weight
-        )
-        loop.overlap = overlap_ratio(seen_query, seen_match)
-        if loop.overlap < cfg.min_overlap:
-            loop.reason = f"geometry check: overlap {loop.overlap:.2f} < {cfg.min_overlap}"
-            return loop
-        loop.photometric_ncc = photometric_agreement(self.tracker, submap, world_from_query, query)
-        if not loop.photometric_ncc >= cfg.min_photometric_ncc:
-            loop.reason = (
-                f"appearance check: intensity correlation {loop.photometric_ncc:.2f} < "
-                f"{cfg.min_photometric_ncc} with the match's submap at the registered pose"
-            )
-            return loop
-        match_from_query = np.linalg.inv(match.world_from_cam) @ world_from_query
-        implausible = self._implausible_correction(slam_map, query, match, world_from_query)
-        if implausible:
-            loop.reason = implausible
-            return loop
-        # A dense registration counts as a PnP one with the fewest inliers accepted.
-        scale = np.sqrt(
-            100.0 / max(inliers if query_from_match is not None else cfg.min_inliers, 1)
-        )
-        sigma_t, sigma_r = cfg.loop_sigma_m * scale, np.radians(cfg.loop_sigma_deg) * scale
-        info = edge_information(self._hessian(information), sigma_t, sigma_r)
-        self.graph.add_edge(match_id, query.id, match_from_query, info, robust=True)
-        loop.accepted = True
-        return loop
+        if keyframe_fits and edge.inlier_ratio >= self.config.min_keyframe_inlier_ratio:
+            loop.edge_measured = "keyframe"
+            return edge.cam_from_world, edge.information
+        loop.edge_measured = "submap"
+        return result.cam_from_world, result.information
 
     def _align_to_keyframe(self, query, match, start, rgb, depth) -> Alignment:
         """The loop edge's measurement: the query keyframe aligned to the match keyframe's own
