@@ -106,6 +106,9 @@ class TrackingConfig:
     refine_iterations: int = _f(
         0, low=0, high=10000, doc="render-loss (Eq. 7) Adam iterations after Gauss-Newton"
     )
+    refine_scale: int = _f(
+        1, low=1, high=8, doc="the refinement renders every this-th pixel (2: a quarter of them)"
+    )
     min_inlier_ratio: float = _f(
         0.2, low=0.0, high=1.0, doc="share of live depth pixels that must match the model"
     )

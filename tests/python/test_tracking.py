@@ -182,3 +182,46 @@ def test_a_sudden_pan_beyond_the_aligners_basin_is_recovered_from_features():
     tracking, (metres, degrees) = outcomes[False]
     assert "features" not in tracking["attempts"]
     assert degrees > 10  # without the recovery the frame really is beyond the aligner
+
+
+def test_the_refinement_at_a_lower_resolution_sees_the_same_pixels():
+    """tracking.refine_scale: the images are point-sampled every f-th pixel and K moved to
+    those pixels. The map rendered with the small K matches the full render at those pixels
+    better than with K off by a quarter or half pixel either way (not exactly: the
+    rasterizer's screen-space dilation is in pixels; measured at factor 2: 0.009 mean colour
+    error against 0.014-0.025 shifted); a refinement on them tracks as well."""
+    import torch
+
+    from glc_slam.ops.render import rasterize
+    from glc_slam.scenes import room_camera, room_scene
+    from glc_slam.slam.tracking import downscaled
+
+    width, height = 128, 96
+    cam_from_world, K = room_camera(width, height)
+    scene = room_scene(3000, seed=0, clear_of=cam_from_world)
+    full = rasterize(**scene, cam_from_world=cam_from_world, K=K, width=width, height=height)
+
+    def error(rgb, small_K, shift):  # mean colour error against the full render's samples
+        moved = small_K.copy()
+        moved[:2, 2] += shift
+        small = rasterize(
+            **scene,
+            cam_from_world=cam_from_world,
+            K=torch.as_tensor(moved, dtype=torch.float32),
+            width=rgb.shape[1],
+            height=rgb.shape[0],
+        )
+        return float((small.color - rgb).abs().mean())
+
+    for factor in (2, 3):
+        rgb, depth, small_K = downscaled(full.color, full.depth, K, factor)
+        rows, columns = range(factor // 2, height, factor), range(factor // 2, width, factor)
+        assert rgb.shape[:2] == depth.shape == (len(rows), len(columns))
+        shifted = min(error(rgb, small_K, s) for s in (-0.5, -0.25, 0.25, 0.5))
+        assert error(rgb, small_K, 0.0) < shifted, factor
+    assert downscaled(full.color, full.depth, K, 1)[2] is K  # factor 1: the inputs as they are
+    sequence = datasets.Synthetic(width=96, height=72, num_frames=100, max_frames=8)
+    system = System(_config("tracking.refine_iterations=10", "tracking.refine_scale=2"))
+    for frame in sequence:
+        system.process(frame)
+    assert _translation_errors(system, sequence).max() < 0.06

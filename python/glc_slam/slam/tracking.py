@@ -338,7 +338,8 @@ class Tracker:
         pose = best.cam_from_world
         iterations = sum(a.iterations for _, _, a in attempts)
         if cfg.refine_iterations > 0 and status != "lost":
-            pose, _, _ = self._optimise(submap, rgb, depth, K, pose, cfg.refine_iterations)
+            small = downscaled(rgb, depth, K, cfg.refine_scale)
+            pose, _, _ = self._optimise(submap, *small, pose, cfg.refine_iterations)
             iterations += cfg.refine_iterations
         return TrackingResult(
             orthonormalised(pose),
@@ -396,6 +397,22 @@ class Tracker:
         return self._track_gauss_newton(
             submap, rgb, depth, K, init, previous, previous_frame, has_velocity
         )
+
+
+def downscaled(rgb, depth, K, factor: int):
+    """(rgb (H, W, 3), depth (H, W), K (3, 3)) at 1/factor of the resolution: every factor-th
+    pixel of both (point samples, as the rasterizer samples the map at pixel centres: no
+    colour or depth is averaged across an edge), K for those pixels (pixel f*i + o becomes
+    pixel i: c' = (c - o) / f, focal lengths / f). factor 1: the inputs themselves."""
+    if factor == 1:
+        return rgb, depth, K
+    offset = factor // 2
+    small_rgb = rgb[offset::factor, offset::factor].contiguous()
+    small_depth = depth[offset::factor, offset::factor].contiguous()
+    small_K = _as_numpy(K).copy()
+    small_K[:2, :2] /= factor
+    small_K[:2, 2] = (small_K[:2, 2] - offset) / factor
+    return small_rgb, small_depth, small_K
 
 
 def _as_numpy(K) -> np.ndarray:
