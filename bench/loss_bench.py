@@ -2,7 +2,7 @@
 inputs. Not a test.
 
 - Tracking: the fused core loss (glc_slam.ops.losses.tracking_loss) against the same loss as
-  plain torch operations (tests/python/reference_losses.py).
+  plain torch operations (glc_slam/ops/reference/losses.py).
 - Mapping's SSIM: glc_slam.ops.ssim against torchmetrics' structural_similarity_index_measure.
 - Mapping: the mapping loss of glc_slam.slam.mapping (per-pixel terms fused in the core) against
   its plain-torch formulation (reference_losses.mapping_loss_reference), SSIM in both; and the
@@ -20,9 +20,7 @@ launch overhead, which is what the fused loss removes.
 from __future__ import annotations
 
 import argparse
-import sys
 import time
-from pathlib import Path
 
 import torch
 from torchmetrics.functional.image import structural_similarity_index_measure
@@ -30,17 +28,15 @@ from torchmetrics.functional.image import structural_similarity_index_measure
 from glc_slam.config import MappingConfig, TrackingConfig
 from glc_slam.ops._tensor_arg import tensor_arg
 from glc_slam.ops.losses import tracking_loss
-from glc_slam.ops.render import RenderOutput
-from glc_slam.ops.ssim import ssim
-from glc_slam.slam.mapping import mapping_loss, mapping_pixel_terms
-
-sys.path.insert(0, str(Path(__file__).resolve().parents[1] / "tests" / "python"))
-from reference_losses import (  # noqa: E402
+from glc_slam.ops.reference.losses import (
     mapping_loss_reference,
     mapping_pixel_terms_reference,
     tracking_loss_reference,
 )
-from scenes_for_tests import synthetic_render  # noqa: E402
+from glc_slam.ops.reference.scenes import synthetic_render
+from glc_slam.ops.render import RenderOutput
+from glc_slam.ops.ssim import ssim
+from glc_slam.slam.mapping import mapping_loss, mapping_pixel_terms
 
 SHAPES = [(90, 120), (480, 640), (680, 1200)]
 

@@ -1,6 +1,6 @@
 """TSDF fusion benchmark: glc_slam.evaluation.tsdf_volume (each frame visits only the sub-grid
-it can update) against the plain fusion over every voxel (tests/python/reference_tsdf.py) on
-the same frames of the synthetic room, in the same process; then the mesh of both
+it can update) against the plain fusion over every voxel (glc_slam.evaluation.tsdf_reference)
+on the same frames of the synthetic room, in the same process; then the mesh of both
 (surface_of_volume) and its accuracy / precision against the scene's ground-truth mesh.
 Not a test.
 
@@ -10,18 +10,14 @@ Not a test.
 from __future__ import annotations
 
 import argparse
-import sys
 import time
-from pathlib import Path
 
 import numpy as np
 
 from glc_slam import datasets
 from glc_slam.evaluation import mesh_metrics, tsdf_volume
 from glc_slam.evaluation.mesh import surface_of_volume
-
-sys.path.insert(0, str(Path(__file__).resolve().parents[1] / "tests" / "python"))
-from reference_tsdf import reference_tsdf  # noqa: E402
+from glc_slam.evaluation.tsdf_reference import reference_tsdf
 
 
 def main() -> None:

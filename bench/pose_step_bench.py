@@ -1,7 +1,7 @@
 """Host cost of one tracking pose step, side by side in the same process: the first torch
 formulation (twist tensors, autograd through the torch exponential map of
-tests/python/reference_se3.py, torch.optim.Adam), the NumPy closed forms tracking used next
-(tests/python/reference_pose_optim.py) and the core's step that tracking uses now
+glc_slam/ops/reference/se3.py, torch.optim.Adam), the NumPy closed forms tracking used next
+(glc_slam/ops/reference/pose_optim.py) and the core's step that tracking uses now
 (glc_slam.ops.pose_adam, here on CPU tensors; with --device cuda the time to queue it on the
 GPU, synchronised once at the end). The rasterizer is left out: dL/dpose is a fixed random
 4x4, as it would come back from the render. Not a test.
@@ -12,20 +12,15 @@ GPU, synchronised once at the end). The rasterizer is left out: dL/dpose is a fi
 from __future__ import annotations
 
 import argparse
-import sys
 import time
-from pathlib import Path
 
 import numpy as np
 import torch
 
 from glc_slam.ops import se3
 from glc_slam.ops.pose_adam import PoseAdam
-
-sys.path.insert(0, str(Path(__file__).resolve().parents[1] / "tests" / "python"))
-import reference_pose_optim as pose_optim  # noqa: E402
-
-from reference_se3 import se3_exp  # noqa: E402
+from glc_slam.ops.reference import pose_optim
+from glc_slam.ops.reference.se3 import se3_exp
 
 
 def torch_steps(init, grad_pose, repeats: int) -> float:

@@ -1,5 +1,5 @@
 """The aligner's image pyramid in the core (csrc/align/pyramid_impl.h) against the torch
-reference (reference_pyramid.py): a real 7-Scenes frame at an odd size, a render's
+reference (glc_slam.ops.reference.pyramid): a real 7-Scenes frame at an odd size, a render's
 premultiplied output, the depth rule at discontinuities, gradients of a ramp, the view's
 cache, bad input. CUDA against the CPU: test_align_cuda.py."""
 
@@ -9,12 +9,12 @@ import numpy as np
 import pytest
 import torch
 
-import reference_pyramid
 from conftest import SEVEN
 from glc_slam import datasets
 from glc_slam._ext import _core
 from glc_slam.datasets.synthetic import Synthetic
 from glc_slam.ops.align import View, pyramid
+from glc_slam.ops.reference import pyramid as reference_pyramid
 
 PLANES = ("intensity", "depth", "alpha", "grad_x", "grad_y")
 

@@ -4,10 +4,9 @@ Runs on a GPU machine (`pytest -m cuda`); skipped elsewhere."""
 import pytest
 import torch
 
+from glc_slam.ops.reference.scenes import random_scene, synthetic_render
 from glc_slam.ops.render import RenderOutput, gaussian_stats, rasterize
 from glc_slam.scenes import room_camera, room_scene
-
-from scenes_for_tests import random_scene, synthetic_render
 
 pytestmark = pytest.mark.cuda
 

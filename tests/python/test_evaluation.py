@@ -243,10 +243,10 @@ def test_tsdf_fusion_names_a_bad_argument_instead_of_numpy_errors():
 
 def test_tsdf_volume_equals_the_full_grid_fusion(monkeypatch):
     """The fusion visits only the sub-grid each frame can update (glc_slam.evaluation.mesh
-    ._integrate); the plain fusion over every voxel (reference_tsdf.py) must give the same
-    volume: a bounding box cut too tight would leave voxels at their initial value."""
+    ._integrate); the plain fusion over every voxel (evaluation/tsdf_reference.py) must give
+    the same volume: a bounding box cut too tight would leave voxels at their initial value."""
     from glc_slam import datasets
-    from reference_tsdf import reference_tsdf
+    from glc_slam.evaluation.tsdf_reference import reference_tsdf
 
     seq = datasets.Synthetic(seed=0, width=80, height=60, num_frames=40)
     frames = [seq[i] for i in range(0, 40, 5)]

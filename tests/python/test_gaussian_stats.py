@@ -3,10 +3,9 @@
 import pytest
 import torch
 
+from glc_slam.ops.reference.renderer import render_reference
+from glc_slam.ops.reference.scenes import random_scene
 from glc_slam.ops.render import gaussian_stats
-
-from reference_renderer import render_reference
-from scenes_for_tests import random_scene
 
 
 @pytest.mark.parametrize("seed", [0, 1, 2])

@@ -15,11 +15,10 @@ from glc_slam import datasets
 from glc_slam.app.run import default_config_path
 from glc_slam.config import SystemConfig
 from glc_slam.ops.instance_bounds import InstanceBounds
+from glc_slam.ops.reference.scenes import random_scene
 from glc_slam.ops.render import rasterize
 from glc_slam.slam import mapping
 from glc_slam.slam.system import System
-
-from scenes_for_tests import random_scene
 
 IMAGES = ("color", "depth", "depth_sq", "alpha")
 
@@ -263,7 +262,7 @@ def test_graphed_mapping_run_matches_an_eager_one(selection):
 def _render_tracking(system, bounded: bool, iterations: int = 6):
     """The render-loss tracker's Adam run against the active submap, for its newest keyframe
     from a pose 2 cm and ~1 degree off -> (pose, initial loss, best loss)."""
-    from reference_se3 import se3_exp
+    from glc_slam.ops.reference.se3 import se3_exp
 
     keyframe = system.active_submap.keyframes[-1]
     tracker = system.tracker

@@ -110,7 +110,7 @@ def test_map_adjustment_moves_each_gaussian_by_its_keyframe_correction():
     assert np.allclose(submap.tensors["means"][:10].numpy(), expected, atol=1e-5)
     assert torch.equal(submap.tensors["means"][10:], before_means[10:])  # keyframe 1: untouched
     # Rotations: R(q') = C_R R(q).
-    from reference_renderer import quat_wxyz_to_rotation
+    from glc_slam.ops.reference.renderer import quat_wxyz_to_rotation
 
     R_new = quat_wxyz_to_rotation(
         torch.nn.functional.normalize(submap.tensors["quats_wxyz"][:10], dim=1)

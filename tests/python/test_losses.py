@@ -1,17 +1,16 @@
-"""The fused tracking loss (glc_slam.ops.losses, csrc/loss/) against its plain-torch formulation
-(reference_losses.py): value, median and gradients, on the CPU backend; the CUDA backend is
-compared with the CPU one in test_cuda_parity.py."""
+"""The fused tracking loss (glc_slam.ops.losses, csrc/loss/) against its plain-torch
+formulation (glc_slam.ops.reference.losses): value, median and gradients, on the CPU backend;
+the CUDA backend is compared with the CPU one in test_cuda_parity.py."""
 
 import pytest
 import torch
 
 from glc_slam.config import TrackingConfig
 from glc_slam.ops.losses import tracking_loss
+from glc_slam.ops.reference.losses import tracking_loss_reference
+from glc_slam.ops.reference.scenes import synthetic_render
 from glc_slam.ops.render import rasterize
 from glc_slam.scenes import room_camera, room_scene
-
-from reference_losses import tracking_loss_reference
-from scenes_for_tests import synthetic_render
 
 
 def _loss_settings(config):  # the tracking loss's keyword arguments from a TrackingConfig

@@ -1,6 +1,7 @@
 """The mapping loss with its per-pixel terms fused in the core (glc_slam.ops.losses.
 mapping_color_depth_loss, csrc/loss/mapping_loss_impl.h) against the torch formulation it
-replaced (reference_losses.mapping_loss_reference): value and gradients, on every device."""
+replaced (glc_slam.ops.reference.losses.mapping_loss_reference): value and gradients, on every
+device."""
 
 import pytest
 import torch
@@ -8,12 +9,11 @@ import torch
 from conftest import DEVICES, on_device
 from glc_slam.config import MappingConfig
 from glc_slam.ops.losses import mapping_color_depth_loss
+from glc_slam.ops.reference.losses import mapping_loss_reference
+from glc_slam.ops.reference.scenes import synthetic_render
 from glc_slam.ops.render import RenderOutput, rasterize
 from glc_slam.scenes import room_camera, room_scene
 from glc_slam.slam.mapping import mapping_loss
-
-from reference_losses import mapping_loss_reference
-from scenes_for_tests import synthetic_render
 
 
 def _render_with_uncertainty(height, width, seed, device):

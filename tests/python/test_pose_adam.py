@@ -1,17 +1,16 @@
-"""The pose step: the NumPy reference (reference_pose_optim.py) against autograd through the
-torch exponential map (reference_se3.py) and torch.optim.Adam, and the core's step
+"""The pose step: the NumPy reference (ops/reference/pose_optim.py) against autograd through the
+torch exponential map (ops/reference/se3.py) and torch.optim.Adam, and the core's step
 (glc_slam.ops.pose_adam, CPU and CUDA) against that reference."""
 
 import numpy as np
 import pytest
 import torch
 
-import reference_pose_optim as pose_optim
 from conftest import DEVICES
 from glc_slam.ops import se3
 from glc_slam.ops.pose_adam import PoseAdam
-
-from reference_se3 import se3_exp as se3_exp_torch
+from glc_slam.ops.reference import pose_optim
+from glc_slam.ops.reference.se3 import se3_exp as se3_exp_torch
 
 
 def _random_pose(rng):

@@ -5,10 +5,9 @@ import pytest
 import torch
 
 from conftest import DEVICES, on_device
+from glc_slam.ops.reference.renderer import render_reference
+from glc_slam.ops.reference.scenes import random_scene
 from glc_slam.ops.render import rasterize
-
-from reference_renderer import render_reference
-from scenes_for_tests import random_scene
 
 TENSOR_ARGS = (
     "means",

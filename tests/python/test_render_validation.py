@@ -3,9 +3,8 @@
 import pytest
 import torch
 
+from glc_slam.ops.reference.scenes import random_scene
 from glc_slam.ops.render import depth_uncertainty, gaussian_stats, rasterize
-
-from scenes_for_tests import random_scene
 
 
 @pytest.fixture

@@ -6,12 +6,11 @@ import torch
 from scipy.spatial.transform import Rotation
 
 from glc_slam.config import SystemConfig
+from glc_slam.ops.reference.se3 import se3_exp
 from glc_slam.slam.gaussians import WIDTHS, Submap
 from glc_slam.slam.keyframes import overlap_ratio
 from glc_slam.slam.mapping import _sample_indices, seed_gaussians
 from glc_slam.slam.uncertainty import KeyframeSelector, informative_scores
-
-from reference_se3 import se3_exp
 
 
 def test_overlap_ratio_is_intersection_over_union():

@@ -2,7 +2,7 @@
 
 `tracking_loss` is the paper's Eq. 7 with the inlier mask of the median depth error; the
 formula and its gradient are stated in csrc/loss/tracking_loss_impl.h, and
-tests/python/reference_losses.py holds the same loss in plain torch, which the tests compare
+glc_slam/ops/reference/losses.py holds the same loss in plain torch, which the tests compare
 against. On a GPU the whole loss (median included) runs as 8 kernels with no host read-back,
 where the torch formulation is ~25 operations (nanmedian's sort among them) plus their
 backward: 0.56 against 1.45 ms per forward + backward on an H100 (bench/loss_bench.py).

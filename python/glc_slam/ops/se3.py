@@ -141,14 +141,6 @@ def rotation_from_quat_xyzw(quat_xyzw: np.ndarray) -> np.ndarray:  # (4,) -> (3,
     )
 
 
-def quat_wxyz_from_xyzw(quat_xyzw: np.ndarray) -> np.ndarray:
-    return np.roll(np.asarray(quat_xyzw), 1, axis=-1)
-
-
-def quat_xyzw_from_wxyz(quat_wxyz: np.ndarray) -> np.ndarray:
-    return np.roll(np.asarray(quat_wxyz), -1, axis=-1)
-
-
 def check_rigid(name: str, matrix) -> np.ndarray:
     """Returns `matrix` as a (4, 4) float64 rigid transform, or raises naming `name`."""
     T = np.asarray(matrix, dtype=np.float64)

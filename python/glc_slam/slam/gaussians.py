@@ -16,12 +16,12 @@ class Keyframe:
     """A keyframe's pose, input and intrinsics. rgb / depth live on the submap's device; while
     the submap is spilled to disk (Submap.spill) they are read back on first access."""
 
-    def __init__(self, id, frame_index, world_from_cam, rgb, depth, K, owner=None):
+    def __init__(self, id, frame_index, world_from_cam, rgb, depth, K):
         self.id, self.frame_index = id, frame_index
         self.world_from_cam = world_from_cam  # (4, 4) estimated pose, updated by loop closure
         self._rgb, self._depth = rgb, depth  # (H, W, 3), (H, W)
         self.K = K  # (3, 3)
-        self.owner: Submap | None = owner
+        self.owner: Submap | None = None  # the submap whose spill file holds its images
         # (6, 6) Gauss-Newton Hessian of the tracking that placed it ((v, w) order, the
         # aligner's), or None (first frame, the render tracker): its odometry edge's shape
         self.tracking_information = None
@@ -57,13 +57,11 @@ class Submap:
     the first access to its tensors or its keyframes' images (then spill() again to free the
     memory): long runs keep host memory for the active submap only."""
 
-    def __init__(self, id: int, global_keyframe_id: int, device, tensors=None, keyframe_ids=None):
+    def __init__(self, id: int, global_keyframe_id: int, device):
         self.id, self.global_keyframe_id = id, global_keyframe_id
         self.device = torch.device(device)
-        if tensors is None:
-            tensors = {k: torch.zeros(0, w, device=self.device) for k, w in WIDTHS.items()}
-            keyframe_ids = torch.zeros(0, dtype=torch.int64, device=self.device)
-        self._tensors, self._keyframe_ids = tensors, keyframe_ids
+        self._tensors = {k: torch.zeros(0, w, device=self.device) for k, w in WIDTHS.items()}
+        self._keyframe_ids = torch.zeros(0, dtype=torch.int64, device=self.device)
         self.keyframes: list[Keyframe] = []  # in insertion order
         self.spill_path: Path | None = None
         self._spilled_count = 0

@@ -238,7 +238,7 @@ def mapping_loss(out, rgb, depth, log_scales, config: MappingConfig) -> torch.Te
     L_color = (1 - lambda) L1 + lambda (1 - SSIM) (glc_slam.ops.ssim: torchmetrics' definition,
     separable and with a cached window); L_reg = mean |s - mean_axes(s)|. The per-pixel
     terms (L_depth and the L1) are one fused core call (glc_slam.ops.losses,
-    csrc/loss/mapping_loss_impl.h); tests/python/reference_losses.py holds the torch form."""
+    csrc/loss/mapping_loss_impl.h); glc_slam/ops/reference/losses.py holds the torch form."""
     pixel_terms = mapping_pixel_terms(out, rgb, depth, config)
     structure = ssim(out.color, rgb)
     scales = log_scales.exp()

@@ -1,5 +1,5 @@
 """The SE(3) exponential map in torch, differentiable everywhere: the autograd reference
-that the closed-form twist gradient of reference_pose_optim.py is tested against (tracking
+that the closed-form twist gradient of pose_optim.py is tested against (tracking
 used it until the pose step moved to NumPy, then into the core). xi = (rho, phi):
 translation part first, metres; rotation part, radians.
 

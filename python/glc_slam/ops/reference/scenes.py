@@ -1,4 +1,6 @@
-"""Random Gaussian scenes seen by random cameras, for the rasterizer tests."""
+"""Random Gaussian scenes seen by random cameras, and renders with invalid pixels, outliers
+and low alpha: the inputs on which the tests and benches compare the core's backends and the
+references."""
 
 from __future__ import annotations
 

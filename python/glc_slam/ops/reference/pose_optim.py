@@ -2,7 +2,7 @@
 Adam, the reference that glc_slam.ops.pose_adam (the core's step, csrc/pose/pose_adam_impl.h,
 where the derivation is written) is tested against. Tracking ran this on the host until the
 step moved into the core; it is itself checked against autograd through the
-torch exponential map (reference_se3.py) and torch.optim.Adam (test_pose_adam.py).
+torch exponential map (se3.py) and torch.optim.Adam (test_pose_adam.py).
 
 dL/dxi = J(xi)^T w with w_k = <G T^T, E_k> for G = dL/dT at the rendered pose T = exp(xi^) T0
 and the generators E_k of se(3).
