@@ -175,9 +175,8 @@ def _verbosity(argv: list[str]) -> tuple[int, list[str]]:
     return verbosity, rest
 
 
-def main(argv: list[str] | None = None) -> int:
-    """Exit codes: 0 done, 1 an error (one line on stderr; --debug: the traceback), 2 bad
-    command-line usage (argparse)."""
+def _parser() -> argparse.ArgumentParser:
+    """glc-slam's commands and their options."""
     parser = argparse.ArgumentParser(prog="glc-slam", description=__doc__)
     parser.add_argument(
         "--debug", action="store_true", help="show tracebacks of errors (anywhere on the line)"
@@ -227,6 +226,13 @@ def main(argv: list[str] | None = None) -> int:
     synth.set_defaults(func=_synth)
     info = sub.add_parser("info", help="print what this build contains")
     info.set_defaults(func=_info)
+    return parser
+
+
+def main(argv: list[str] | None = None) -> int:
+    """Exit codes: 0 done, 1 an error (one line on stderr; --debug: the traceback), 2 bad
+    command-line usage (argparse)."""
+    parser = _parser()
     argv = list(sys.argv[1:] if argv is None else argv)
     debug = "--debug" in argv
     verbosity, argv = _verbosity(argv)

@@ -68,52 +68,40 @@ def _fmt(value) -> str:
     return str(value)
 
 
-def write_report(run_dir, metrics: dict) -> Path:
-    """report.md: the headline metrics, per-stage timings, loops, plots and renders."""
-    run_dir = Path(run_dir)
-    lines = [f"# glc_slam run: {metrics.get('sequence', run_dir.name)}", ""]
-    headline = [
-        ("frames", "frames"),
-        ("ATE RMSE (aligned) [cm]", "ate_rmse_m", 100),
-        ("ATE RMSE (unaligned) [cm]", "ate_rmse_unaligned_m", 100),
-        ("PSNR at keyframes [dB]", "psnr_db"),
-        ("SSIM at keyframes", "ssim"),
-        ("depth L1 at keyframes [cm]", "depth_l1_m", 100),
-        ("depth L1 at keyframes, covered pixels [cm]", "depth_l1_covered_m", 100),
-        ("depth coverage at keyframes", "depth_coverage"),
-        ("held-out frames", "heldout_frames"),
-        ("PSNR at held-out frames [dB]", "heldout_psnr_db"),
-        ("SSIM at held-out frames", "heldout_ssim"),
-        ("depth L1 at held-out frames [cm]", "heldout_depth_l1_m", 100),
-        ("depth L1 at held-out frames, covered pixels [cm]", "heldout_depth_l1_covered_m", 100),
-        ("depth coverage at held-out frames", "heldout_depth_coverage"),
-        ("mesh F1", "mesh_f1"),
-        ("mesh accuracy [cm]", "mesh_accuracy", 100),
-        ("mesh completion [cm]", "mesh_completion", 100),
-        ("mesh depth L1 [cm]", "mesh_depth_l1_m", 100),
-        ("frames per second (on-line)", "fps"),
-        ("final refinement [s]", "refinement_s"),
-        ("frames per second with the final refinement", "fps_with_refinement"),
-        ("keyframes", "keyframes"),
-        ("submaps", "submaps"),
-        ("Gaussians", "gaussians"),
-        ("peak GPU memory [MiB]", "peak_gpu_memory_mib"),
-        ("peak host memory [MiB]", "peak_host_memory_mib"),
-        ("device", "device"),
-    ]
-    lines += ["| metric | value |", "|---|---|"]
-    for label, key, *scale in headline:
-        value = metrics.get(key)
-        if value is None:
-            continue
-        if scale and isinstance(value, (int, float)):
-            value = value * scale[0]
-        lines.append(f"| {label} | {_fmt(value)} |")
-    stages = metrics.get("seconds_per_frame", {})
-    if stages:
-        lines += ["", "| stage | ms per frame |", "|---|---|"]
-        lines += [f"| {k} | {v * 1000:.1f} |" for k, v in stages.items()]
-    loops = metrics.get("loops", [])
+HEADLINE = [
+    ("frames", "frames"),
+    ("ATE RMSE (aligned) [cm]", "ate_rmse_m", 100),
+    ("ATE RMSE (unaligned) [cm]", "ate_rmse_unaligned_m", 100),
+    ("PSNR at keyframes [dB]", "psnr_db"),
+    ("SSIM at keyframes", "ssim"),
+    ("depth L1 at keyframes [cm]", "depth_l1_m", 100),
+    ("depth L1 at keyframes, covered pixels [cm]", "depth_l1_covered_m", 100),
+    ("depth coverage at keyframes", "depth_coverage"),
+    ("held-out frames", "heldout_frames"),
+    ("PSNR at held-out frames [dB]", "heldout_psnr_db"),
+    ("SSIM at held-out frames", "heldout_ssim"),
+    ("depth L1 at held-out frames [cm]", "heldout_depth_l1_m", 100),
+    ("depth L1 at held-out frames, covered pixels [cm]", "heldout_depth_l1_covered_m", 100),
+    ("depth coverage at held-out frames", "heldout_depth_coverage"),
+    ("mesh F1", "mesh_f1"),
+    ("mesh accuracy [cm]", "mesh_accuracy", 100),
+    ("mesh completion [cm]", "mesh_completion", 100),
+    ("mesh depth L1 [cm]", "mesh_depth_l1_m", 100),
+    ("frames per second (on-line)", "fps"),
+    ("final refinement [s]", "refinement_s"),
+    ("frames per second with the final refinement", "fps_with_refinement"),
+    ("keyframes", "keyframes"),
+    ("submaps", "submaps"),
+    ("Gaussians", "gaussians"),
+    ("peak GPU memory [MiB]", "peak_gpu_memory_mib"),
+    ("peak host memory [MiB]", "peak_host_memory_mib"),
+    ("device", "device"),
+]
+
+
+def _loop_table(loops: list) -> list[str]:
+    """The loop candidates, one row each (none: no table)."""
+    lines = []
     if loops:
         lines += [
             "",
@@ -139,6 +127,26 @@ def write_report(run_dir, metrics: dict) -> Path:
                 f"{_fmt(lp.get('edge_chi2'))} | "
                 f"{lp.get('reason', '')} |"
             )
+    return lines
+
+
+def write_report(run_dir, metrics: dict) -> Path:
+    """report.md: the headline metrics, per-stage timings, loops, plots and renders."""
+    run_dir = Path(run_dir)
+    lines = [f"# glc_slam run: {metrics.get('sequence', run_dir.name)}", ""]
+    lines += ["| metric | value |", "|---|---|"]
+    for label, key, *scale in HEADLINE:
+        value = metrics.get(key)
+        if value is None:
+            continue
+        if scale and isinstance(value, (int, float)):
+            value = value * scale[0]
+        lines.append(f"| {label} | {_fmt(value)} |")
+    stages = metrics.get("seconds_per_frame", {})
+    if stages:
+        lines += ["", "| stage | ms per frame |", "|---|---|"]
+        lines += [f"| {k} | {v * 1000:.1f} |" for k, v in stages.items()]
+    lines += _loop_table(metrics.get("loops", []))
     skipped = metrics.get("skipped_frames", [])
     if skipped:
         lines += ["", "Skipped frames:", ""]

@@ -1,7 +1,7 @@
 """How tensors cross into the core: each as a `_core.TensorArg` (address, shape, element type,
 device, contiguity), None where the core takes an absent array, checked on the C++ side by
 one helper (csrc/bindings/tensor_arg.h) for every binding and backend; and torch's current
-CUDA stream. Shared by render.py, render_cuda.py, losses.py and align.py."""
+CUDA stream (glc_slam.ops._dispatch picks the binding)."""
 
 from __future__ import annotations
 

@@ -27,7 +27,8 @@ import numpy as np
 import torch
 
 from glc_slam._ext import _core
-from glc_slam.ops._tensor_arg import current_stream, tensor_arg
+from glc_slam.ops._dispatch import call, workspace
+from glc_slam.ops._tensor_arg import tensor_arg
 
 
 @dataclass
@@ -154,14 +155,7 @@ def _build_pyramid(view: View, levels: int, depth_jump: float, gradients: bool) 
         specs.append((width, height, [tensor_arg(planes[name]) for name in _PLANES]))
         width, height = width // 2, height // 2
     source = [tensor_arg(color), tensor_arg(depth), tensor_arg(alpha)]
-    if depth.device.type == "cuda":
-        _core.align_pyramid_cuda(
-            specs, source, view.premultiplied, depth_jump, current_stream(depth.device)
-        )
-    else:
-        _core.align_pyramid_cpu(
-            specs, source, view.premultiplied, depth_jump, torch.get_num_threads()
-        )
+    call("align_pyramid", depth.device, specs, source, view.premultiplied, depth_jump)
     return out
 
 
@@ -272,13 +266,8 @@ def align(
     params, solver = _core_params(settings)
     init = _pose_list(init_cam_from_world)
     device = live.depth.device
-    if device.type == "cuda":
-        workspace = torch.empty(_core.align_workspace_bytes(), dtype=torch.uint8, device=device)
-        raw = _core.align_cuda(
-            specs, poses, init, params, solver, tensor_arg(workspace), current_stream(device)
-        )
-    else:
-        raw = _core.align_cpu(specs, poses, init, params, solver, torch.get_num_threads())
+    scratch = _workspace(device)
+    raw = call("align", device, specs, poses, init, params, solver, cuda=(tensor_arg(scratch),))
     return Alignment(
         cam_from_world=np.asarray(raw.cam_from_world).reshape(4, 4),
         information=np.asarray(raw.hessian).reshape(6, 6),
@@ -311,11 +300,13 @@ def evaluate(
     params, _ = _core_params(settings)
     x = _pose_list(cam_from_world)
     device = live.depth.device
-    if device.type == "cuda":
-        workspace = torch.empty(_core.align_workspace_bytes(), dtype=torch.uint8, device=device)
-        sums = _core.align_evaluate_cuda(
-            specs, poses, x, params, level, tensor_arg(workspace), current_stream(device)
-        )
-    else:
-        sums = _core.align_evaluate_cpu(specs, poses, x, params, level, torch.get_num_threads())
+    scratch = _workspace(device)
+    sums = call(
+        "align_evaluate", device, specs, poses, x, params, level, cuda=(tensor_arg(scratch),)
+    )
     return np.asarray(sums)
+
+
+def _workspace(device: torch.device) -> torch.Tensor | None:
+    """The CUDA aligner's scratch (None on the CPU)."""
+    return workspace(device, _core.align_workspace_bytes()) if device.type == "cuda" else None

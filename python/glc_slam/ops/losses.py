@@ -13,33 +13,30 @@ from __future__ import annotations
 import torch
 
 from glc_slam._ext import _core
-from glc_slam.ops._tensor_arg import current_stream, tensor_arg
+from glc_slam.ops._dispatch import call, workspace
+from glc_slam.ops._tensor_arg import tensor_arg
 
 
 def _fused_forward(name: str, inputs: tuple, params: tuple):
-    """A fused loss's forward pass in the core (`<name>_cpu` / `<name>_cuda`, the same
-    arguments but the last, csrc/bindings/bind_loss*.cc); inputs[1] is the rendered depth
-    (H, W). -> (loss, the value its backward needs: the tracking loss's median, the mapping
-    loss's depth scale), 0-d tensors on the inputs' device."""
+    """A fused loss's forward pass in the core (`<name>_cpu` / `<name>_cuda`,
+    csrc/bindings/bind_loss*.cc); inputs[1] is the rendered depth (H, W). -> (loss, the value
+    its backward needs: the tracking loss's median, the mapping loss's depth scale), 0-d
+    tensors on the inputs' device."""
     device = inputs[1].device
-    args = [tensor_arg(t) for t in inputs]
     loss = torch.empty((), dtype=torch.float32, device=device)
     saved = torch.empty((), dtype=torch.float32, device=device)
+    scratch = None
     if device.type == "cuda":
-        bytes_needed = getattr(_core, f"{name}_workspace_bytes")(inputs[1].numel())
-        workspace = torch.empty(bytes_needed, dtype=torch.uint8, device=device)
-        getattr(_core, f"{name}_cuda")(
-            args,
-            params,
-            tensor_arg(loss),
-            tensor_arg(saved),
-            tensor_arg(workspace),
-            current_stream(device),
-        )
-    else:
-        getattr(_core, f"{name}_cpu")(
-            args, params, tensor_arg(loss), tensor_arg(saved), torch.get_num_threads()
-        )
+        scratch = workspace(device, getattr(_core, f"{name}_workspace_bytes")(inputs[1].numel()))
+    call(
+        name,
+        device,
+        [tensor_arg(t) for t in inputs],
+        params,
+        tensor_arg(loss),
+        tensor_arg(saved),
+        cuda=(tensor_arg(scratch),),
+    )
     return loss, saved
 
 
@@ -47,15 +44,14 @@ def _fused_backward(name: str, inputs: tuple, params: tuple, saved, grad_loss):
     """-> dL/d(rendered colour (H, W, 3), rendered depth (H, W)) from `<name>_backward_*`."""
     grad_color = torch.empty_like(inputs[0])
     grad_depth = torch.empty_like(inputs[1])
-    device = inputs[1].device
-    cuda = device.type == "cuda"
-    getattr(_core, f"{name}_backward_{'cuda' if cuda else 'cpu'}")(
+    call(
+        f"{name}_backward",
+        inputs[1].device,
         [tensor_arg(t) for t in inputs],
         params,
         tensor_arg(saved),
         tensor_arg(grad_loss.float().contiguous()),
         [tensor_arg(grad_color), tensor_arg(grad_depth)],
-        current_stream(device) if cuda else torch.get_num_threads(),
     )
     return grad_color, grad_depth
 

@@ -14,7 +14,8 @@ import numpy as np
 import torch
 
 from glc_slam._ext import _core
-from glc_slam.ops._tensor_arg import current_stream, tensor_arg
+from glc_slam.ops._dispatch import call
+from glc_slam.ops._tensor_arg import tensor_arg
 
 
 class PoseAdam:
@@ -66,12 +67,15 @@ class PoseAdam:
         # Each tensor stays referenced until the core returns (it reads their memory).
         twist = self._twists[step + 1]  # (6,) row of the twists
         arrays = [tensor_arg(t) for t in (self._state, grad_pose, next_pose, twist)]
-        if self._device.type == "cuda":
-            _core.pose_adam_step_cuda(
-                arrays, step, self._learning_rates, self._adam, current_stream(self._device)
-            )
-        else:
-            _core.pose_adam_step_cpu(arrays, step, self._learning_rates, self._adam)
+        call(
+            "pose_adam_step",
+            self._device,
+            arrays,
+            step,
+            self._learning_rates,
+            self._adam,
+            threads=False,
+        )
         return next_pose
 
     def finish(self) -> tuple[np.ndarray, int | None]:

@@ -12,6 +12,7 @@ from dataclasses import dataclass
 import torch
 
 from glc_slam._ext import _core
+from glc_slam.ops._dispatch import DeviceBuffers, call
 from glc_slam.ops._tensor_arg import tensor_arg
 from glc_slam.ops.instance_bounds import ViewBound
 from glc_slam.ops.render_checks import (
@@ -71,7 +72,9 @@ def _resolve_backend(backend: str, device: torch.device) -> str:
     return backend
 
 
-class _RasterizeCpu(torch.autograd.Function):
+class _Rasterize(torch.autograd.Function):
+    """The core's rasterizer (raster_forward / raster_backward) on the tensors' device."""
+
     @staticmethod
     def forward(
         ctx,
@@ -85,14 +88,24 @@ class _RasterizeCpu(torch.autograd.Function):
         intrinsics,  # (fx, fy, cx, cy) floats
         width,
         height,
+        instance_bound,  # ViewBound or None (glc_slam.ops.instance_bounds; CUDA only)
     ):
-        options = dict(dtype=torch.float32)
+        device = means.device
+        options = dict(dtype=torch.float32, device=device)
         color = torch.empty(height, width, 3, **options)
         depth = torch.empty(height, width, **options)
         depth_sq = torch.empty(height, width, **options)
         alpha = torch.empty(height, width, **options)
         gaussians = (means, quats_wxyz, log_scales, opacity_logits, colors)
-        state = _core.raster_forward_cpu(
+        on_cuda = device.type == "cuda"
+        buffers = DeviceBuffers(device) if on_cuda else None
+        bound = instance_bound if on_cuda else None
+        capacity, overflow = 0, None
+        if bound is not None:
+            capacity, overflow = bound.bounds.capacity(bound.key), bound.bounds.overflow
+        state = call(
+            "raster_forward",
+            device,
             [tensor_arg(t) for t in gaussians],
             tensor_arg(cam_from_world),
             intrinsics,
@@ -100,33 +113,43 @@ class _RasterizeCpu(torch.autograd.Function):
             height,
             tensor_arg(background),
             [tensor_arg(t) for t in (color, depth, depth_sq, alpha)],
-            torch.get_num_threads(),
+            cuda=(capacity, tensor_arg(overflow), buffers),
         )
-        ctx.state = state
-        ctx.image_shape = (height, width)
-        ctx.save_for_backward(means, quats_wxyz, log_scales, opacity_logits, colors, background)
+        if bound is not None:
+            if capacity == 0:
+                bound.bounds.counted += 1
+                bound.bounds.learn(bound.key, state.instances)
+            else:
+                bound.bounds.bounded += 1
+        ctx.state, ctx.buffers, ctx.image_shape = state, buffers, (height, width)
+        ctx.save_for_backward(*gaussians, background)
         return color, depth, depth_sq, alpha
 
     @staticmethod
     @torch.autograd.function.once_differentiable
     def backward(ctx, *grads_in):  # dL/d(color, depth, depth_sq, alpha), None = unused
-        means, quats_wxyz, log_scales, opacity_logits, colors, background = ctx.saved_tensors
+        *gaussians, background = ctx.saved_tensors
+        device = background.device
         # An image the loss did not use has no gradient: the core reads a null pointer as 0.
         upstream = [None if g is None else g.float().contiguous() for g in grads_in]
         wanted = ctx.needs_input_grad
-        inputs = (means, quats_wxyz, log_scales, opacity_logits, colors)
-        grads = [torch.zeros_like(t) if wanted[k] else None for k, t in enumerate(inputs)]
-        grad_pose = torch.zeros(4, 4, dtype=torch.float32) if wanted[5] else None
-        grad_background = torch.zeros(3, dtype=torch.float32) if wanted[6] else None
-        _core.raster_backward_cpu(
+        # The CPU backend adds into its gradients, the CUDA one writes every element.
+        new = torch.empty if device.type == "cuda" else torch.zeros
+        options = dict(dtype=torch.float32, device=device)
+        grads = [new(t.shape, **options) if wanted[k] else None for k, t in enumerate(gaussians)]
+        grad_pose = new(4, 4, **options) if wanted[5] else None
+        grad_background = new(3, **options) if wanted[6] else None
+        call(
+            "raster_backward",
+            device,
             ctx.state,
-            [tensor_arg(t) for t in inputs],
+            [tensor_arg(t) for t in gaussians],
             tensor_arg(background),
             [tensor_arg(g) for g in upstream],
             [tensor_arg(g) for g in (*grads, grad_pose, grad_background)],
-            torch.get_num_threads(),
+            cuda=(DeviceBuffers(device),),
         )
-        return (*grads, grad_pose, grad_background, None, None, None)
+        return (*grads, grad_pose, grad_background, None, None, None, None)
 
 
 def rasterize(
@@ -161,7 +184,7 @@ def rasterize(
     _, device = check_gaussians(tensors)
     intrinsics = check_camera(cam_from_world, K, width, height, device)
     background = check_background(background, device)
-    backend = _resolve_backend(backend, device)
+    _resolve_backend(backend, device)  # the device decides; a backend that disagrees fails
     args = [t.contiguous() for t in tensors.values()]
     args += [cam_from_world.contiguous(), background.contiguous()]
     if instance_bound is not None and not isinstance(instance_bound, ViewBound):
@@ -169,14 +192,9 @@ def rasterize(
             "instance_bound must be an InstanceBounds.view(key), got "
             f"{type(instance_bound).__name__}"
         )
-    if backend == "cuda":
-        from glc_slam.ops.render_cuda import RasterizeCuda
-
-        color, depth, depth_sq, alpha = RasterizeCuda.apply(
-            *args, intrinsics, width, height, instance_bound
-        )
-    else:
-        color, depth, depth_sq, alpha = _RasterizeCpu.apply(*args, intrinsics, width, height)
+    color, depth, depth_sq, alpha = _Rasterize.apply(
+        *args, intrinsics, width, height, instance_bound
+    )
     return RenderOutput(color=color, depth=depth, depth_sq=depth_sq, alpha=alpha)
 
 
@@ -204,28 +222,23 @@ def gaussian_stats(
     )
     count, device = check_gaussians(tensors)
     intrinsics = check_camera(cam_from_world, K, width, height, device)
-    backend = _resolve_backend(backend, device)
+    _resolve_backend(backend, device)  # the device decides; a backend that disagrees fails
     if observed_depth is not None:
         observed_depth = check_observed_depth(observed_depth, width, height, device)
     gaussians = [
         tensors[k].contiguous() for k in ("means", "quats_wxyz", "log_scales", "opacity_logits")
     ]
     cam_from_world = cam_from_world.contiguous()
-    if backend == "cuda":
-        from glc_slam.ops import render_cuda
-
-        return GaussianStats(
-            *render_cuda.gaussian_stats(
-                gaussians, cam_from_world, intrinsics, width, height, observed_depth
-            )
-        )
-    total_weight = torch.zeros(count, dtype=torch.float32)
-    depth_error_sum = torch.zeros(count, dtype=torch.float32)
-    dominated = torch.zeros(count, dtype=torch.int32)
-    dominated_valid = torch.zeros(count, dtype=torch.int32)
+    # Zeroed: the CPU backend adds into them (the CUDA one writes every element).
+    total_weight = torch.zeros(count, dtype=torch.float32, device=device)
+    depth_error_sum = torch.zeros(count, dtype=torch.float32, device=device)
+    dominated = torch.zeros(count, dtype=torch.int32, device=device)
+    dominated_valid = torch.zeros(count, dtype=torch.int32, device=device)
     # `gaussians` and `cam_from_world` stay referenced until the core returns: it reads their
     # memory.
-    _core.raster_stats_cpu(
+    call(
+        "raster_stats",
+        device,
         [*(tensor_arg(t) for t in gaussians), None],
         tensor_arg(cam_from_world),
         intrinsics,
@@ -233,7 +246,7 @@ def gaussian_stats(
         height,
         tensor_arg(observed_depth),
         [tensor_arg(t) for t in (total_weight, dominated, depth_error_sum, dominated_valid)],
-        torch.get_num_threads(),
+        cuda=(DeviceBuffers(device),),
     )
     return GaussianStats(total_weight, dominated, depth_error_sum, dominated_valid)
 
