@@ -8,14 +8,14 @@
 #include <algorithm>
 
 #include "align/align.h"
-#include "raster/cuda/common.cuh"
+#include "common/cuda_helpers.cuh"
 
 namespace glc::align::cuda {
 namespace {
 
-using raster::cuda::Blocks;
-using raster::cuda::CheckCuda;
-using raster::cuda::kFullMask;
+using glc::cuda::Blocks;
+using glc::cuda::CheckCuda;
+using glc::cuda::WarpSum;
 
 constexpr int kThreads = 256;
 constexpr int kWarps = kThreads / 32;
@@ -26,13 +26,6 @@ struct References {
   RigidTransform<float> ref_from_live[kMaxReferences];
   int count;
 };
-
-__device__ __forceinline__ double WarpSum(double value) {
-#pragma unroll
-  for (int offset = 16; offset > 0; offset /= 2)
-    value += __shfl_down_sync(kFullMask, value, offset);
-  return value;
-}
 
 __global__ void __launch_bounds__(kThreads)
     EvaluateKernel(LevelCamera camera, AlignImage live, References refs, AlignParams params,

@@ -2,13 +2,13 @@
 // fills intensity, depth (and alpha) and one for the gradients, one thread per output pixel,
 // all on the caller's stream with no read-back.
 #include "align/pyramid.h"
-#include "raster/cuda/common.cuh"
+#include "common/cuda_helpers.cuh"
 
 namespace glc::align::cuda {
 namespace {
 
-using raster::cuda::Blocks;
-using raster::cuda::CheckCuda;
+using glc::cuda::Blocks;
+using glc::cuda::CheckCuda;
 
 constexpr int kThreads = 256;
 

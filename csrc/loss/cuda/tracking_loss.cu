@@ -14,14 +14,14 @@
 #include <cub/cub.cuh>
 
 #include "common/check.h"
+#include "common/cuda_helpers.cuh"
 #include "loss/tracking_loss.h"
-#include "raster/cuda/common.cuh"
 
 namespace glc::loss::cuda {
 namespace {
 
-using raster::cuda::Blocks;
-using raster::cuda::CheckCuda;
+using glc::cuda::Blocks;
+using glc::cuda::CheckCuda;
 
 constexpr int kThreads = 256;
 constexpr int kSelectThreads = 1024;

@@ -1,8 +1,8 @@
 // CUDA backend of the pose step: the step of pose_adam_impl.h in one thread. It is six numbers
 // of work; what it saves is the host's wait for the gradient and the upload of the next pose
 // in every iteration of the render-loss tracker.
+#include "common/cuda_helpers.cuh"
 #include "pose/pose_adam.h"
-#include "raster/cuda/common.cuh"
 
 namespace glc::pose::cuda {
 namespace {
@@ -21,7 +21,7 @@ void PoseAdamStepCuda(double* state, const float* grad_pose, int step,
   ValidatePoseAdamStep(settings, step);
   PoseAdamStepKernel<<<1, 1, 0, reinterpret_cast<cudaStream_t>(stream)>>>(
       state, grad_pose, step, settings, next_pose, next_twist);
-  raster::cuda::CheckCuda(cudaGetLastError(), "pose Adam step");
+  glc::cuda::CheckCuda(cudaGetLastError(), "pose Adam step");
 }
 
 }  // namespace glc::pose::cuda

@@ -1,27 +1,20 @@
-// Helpers shared by the CUDA rasterizer kernels.
+// Helpers of the CUDA rasterizer kernels (the ones every CUDA module uses:
+// common/cuda_helpers.cuh).
 #pragma once
 
 #include <cuda_runtime.h>
 
-#include <stdexcept>
-#include <string>
-
+#include "common/cuda_helpers.cuh"
 #include "raster/raster_impl.h"
 
 namespace glc::raster::cuda {
 
+using glc::cuda::Blocks;
+using glc::cuda::CheckCuda;
+using glc::cuda::kFullMask;
+using glc::cuda::WarpSum;
+
 inline constexpr int kBlockPixels = kTileSize * kTileSize;  // one thread per pixel of a tile
-inline constexpr unsigned kFullMask = 0xffffffffu;
-
-inline void CheckCuda(cudaError_t status, const char* what) {
-  if (status != cudaSuccess)
-    throw std::runtime_error(std::string("glc_slam CUDA rasterizer: ") + what + ": " +
-                             cudaGetErrorString(status));
-}
-
-inline int Blocks(int64_t items, int threads) {
-  return static_cast<int>((items + threads - 1) / threads);
-}
 
 // The camera with its pose loaded from device memory (row-major 4x4, last row ignored).
 __device__ __forceinline__ Camera<float> LoadCamera(const Camera<float>& intrinsics,
@@ -30,13 +23,6 @@ __device__ __forceinline__ Camera<float> LoadCamera(const Camera<float>& intrins
 #pragma unroll
   for (int k = 0; k < 12; ++k) camera.cam_from_world[k] = cam_from_world[k];
   return camera;
-}
-
-__device__ __forceinline__ float WarpSum(float value) {
-#pragma unroll
-  for (int offset = 16; offset > 0; offset /= 2)
-    value += __shfl_down_sync(kFullMask, value, offset);
-  return value;
 }
 
 }  // namespace glc::raster::cuda
