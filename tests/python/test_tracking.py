@@ -112,7 +112,8 @@ def test_small_images_get_fewer_pyramid_levels():
 def test_the_render_tracker_reports_a_pose_where_the_map_renders_nothing_as_lost():
     """The camera placed far outside the room looking away: no Gaussian is in view, the
     render loss is exactly 0, and that is reported as lost, not as a perfect fit."""
-    from glc_slam.slam.tracking import Tracker
+    from glc_slam.ops.align import View
+    from glc_slam.slam.tracking import Motion, Tracker
 
     sequence = datasets.Synthetic(width=64, height=48, num_frames=100, max_frames=2)
     system = System(_config("tracking.method=render", "tracking.iterations=3"))
@@ -120,12 +121,12 @@ def test_the_render_tracker_reports_a_pose_where_the_map_renders_nothing_as_lost
     system.process(first)
     away = np.eye(4)
     away[:3, 3] = [0.0, 0.0, -50.0]  # cam_from_world: the world is 50 m behind the camera
+    keyframe = system.active_submap.keyframes[0]
     result = Tracker(system.config.tracking).track(
         system.active_submap,
-        *(system.active_submap.keyframes[0].rgb, system.active_submap.keyframes[0].depth),
+        View(keyframe.rgb, keyframe.depth),
         second.intrinsics.K,
-        away,
-        away,
+        Motion(away, away),
     )
     assert result.status == "lost" and "renders nothing" in result.reason
 

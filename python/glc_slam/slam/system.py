@@ -25,6 +25,7 @@ import torch
 
 from glc_slam.config import SystemConfig, default_config_path
 from glc_slam.frame import Frame
+from glc_slam.ops.align import View
 from glc_slam.ops.render import rasterize
 from glc_slam.ops.se3 import orthonormalised, relative_motion
 from glc_slam.slam.gaussians import Keyframe, Submap
@@ -33,7 +34,7 @@ from glc_slam.slam.mapping import SubmapOptimiser, seed_gaussians
 from glc_slam.slam.mapping_worker import MappingWorker
 from glc_slam.slam.slam_map import Correction, SlamMap
 from glc_slam.slam.spill_files import SpillFiles
-from glc_slam.slam.tracking import Tracker
+from glc_slam.slam.tracking import Motion, Tracker
 
 log = logging.getLogger("glc_slam")
 
@@ -423,15 +424,14 @@ class System:
         return np.linalg.inv(previous @ self._velocity_step(before, previous, frame))
 
     def _track(self, step: _Step, init: np.ndarray) -> None:
+        before = np.linalg.inv(self._world_from_cam(self.records[-1]))
+        previous = None if self._previous_frame is None else View(*self._previous_frame)
         result = self.tracker.track(
             self.active_submap,
-            step.rgb,
-            step.depth,
+            View(step.rgb, step.depth),
             step.K,
-            init,
-            np.linalg.inv(self._world_from_cam(self.records[-1])),
-            has_velocity=step.index >= 2,
-            previous_frame=self._previous_frame,
+            Motion(init, before, has_velocity=step.index >= 2),
+            previous,
         )
         step.world_from_cam = np.linalg.inv(result.cam_from_world)
         step.loss, step.fallback = result.final_loss, result.fallback

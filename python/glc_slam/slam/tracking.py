@@ -140,6 +140,15 @@ def alignment_failure(
     return ""
 
 
+@dataclass
+class Motion:
+    """What tracking knows of the camera's motion before a frame."""
+
+    init_cam_from_world: np.ndarray  # (4, 4) the constant-velocity prediction (Eq. 6)
+    previous_cam_from_world: np.ndarray  # (4, 4) the previous frame's pose
+    has_velocity: bool = True  # False for the first tracked frame
+
+
 class Tracker:
     """Estimates a frame's camera pose against the active submap: track() runs the configured
     method (Gauss-Newton alignment to the rendered map, or the paper's render-loss Adam),
@@ -376,27 +385,23 @@ class Tracker:
         return found.query_from_match @ np.asarray(cam_from_world_before, dtype=np.float64)
 
     def track(
-        self,
-        submap,
-        rgb,  # (H, W, 3)
-        depth,  # (H, W)
-        K,  # (3, 3)
-        init_cam_from_world,  # (4, 4) the constant-velocity prediction
-        previous_cam_from_world,  # (4, 4) the previous frame's pose
-        has_velocity: bool = True,
-        # (rgb (H, W, 3), depth (H, W), cam_from_world (4, 4)) of the last tracked frame
-        previous_frame: tuple | None = None,
+        self, submap, live: View, K, motion: Motion, previous: View | None = None
     ) -> TrackingResult:
-        """has_velocity=False (the first tracked frame: no motion history yet) gives the
-        render tracker the fallback's iteration budget from the start and the Gauss-Newton
-        tracker one more (coarser) pyramid level."""
-        init = np.asarray(init_cam_from_world, dtype=np.float64)
-        previous = np.asarray(previous_cam_from_world, dtype=np.float64)
+        """The pose of `live` (its rgb (H, W, 3) and depth (H, W)) against the submap, from
+        `motion`'s prediction; K (3, 3). previous: the last tracked frame with its
+        cam_from_world, the Gauss-Newton tracker's second reference. Without a velocity
+        (the first tracked frame: no motion history yet) the render tracker gets the
+        fallback's iteration budget from the start and the Gauss-Newton tracker one more
+        (coarser) pyramid level."""
+        init = np.asarray(motion.init_cam_from_world, dtype=np.float64)
+        before = np.asarray(motion.previous_cam_from_world, dtype=np.float64)
+        rgb, depth, velocity = live.rgb, live.depth, motion.has_velocity
         if self.config.method == "render":
-            return self._track_render(submap, rgb, depth, K, init, previous, has_velocity)
-        return self._track_gauss_newton(
-            submap, rgb, depth, K, init, previous, previous_frame, has_velocity
+            return self._track_render(submap, rgb, depth, K, init, before, velocity)
+        reference = (
+            None if previous is None else (previous.rgb, previous.depth, previous.cam_from_world)
         )
+        return self._track_gauss_newton(submap, rgb, depth, K, init, before, reference, velocity)
 
 
 def downscaled(rgb, depth, K, factor: int):

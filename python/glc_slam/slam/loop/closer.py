@@ -60,7 +60,7 @@ from glc_slam.slam.keyframes import observed_gaussians, overlap_ratio
 from glc_slam.slam.loop.descriptors import KeyframeDatabase, PlaceRecognizer
 from glc_slam.slam.loop.edge_information import edge_information
 from glc_slam.slam.slam_map import Correction
-from glc_slam.slam.tracking import Tracker, align_settings, alignment_failure
+from glc_slam.slam.tracking import Motion, Tracker, align_settings, alignment_failure
 
 log = logging.getLogger("glc_slam")
 
@@ -421,7 +421,7 @@ class LoopCloser:
         result = None
         for name, world_from_start in starts.items():
             start = np.linalg.inv(world_from_start)
-            attempt = self.tracker.track(submap, rgb, depth, query.K, start, start)
+            attempt = self.tracker.track(submap, View(rgb, depth), query.K, Motion(start, start))
             if attempt.status == "lost":
                 continue
             if result is None or attempt.inlier_ratio > result.inlier_ratio:
