@@ -265,3 +265,8 @@ def test_out_as_a_dangling_symbolic_link_is_named(tmp_path, capsys):
     error = capsys.readouterr().err
     assert f"--out {link} is a symbolic link to {tmp_path / 'gone'}, which does not exist" in error
     assert not (tmp_path / "gone").exists()
+
+
+def test_output_at_the_filesystem_root_is_refused_naming_it(capsys):
+    assert cli.main(["run", *FAST, "data.max_frames=2", "output=/"]) == 1
+    assert "output=/: the filesystem root cannot be a run folder" in capsys.readouterr().err

@@ -291,6 +291,8 @@ def next_free_folder(path) -> Path:
     """path itself when free (missing or empty), else path-2, path-3, ... (the default output
     of `glc-slam run` never replaces an earlier run)."""
     path = Path(path)
+    if not path.resolve().name:  # "/" (or a path that resolves to it) has no name to number
+        raise ValueError(f"output={path}: the filesystem root cannot be a run folder; name one")
     candidate, number = path, 1
     while candidate.exists() and (not candidate.is_dir() or any(candidate.iterdir())):
         number += 1
