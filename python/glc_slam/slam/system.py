@@ -322,6 +322,9 @@ class System:
         self.spill_files.adopt(folder, self.spilled_files())
 
     def process(self, frame: Frame) -> FrameResult:
+        """One frame through the pipeline (-> its FrameResult; a refused frame has `skipped`
+        set and is not in the trajectory). Not thread-safe: call it from one thread, one frame
+        at a time; a call while another runs raises RuntimeError."""
         if self._finished:
             # finish() moved the map to the CPU and removed its spill folder: a frame now would
             # meet a map off the tracker's device, or a spilled submap with no file.
