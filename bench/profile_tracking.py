@@ -8,7 +8,9 @@ shift time between parts but not the total much), once under torch.profiler (CUP
 every kernel launch and copy, the core's too) for the counts and operator tables, and for
 the share of each frame's wall time in which the GPU ran anything (keyframes, which carry
 seeding and mapping, apart from the other frames): wall / busy bounds what removing host
-syncs and launch gaps (CUDA graphs) could gain.
+syncs and launch gaps (CUDA graphs) could gain. Mapping runs sequentially here
+(mapping.concurrent=false first, an override may set it again): the timers synchronise the
+device, which a CUDA graph being captured on the worker's stream does not allow.
 
     python bench/profile_tracking.py configs/sevenscenes/redkitchen.yaml --device cuda \
         data.path=PATH data.width=640 data.height=480 loop.enabled=false
@@ -150,7 +152,12 @@ def main() -> None:
     parser.add_argument("--frames", type=int, default=8)
     parser.add_argument("overrides", nargs="*")
     args = parser.parse_intermixed_args()
-    config = SystemConfig.from_yaml(args.config, [*args.overrides, f"device={args.device}"])
+    # Sequential mapping: the timers synchronise the device, which is not allowed while the
+    # mapping worker captures a CUDA graph on its own stream (mapping.concurrent).
+    sequential = ["mapping.concurrent=false"]
+    config = SystemConfig.from_yaml(
+        args.config, [*sequential, *args.overrides, f"device={args.device}"]
+    )
     sequence = open_sequence(config)
     system = System(config)
     if len(sequence) < args.warmup + 2 * args.frames:
