@@ -122,13 +122,15 @@ class _Rasterize(torch.autograd.Function):
             else:
                 bound.bounds.bounded += 1
         ctx.state, ctx.buffers, ctx.image_shape = state, buffers, (height, width)
-        ctx.save_for_backward(*gaussians, background)
+        # The CUDA state points at the pose's device memory and reads it again in the
+        # backward pass: the tensor is kept alive with the others.
+        ctx.save_for_backward(*gaussians, cam_from_world, background)
         return color, depth, depth_sq, alpha
 
     @staticmethod
     @torch.autograd.function.once_differentiable
     def backward(ctx, *grads_in):  # dL/d(color, depth, depth_sq, alpha), None = unused
-        *gaussians, background = ctx.saved_tensors
+        *gaussians, _pose, background = ctx.saved_tensors
         device = background.device
         # An image the loss did not use has no gradient: the core reads a null pointer as 0.
         upstream = [None if g is None else g.float().contiguous() for g in grads_in]
