@@ -141,7 +141,7 @@ def _run_locked(
         return {}  # stopped after stop_after frames, as a kill would
     if not done.kept:
         raise RuntimeError(f"{sequence}: no frame could be processed (see the skipped frames)")
-    return _finish_and_write(config, sequence, out_dir, system, done, viewer)
+    return _finish_and_write(config, sequence, out_dir, system, done, viewer, stream.gt)
 
 
 def _open_run(config, sequence, out_dir: Path, resume: bool):
@@ -251,14 +251,14 @@ class _FrameStream:
         self.bar.update(1)
 
 
-def _finish_and_write(config, sequence, out_dir: Path, system, done: Progress, viewer) -> dict:
+def _finish_and_write(config, sequence, out_dir: Path, system, done: Progress, viewer, gt) -> dict:
     """System.finish() -> the outputs (trajectory, timings, submaps, keyframes, point cloud:
     on disk before any metric is computed, so that no evaluation failure can lose them) ->
-    the evaluation, plots and report; the checkpoint and spill folder go at the end."""
+    the evaluation, plots and report; the checkpoint and spill folder go at the end.
+    gt: the sequence's ground truth (N, 4, 4), read once by the frame loop, or None."""
     finish_start = time.perf_counter()
     output = system.finish()
     metrics = _run_metrics(config, sequence, system, done, output, finish_start)
-    gt = sequence.ground_truth()
     gt_kept = gt[done.kept] if gt is not None else None
     _write_outputs(out_dir, output, done, gt_kept)
     guarded(metrics, "point_cloud", lambda: rf.export_point_cloud(out_dir))

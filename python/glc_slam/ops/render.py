@@ -121,7 +121,7 @@ class _Rasterize(torch.autograd.Function):
                 bound.bounds.learn(bound.key, state.instances)
             else:
                 bound.bounds.bounded += 1
-        ctx.state, ctx.buffers, ctx.image_shape = state, buffers, (height, width)
+        ctx.state, ctx.buffers = state, buffers  # the buffers back the state's device memory
         # The CUDA state points at the pose's device memory and reads it again in the
         # backward pass: the tensor is kept alive with the others.
         ctx.save_for_backward(*gaussians, cam_from_world, background)
