@@ -29,7 +29,7 @@ from torch.autograd import DeviceType
 from torch.profiler import ProfilerActivity, profile, record_function
 
 import glc_slam.ops.align as align_module
-import glc_slam.slam.tracking as tracking_module
+import glc_slam.slam.gauss_newton_tracker as tracker_module
 from glc_slam.app.run import open_sequence
 from glc_slam.config import SystemConfig
 from glc_slam.slam.system import System
@@ -63,9 +63,9 @@ def timed(name: str, function):
 def breakdown():
     """Timers around the parts of Gauss-Newton tracking, removed afterwards."""
     patches = [
-        (tracking_module.Tracker, "_track_gauss_newton", "tracking (all)"),
-        (tracking_module.Tracker, "map_view", "map render + normalise"),
-        (tracking_module, "align", "align (all)"),
+        (tracker_module.GaussNewtonTracker, "track", "tracking (all)"),
+        (tracker_module, "render_view", "map render + normalise"),
+        (tracker_module, "align", "align (all)"),
         (align_module, "_build_pyramid", "pyramids"),
         (align_module, "_core", None),
     ]

@@ -18,7 +18,7 @@ With --save DIR every run's trajectory, ground truth and timing go to DIR/*.npz,
 `--report DIR` prints the table from them (for a GPU machine without evo: run there with
 --save, report here).
     python bench/tracking_bench.py --sequences 7scenes --methods gauss_newton open3d \
-        --set tracking.photometric_weight=0.5
+        --set tracking.gauss_newton.photometric_weight=0.5
 """
 
 from __future__ import annotations

@@ -5,9 +5,10 @@ data:
   width: 120
   height: 90
 tracking:
-  iterations: 30
-  translation_lr: 0.02
-  rotation_lr: 0.005
+  render:  # with tracking.method: render (the default tracker is Gauss-Newton)
+    iterations: 30
+    translation_lr: 0.02
+    rotation_lr: 0.005
 keyframes:
   overlap_threshold: 0.7
   max_interval: 5

@@ -5,13 +5,15 @@ data:
   kind: replica
   path: data/Replica/room0
 tracking:
-  # Replica's frames are rendered (exact depth, registered colour): 20 render-loss steps after
-  # Gauss-Newton take the shared frames from 0.28 to 0.11 cm ATE (the render tracker alone:
-  # 0.04 cm at 3x the time; BENCHMARKS.md, tracking).
-  refine_iterations: 20
-  color_weight: 0.95
-  rotation_lr: 0.0002
-  translation_lr: 0.002
+  gauss_newton:
+    # Replica's frames are rendered (exact depth, registered colour): 20 render-loss steps
+    # after Gauss-Newton take the shared frames from 0.28 to 0.11 cm ATE (the render tracker
+    # alone: 0.04 cm at 3x the time; BENCHMARKS.md, tracking).
+    refine_iterations: 20
+  render:  # the refinement's steps and weights
+    color_weight: 0.95
+    rotation_lr: 0.0002
+    translation_lr: 0.002
 mapping:
   iterations: 100
   first_iterations: 1000

@@ -6,8 +6,9 @@
 # (BENCHMARKS.md, map quality).
 inherit_from: room0.yaml
 tracking:
-  refine_iterations: 10
-  refine_scale: 2  # the refinement on every 2nd pixel: ATE and PSNR unchanged (BENCHMARKS.md)
+  gauss_newton:
+    refine_iterations: 10
+    refine_scale: 2  # the refinement on every 2nd pixel: ATE, PSNR unchanged (BENCHMARKS.md)
 mapping:
   iterations: 20
   first_iterations: 150

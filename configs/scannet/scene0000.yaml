@@ -4,7 +4,8 @@ data:
   kind: scannet
   path: data/scannet/scans/scene0000_00
 tracking:
-  iterations: 200
+  render:  # with tracking.method: render
+    iterations: 200
 mapping:
   iterations: 100
   pruning_opacity: 0.5

@@ -7,11 +7,13 @@ data:
   width: 160
   height: 120
 tracking:
-  # Colour and depth come from two unregistered cameras: a lower photometric weight than the
-  # base's 0.3 (per-frame translation error 0.29 -> 0.24 cm median at 640x480, ATE 1.17 cm
-  # both; BENCHMARKS.md, tracking).
-  photometric_weight: 0.1
-  rotation_lr: 0.003
+  gauss_newton:
+    # Colour and depth come from two unregistered cameras: a lower photometric weight than
+    # the default 0.3 (per-frame translation error 0.29 -> 0.24 cm median at 640x480, ATE
+    # 1.17 cm both; BENCHMARKS.md, tracking).
+    photometric_weight: 0.1
+  render:  # with tracking.method: render
+    rotation_lr: 0.003
 mapping:
   # A light schedule per keyframe for real time, each submap refined over all its keyframes
   # when it is frozen and at the end (System.finish()): at 640x480 on the shared clip as

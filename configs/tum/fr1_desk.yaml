@@ -6,7 +6,8 @@ data:
   path: data/TUM_RGBD/rgbd_dataset_freiburg1_desk
   crop_edge: 50
 tracking:
-  iterations: 200
+  render:  # with tracking.method: render
+    iterations: 200
 mapping:
   iterations: 100
   pruning_opacity: 0.5

@@ -43,9 +43,10 @@ def _f(default, low=None, high=None, choices=None, doc=""):
 @dataclass
 class DataConfig:
     kind: str = _f(
-        "synthetic", choices=("synthetic", "replica", "tum", "scannet", "7scenes", "folder", "auto")
+        "synthetic",
+        choices=("synthetic", "replica", "tum", "scannet", "7scenes", "folder", "rosbag", "auto"),
     )
-    path: str = _f("", doc="dataset folder (unused for synthetic)")
+    path: str = _f("", doc="dataset folder, or a ROS 1 .bag file (unused for synthetic)")
     gt_mesh: str = _f(
         "",
         doc="ground-truth mesh (PLY, ASCII or binary) for the mesh metrics; empty: the "
@@ -56,6 +57,10 @@ class DataConfig:
     width: int = _f(0, low=0, high=16384, doc="resize to this width (0 = native)")
     height: int = _f(0, low=0, high=16384)
     crop_edge: int = _f(0, low=0, doc="TUM: border cropped after undistortion, pixels")
+    color_topic: str = _f("", doc="rosbag: the colour image topic ('' = the bag's only one)")
+    depth_topic: str = _f("", doc="rosbag: the depth image topic ('' = the bag's only one)")
+    camera_info_topic: str = _f("", doc="rosbag: the CameraInfo topic ('' = found)")
+    pose_topic: str = _f("", doc="rosbag: ground-truth poses (PoseStamped, Odometry, ...)")
     synthetic_frames: int = _f(100, low=2)
     synthetic_seed: int = _f(0)
     synthetic_revisit_yaw_deg: float = _f(
@@ -68,16 +73,12 @@ class DataConfig:
 
 
 @dataclass
-class TrackingConfig:
-    method: str = _f(
-        "gauss_newton",
-        choices=("gauss_newton", "render"),
-        doc="gauss_newton: dense RGB-D alignment to the rendered map (glc_slam.ops.align); "
-        "render: the paper's Adam on the render loss of Eq. 7",
-    )
-    # --- gauss_newton ---
-    align_levels: int = _f(3, low=1, high=6, doc="pyramid levels")
-    align_iterations: int = _f(10, low=1, high=200, doc="Gauss-Newton steps per level, at most")
+class GaussNewtonConfig:
+    """tracking.gauss_newton: dense RGB-D alignment to the rendered map (glc_slam.ops.align),
+    its quality checks and retries, and the render-loss refinement after it."""
+
+    levels: int = _f(3, low=1, high=6, doc="pyramid levels")
+    iterations: int = _f(10, low=1, high=200, doc="Gauss-Newton steps per level, at most")
     # 0.3 measured best of 0.1 / 0.3 / 1 / 3 on the 7-Scenes clip and the synthetic loop.
     photometric_weight: float = _f(0.3, low=0.0, doc="weight of the intensity term")
     intensity_sigma: float = _f(0.02, low=1e-6, high=1.0, doc="intensity noise, [0, 1] units")
@@ -104,7 +105,11 @@ class TrackingConfig:
         8, low=6, doc="PnP RANSAC inliers for that start (the alignment from it is judged too)"
     )
     refine_iterations: int = _f(
-        0, low=0, high=10000, doc="render-loss (Eq. 7) Adam iterations after Gauss-Newton"
+        0,
+        low=0,
+        high=10000,
+        doc="render-loss (Eq. 7) Adam iterations after Gauss-Newton, with tracking.render's "
+        "steps and loss weights",
     )
     refine_scale: int = _f(
         1, low=1, high=8, doc="the refinement renders every this-th pixel (2: a quarter of them)"
@@ -122,8 +127,14 @@ class TrackingConfig:
     max_cost_ratio: float = _f(
         2.5, low=1.0, doc="robust cost per residual above this x its running median: failed"
     )
-    # --- render (and render-loss refinement) ---
-    # Gaussian-SLAM's values (60 iterations, steps 2e-3 / 1e-2).
+
+
+@dataclass
+class RenderTrackingConfig:
+    """tracking.render: the paper's Adam on the render loss of Eq. 7 (the tracker with
+    tracking.method: render, and the Gauss-Newton tracker's refinement). Gaussian-SLAM's
+    values (60 iterations, steps 2e-3 / 1e-2)."""
+
     iterations: int = _f(60, low=1, high=10000)
     rotation_lr: float = _f(2e-3, low=0.0, high=1.0, doc="Adam step on the twist's rotation")
     translation_lr: float = _f(1e-2, low=0.0, high=1.0, doc="Adam step, metres")
@@ -138,6 +149,18 @@ class TrackingConfig:
         "from it instead of reading the tile count back (one host wait per iteration fewer; "
         "an overflowing run is redone counted, glc_slam.ops.instance_bounds)",
     )
+
+
+@dataclass
+class TrackingConfig:
+    method: str = _f(
+        "gauss_newton",
+        choices=("gauss_newton", "render"),
+        doc="gauss_newton: dense RGB-D alignment to the rendered map (glc_slam.ops.align); "
+        "render: the paper's Adam on the render loss of Eq. 7",
+    )
+    gauss_newton: GaussNewtonConfig = field(default_factory=GaussNewtonConfig)
+    render: RenderTrackingConfig = field(default_factory=RenderTrackingConfig)
 
 
 @dataclass
@@ -378,7 +401,7 @@ class SystemConfig:
 
     def checked_copy(self) -> SystemConfig:
         """An independent copy with every value checked as from_dict checks it: a config
-        built or changed in Python (`config.tracking.iterations = -1`) gets the errors a
+        built or changed in Python (`config.tracking.render.iterations = -1`) gets the errors a
         YAML file would, and a System's config stays as it was when the caller changes theirs.
         An attribute no section declares (a typo: `config.traking`) is refused too, rather
         than dropped without a word."""

@@ -14,9 +14,9 @@
 #   bounded   7-Scenes clip 640x480, sequential: eager mapping with counted binning / with
 #             mapping.bounded_binning / mapping.cuda_graph (the default), in turn, twice
 #   boundedR  the same on the Replica frames (carried in .gpu-more), and with
-#             tracking.bounded_binning (room0_realtime's render-loss refinement)
+#             tracking.render.bounded_binning (room0_realtime's render-loss refinement)
 #
-#   profileR  the profile on the Replica frames (room0_realtime), tracking.bounded_binning
+#   profileR  the profile on the Replica frames (room0_realtime), tracking.render.bounded_binning
 #             off and on: the render-loss refinement's syncs per frame
 #   previousR the same on the Replica frames (carried in .gpu-more): room0.yaml with
 #             room0_realtime.yaml's overrides spelt out (the previous tree has no such file)
@@ -107,9 +107,9 @@ for step in "$@"; do
     grep -E "^\||^cuda|GPU busy|without timers|^frame" "$profile_log" ;;
   profileR)
     for flag in false true; do
-      log "Replica profile tracking.bounded_binning=$flag"
+      log "Replica profile tracking.render.bounded_binning=$flag"
       timeout 200 python bench/profile_tracking.py configs/replica/room0_realtime.yaml \
-        --device cuda --warmup 4 --frames 8 data.path=$replica tracking.bounded_binning=$flag \
+        --device cuda --warmup 4 --frames 8 data.path=$replica tracking.render.bounded_binning=$flag \
         > "$OUT/profileR_$flag.log" 2>&1
       grep -E "^cuda|GPU busy|without timers|^frame" "$OUT/profileR_$flag.log"
     done ;;
@@ -126,8 +126,8 @@ for step in "$@"; do
     for run in 1 2; do
       for flags in "mapping.cuda_graph=false mapping.bounded_binning=false" \
           "mapping.cuda_graph=false mapping.bounded_binning=true" \
-          "mapping.cuda_graph=false mapping.bounded_binning=true tracking.bounded_binning=true" \
-          "mapping.cuda_graph=true tracking.bounded_binning=true"; do
+          "mapping.cuda_graph=false mapping.bounded_binning=true tracking.render.bounded_binning=true" \
+          "mapping.cuda_graph=true tracking.render.bounded_binning=true"; do
         log "Replica $run $flags"
         bench configs/replica/room0_realtime.yaml --device cuda --warmup 20 \
           data.path=$replica $flags
@@ -145,16 +145,16 @@ for step in "$@"; do
       /tmp/glc/previous_src 2>&1 | tail -5
     timeout 300 python bench/compare_builds.py --baseline-tree /tmp/glc/previous_src \
       --baseline-site /tmp/glc/previous --repeats 2 configs/replica/room0.yaml \
-      --device cuda --warmup 20 data.path=$replica tracking.refine_iterations=10 \
+      --device cuda --warmup 20 data.path=$replica tracking.gauss_newton.refine_iterations=10 \
       mapping.iterations=40 mapping.first_iterations=150 2>&1 | tail -25 ;;
   stepR)
     python -m pip install -q --no-build-isolation --no-deps --target /tmp/glc/before_step \
       -Ccmake.define.CMAKE_CUDA_ARCHITECTURES=90 /tmp/glc/before_step_src 2>&1 | tail -5
     for flag in ${STEP_FLAGS:-false true}; do
-      log "Replica before/after the core pose step, tracking.bounded_binning=$flag"
+      log "Replica before/after the core pose step, tracking.render.bounded_binning=$flag"
       timeout 250 python bench/compare_builds.py --baseline-tree /tmp/glc/before_step_src \
         --baseline-site /tmp/glc/before_step --repeats 2 configs/replica/room0_realtime.yaml \
-        --device cuda --warmup 20 data.path=$replica tracking.bounded_binning=$flag 2>&1 | tail -12
+        --device cuda --warmup 20 data.path=$replica tracking.render.bounded_binning=$flag 2>&1 | tail -12
     done ;;
   quality)
     quality_log="$OUT/quality${QUALITY_TAG:-}.log"

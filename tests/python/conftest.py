@@ -22,7 +22,7 @@ TEDDY = SHARED_DATA / "tum_fr3_teddy_0-199" / "rgbd_dataset_freiburg3_teddy"
 
 # A short CPU run of the default (synthetic) config: the overrides most end-to-end tests use.
 FAST = [
-    "tracking.iterations=15",
+    "tracking.render.iterations=15",
     "mapping.iterations=3",
     "mapping.first_iterations=10",
     "loop.enabled=false",

@@ -102,7 +102,7 @@ def main(argv: list[str]) -> int:
     elif point == "checkpoint_done":
         _kill_before(system.System, "checkpoint_written", reached)
     elif point == "pose_graph":
-        _kill_before(closer.LoopCloser, "_close", reached)
+        _kill_before(closer.LoopCloser, "optimise_graph", reached)
     elif point == "after_loop":
         _kill_frames_after_loop(int(n))
     elif point == "evaluation":

@@ -15,7 +15,7 @@ FAST = [
     "data.max_frames=4",
     "data.width=48",
     "data.height=36",
-    "tracking.iterations=5",
+    "tracking.render.iterations=5",
     "mapping.iterations=2",
     "mapping.first_iterations=4",
     "loop.enabled=false",
@@ -111,7 +111,7 @@ def test_resume_of_a_folder_that_is_not_a_run_or_with_other_settings(tmp_path, c
     assert cli.main(["run", "--resume", str(tmp_path / "none")]) == 1
     assert "none is not a glc_slam run folder (no config.yaml)" in _error_line(capsys)
     with pytest.raises(SystemExit) as usage:  # a usage error: argparse's exit code 2
-        cli.main(["run", "--resume", str(tmp_path), "tracking.iterations=3"])
+        cli.main(["run", "--resume", str(tmp_path), "tracking.render.iterations=3"])
     assert usage.value.code == 2
     assert "--resume RUN_DIR takes the run's own config.yaml" in capsys.readouterr().err
 

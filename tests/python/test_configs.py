@@ -26,10 +26,11 @@ def test_replica_realtime_is_room0_with_a_lighter_schedule():
     realtime = SystemConfig.from_yaml(folder / "room0_realtime.yaml")
     assert realtime.mapping.first_iterations < accurate.mapping.first_iterations
     assert realtime.mapping.iterations < accurate.mapping.iterations
-    assert realtime.tracking.refine_iterations < accurate.tracking.refine_iterations
+    light, full = realtime.tracking.gauss_newton, accurate.tracking.gauss_newton
+    assert light.refine_iterations < full.refine_iterations
     # everything else is inherited
     assert realtime.data == accurate.data and realtime.seeding == accurate.seeding
-    assert realtime.tracking.color_weight == accurate.tracking.color_weight
+    assert realtime.tracking.render.color_weight == accurate.tracking.render.color_weight
 
 
 def test_a_yaml_alias_bomb_is_refused_at_once_and_messages_stay_short(tmp_path):
@@ -47,8 +48,8 @@ def test_a_yaml_alias_bomb_is_refused_at_once_and_messages_stay_short(tmp_path):
         SystemConfig.from_yaml(bomb)
     assert time.perf_counter() - start < 5  # was 91 s and 4 GB, then MemoryError
     big = tmp_path / "big.yaml"
-    big.write_text("tracking:\n  iterations: [" + ", ".join(["1"] * 5000) + "]\n")
-    with pytest.raises(ValueError, match="tracking.iterations must be an integer") as error:
+    big.write_text("tracking:\n  render:\n    iterations: [" + ", ".join(["1"] * 5000) + "]\n")
+    with pytest.raises(ValueError, match="tracking.render.iterations must be an integer") as error:
         SystemConfig.from_yaml(big)
     assert len(str(error.value)) < 300  # the value quoted in part, not 15 kB of it
 

@@ -4,6 +4,7 @@ bounds, and a mapping run with bounds neither synchronises per render nor differ
 counted run (also when it must be redone). The CPU ignores the bounds."""
 
 import copy
+import dataclasses
 import logging
 
 import numpy as np
@@ -263,13 +264,13 @@ def _render_tracking(system, bounded: bool, iterations: int = 6):
     """The render-loss tracker's Adam run against the active submap, for its newest keyframe
     from a pose 2 cm and ~1 degree off -> (pose, initial loss, best loss)."""
     from glc_slam.ops.reference.se3 import se3_exp
+    from glc_slam.slam.render_tracker import RenderTracker
 
     keyframe = system.active_submap.keyframes[-1]
-    tracker = system.tracker
-    tracker.config.bounded_binning = bounded
+    settings = dataclasses.replace(system.config.tracking.render, bounded_binning=bounded)
     offset = se3_exp(torch.tensor([0.02, -0.01, 0.0, 0.01, 0.015, 0.0], dtype=torch.float64))
     start = offset.numpy() @ np.linalg.inv(keyframe.world_from_cam)
-    return tracker._optimise(
+    return RenderTracker(settings).optimise(
         system.active_submap, keyframe.rgb, keyframe.depth, keyframe.K, start, iterations
     )
 

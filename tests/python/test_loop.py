@@ -129,7 +129,7 @@ def _short_run(frames=14, extra=(), seed=0):
         [
             "loop.enabled=true",
             "loop.fit_keyframes=2",
-            "tracking.iterations=10",
+            "tracking.render.iterations=10",
             "mapping.iterations=3",
             "mapping.first_iterations=10",
             *extra,
@@ -147,8 +147,13 @@ def test_false_loop_candidate_is_rejected_and_forced_false_edge_is_downweighted(
     closer = system.loop_closer
     first, last = system.keyframes[0], system.keyframes[max(system.keyframes)]
     # The last keyframe looks ~80 degrees away from the first: not the same place.
-    verdict = closer._verify(system.map, last, first.id, similarity=0.9, kind="local")
-    assert not verdict.loop.accepted and verdict.loop.reason and verdict.edge is None
+    verdict = closer.verify(system.map, last, first.id, similarity=0.9, kind="local")
+    assert not verdict.loop.accepted and verdict.edge is None
+    # No features in common and the dense aligner lost from both starts: refused at the first
+    # check, registration.
+    assert (
+        verdict.loop.reason == "registration failed (too few PnP inliers: 0; dense alignment lost)"
+    )
     # Force a grossly wrong loop edge (2 m off) into the graph as a robust edge: the Cauchy
     # loss keeps the keyframe poses where the sequential edges put them.
     before = closer.graph.poses()
@@ -270,7 +275,7 @@ def test_a_pair_without_enough_features_is_registered_densely_and_correctly(monk
         "register_features",
         lambda *args, **kw: FeatureRegistration(None, 3, 20),
     )
-    verdict = closer._verify(system.map, query, match.id, similarity=0.9, kind="local")
+    verdict = closer.verify(system.map, query, match.id, similarity=0.9, kind="local")
     loop = verdict.loop
     assert loop.accepted, loop.reason
     assert loop.registration in ("query_pose", "match_pose") and loop.inliers == 3
@@ -282,16 +287,19 @@ def test_a_pair_without_enough_features_is_registered_densely_and_correctly(monk
 
 
 def test_a_correction_beyond_plausible_drift_is_refused():
+    from glc_slam.slam.loop.closer import implausible_correction
+
     system = _short_run()
     closer = system.loop_closer
     ids = sorted(system.keyframes)
     query, match = system.keyframes[ids[-1]], system.keyframes[ids[0]]
     near = query.world_from_cam.copy()
     near[:3, 3] += [0.01, 0.0, 0.0]
-    assert closer._implausible_correction(system, query, match, near) == ""
+    keyframes = system.map.keyframes
+    assert implausible_correction(closer.config, keyframes, query, match, near) == ""
     far = query.world_from_cam.copy()
     far[:3, 3] += [1.5, 0.0, 0.0]  # 1.5 m after well under a metre of path: not drift
-    reason = closer._implausible_correction(system, query, match, far)
+    reason = implausible_correction(closer.config, keyframes, query, match, far)
     assert reason.startswith("correction 150.0 cm") and "plausible over" in reason
 
 
@@ -309,7 +317,7 @@ def test_an_inconsistent_loop_edge_is_switched_off_and_the_graph_re_solved():
     loop = Loop(last.id, first.id, last.frame_index, first.frame_index, "global", 0.9, 0.5, 40,
                 0.0, True)  # fmt: skip
     closer.loops.append(loop)
-    system.apply_correction(closer._close(system.map))
+    system.apply_correction(closer.optimise_graph(system.map))
     assert not loop.accepted and loop.reason.startswith("switched off: chi-square")
     loop_edges = [(i, j) for i, j, _, _, robust in closer.graph.edges() if robust]
     assert (first.id, last.id) not in loop_edges
@@ -335,7 +343,7 @@ def test_a_failed_pose_graph_solve_moves_nothing(monkeypatch, caplog):
 
     monkeypatch.setattr(closer.graph, "optimize", failing)
     with caplog.at_level(logging.WARNING, logger="glc_slam"):
-        assert closer._close(system.map) is None
+        assert closer.optimise_graph(system.map) is None
     assert "loop closure not applied: the pose-graph solver failed" in caplog.text
     for k, pose in closer.graph.poses().items():
         assert np.allclose(pose, graph_before[k], atol=1e-9)
@@ -377,7 +385,7 @@ def test_the_final_search_queries_the_newest_keyframes_against_the_older_submaps
                             0, 0.0, accept, "stub"))  # fmt: skip
 
     monkeypatch.setattr(closer.all_db, "ranked", ranked)
-    monkeypatch.setattr(closer, "_verify", verify)
+    monkeypatch.setattr(closer, "verify", verify)
     found = closer.final_search(system.map).loops
     assert [q for q, _, _ in queried] == expected  # newest first
     assert all(kind == "final" for _, _, kind in queried)
@@ -392,8 +400,8 @@ def test_the_final_search_queries_the_newest_keyframes_against_the_older_submaps
     # Accepted loops: the search stops after final_max_loops of them and closes the graph.
     queried.clear()
     closer.config.final_max_loops = 1
-    monkeypatch.setattr(closer, "_close", lambda slam_map: "closed")
-    monkeypatch.setattr(closer, "_verify", lambda *a: verify(*a, accept=True))
+    monkeypatch.setattr(closer, "optimise_graph", lambda slam_map: "closed")
+    monkeypatch.setattr(closer, "verify", lambda *a: verify(*a, accept=True))
     search = closer.final_search(system.map)
     assert [q for q, _, _ in queried] == expected[:1] and search.correction == "closed"
 
@@ -418,7 +426,7 @@ def test_lower_ranked_candidates_are_registered_until_one_is_accepted(monkeypatc
             return Verdict(Loop(query.id, match_id, query.frame_index, 0, kind, similarity,
                                 0.0, 0, 0.0, accept, ""))  # fmt: skip
 
-        monkeypatch.setattr(closer, "_verify", verify)
+        monkeypatch.setattr(closer, "verify", verify)
         monkeypatch.setattr(
             closer.all_db, "ranked", lambda q, exclude=(), count=3: [(k, 0.9) for k in ids]
         )
@@ -435,23 +443,34 @@ def test_lower_ranked_candidates_are_registered_until_one_is_accepted(monkeypatc
 
 
 def test_frozen_submaps_the_loop_moved_are_refined_not_only_moved():
-    system = _short_run(extra=["submaps.translation_threshold=0.1"])
-    frozen = system.submaps[:-1]
-    assert frozen, "the run needs a frozen submap"
-    target = frozen[0]
-    before = {k: v.clone() for k, v in target.render_args().items()}
-    shift = np.eye(4)
-    shift[:3, 3] = [0.03, 0.0, 0.0]  # a loop moved this submap's keyframes by 3 cm
-    corrections = {kf.id: shift for kf in target.keyframes}
-    for kf in target.keyframes:
-        kf.world_from_cam = shift @ kf.world_from_cam
-    refined = system._refine_frozen(corrections)
-    assert refined == [target.id]  # only the submap that moved
-    after = target.render_args()
-    changed = (after["means"] - before["means"]).abs().max()
-    assert changed > 0 and target.device.type == "cpu"  # refined, then back off the device
-    system.config.loop.frozen_refine_iterations = 0
-    assert system._refine_frozen(corrections) == []
+    """A correction that moves one frozen submap's keyframes by 3 cm (System.apply_correction,
+    what an accepted loop does): that submap's Gaussians move with them and then get a few
+    mapping iterations of their own (loop.frozen_refine_iterations); with none they only
+    move, rigidly."""
+    from glc_slam.slam.slam_map import Correction
+
+    def moved_and_refined(iterations: int):
+        system = _short_run(extra=["submaps.translation_threshold=0.1"])
+        system.config.loop.frozen_refine_iterations = iterations
+        frozen = system.submaps[:-1]
+        assert frozen, "the run needs a frozen submap"
+        target = frozen[0]
+        before = target.render_args()["means"].clone()
+        shift = np.eye(4)
+        shift[:3, 3] = [0.03, 0.0, 0.0]
+        moved = {kf.id for kf in target.keyframes}
+        correction = Correction({k: shift if k in moved else np.eye(4) for k in system.keyframes})
+        refined = system.apply_correction(correction)
+        after = target.render_args()["means"]
+        assert target.device.type == "cpu"  # a frozen submap goes back off the device
+        offset = (after - before - torch.tensor([0.03, 0.0, 0.0])).abs().max()
+        return refined, target.id, float(offset)
+
+    refined, target, offset = moved_and_refined(5)
+    assert refined == [target]  # only the submap that moved
+    assert offset > 1e-4  # refined beyond the rigid move
+    refined, _, offset = moved_and_refined(0)
+    assert refined == [] and offset < 1e-6  # moved rigidly, nothing else
 
 
 def test_a_room_shaped_like_the_mapped_one_but_looking_different_is_refused():
@@ -474,7 +493,7 @@ def test_a_room_shaped_like_the_mapped_one_but_looking_different_is_refused():
             id=10_000 + k, rgb=seen.rgb.clone(), depth=seen.depth.clone(), K=seen.K,
             world_from_cam=seen.world_from_cam.copy(), frame_index=seen.frame_index,
         )  # fmt: skip
-        verdict = closer._verify(mapped.map, query, match.id, similarity=0.9, kind="local")
+        verdict = closer.verify(mapped.map, query, match.id, similarity=0.9, kind="local")
         assert not verdict.loop.accepted, (k, verdict.loop)
         assert verdict.loop.reason and verdict.edge is None  # no edge for the pose graph
 
@@ -524,7 +543,7 @@ def test_the_loop_edge_is_measured_against_the_match_keyframe_where_it_overlaps(
             rgb, depth = sequence.render(truth[match.frame_index] @ turn)
             match.rgb = torch.from_numpy(rgb).to(match.rgb.device)
             match.depth = torch.from_numpy(depth).to(match.depth.device)
-        verdict = closer._verify(system.map, query, match.id, similarity=0.9, kind="local")
+        verdict = closer.verify(system.map, query, match.id, similarity=0.9, kind="local")
         loop = verdict.loop
         print(loop)
         assert loop.accepted, loop.reason

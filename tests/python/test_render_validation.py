@@ -3,6 +3,7 @@
 import pytest
 import torch
 
+from glc_slam.ops.reference.renderer import render_reference
 from glc_slam.ops.reference.scenes import random_scene
 from glc_slam.ops.render import depth_uncertainty, gaussian_stats, rasterize
 
@@ -123,11 +124,22 @@ def test_observed_depth_is_checked(scene):
         gaussian_stats(**args, observed_depth=bad)
 
 
-def test_depth_uncertainty_is_eq4(scene):
+def test_depth_uncertainty_is_eq4_over_the_reference_renderers_blend(scene):
+    """Eq. 4, U = sum_i w_i (z_i - D)^2 over the Gaussians blended at a pixel, summed in float64
+    from the reference renderer's own weights and depths: the one-pass form from the
+    rasterizer's channels agrees."""
     out = rasterize(**scene)
-    D = torch.rand(24, 32) * 3
+    D = torch.rand(24, 32, generator=torch.Generator().manual_seed(0)) * 3
     U = depth_uncertainty(out, D)
-    assert torch.allclose(U, out.depth_sq - 2 * D * out.depth + D**2 * out.alpha)
+    ref = render_reference(
+        **{k: v.double() if isinstance(v, torch.Tensor) else v for k, v in scene.items()}
+    )
+    assert ref["alpha"].max() > 0.05, "the scene must cover part of the image"
+    z = (scene["means"].double() @ scene["cam_from_world"][:3, :3].double().T)[:, 2]
+    z = z + float(scene["cam_from_world"][2, 3])
+    blended = ref["weights"] * (z[ref["order"]][:, None, None] - D.double()[None]) ** 2
+    expected = blended.sum(0)
+    assert (U.double() - expected).abs().max() <= 1e-4 * expected.abs().max().clamp_min(1.0)
     assert (U >= -1e-4).all()  # a sum of weighted squares, up to float rounding
 
 

@@ -363,7 +363,7 @@ def test_a_sudden_jump_is_detected_and_nothing_diverges(caplog, method):
 @pytest.mark.parametrize(
     ("override", "message"),
     [
-        ("tracking.iterations=-5", "tracking.iterations"),
+        ("tracking.render.iterations=-5", "tracking.render.iterations"),
         ("mapping.ssim_weight=7", "mapping.ssim_weight"),
         ("seeding.radius=nan", "seeding.radius"),
         ("device=tpu", "device"),
@@ -440,7 +440,9 @@ def test_a_frame_whose_arrays_were_replaced_after_construction_is_refused_by_pro
     from glc_slam import System, datasets
 
     frames = list(datasets.Synthetic(width=64, height=48, num_frames=100, max_frames=3))
-    system = System({"device": "cpu", "loop": {"enabled": False}, "tracking": {"iterations": 2}})
+    system = System(
+        {"device": "cpu", "loop": {"enabled": False}, "tracking": {"render": {"iterations": 2}}}
+    )
     system.process(frames[0])
     frames[1].rgb = np.zeros((10, 10, 3), np.float32)
     with pytest.raises(

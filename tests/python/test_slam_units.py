@@ -138,7 +138,7 @@ def test_non_keyframe_poses_follow_their_keyframe():
 
     config = SystemConfig().with_overrides(
         [
-            "tracking.iterations=3",
+            "tracking.render.iterations=3",
             "mapping.iterations=1",
             "mapping.first_iterations=2",
             "seeding.first_points=500",
@@ -163,18 +163,18 @@ def test_non_keyframe_poses_follow_their_keyframe():
 
 
 def test_config_validation_names_the_key(tmp_path):
-    with pytest.raises(ValueError, match="tracking.iterations must be >= 1"):
-        SystemConfig.from_dict({"tracking": {"iterations": 0}})
+    with pytest.raises(ValueError, match="tracking.render.iterations must be >= 1"):
+        SystemConfig.from_dict({"tracking": {"render": {"iterations": 0}}})
     with pytest.raises(ValueError, match="mapping.selection must be one of"):
         SystemConfig.from_dict({"mapping": {"selection": "best"}})
     with pytest.raises(ValueError, match="unknown config key 'tracking.iters'"):
         SystemConfig.from_dict({"tracking": {"iters": 3}})
     base = tmp_path / "base.yaml"
-    base.write_text("tracking:\n  iterations: 7\n  color_weight: 0.5\n")
+    base.write_text("tracking:\n  render:\n    iterations: 7\n    color_weight: 0.5\n")
     child = tmp_path / "child.yaml"
-    child.write_text("inherit_from: base.yaml\ntracking:\n  iterations: 9\n")
+    child.write_text("inherit_from: base.yaml\ntracking:\n  render:\n    iterations: 9\n")
     config = SystemConfig.from_yaml(child, ["mapping.iterations=4", "device=cpu"])
-    assert config.tracking.iterations == 9 and config.tracking.color_weight == 0.5
+    assert config.tracking.render.iterations == 9 and config.tracking.render.color_weight == 0.5
     assert config.mapping.iterations == 4 and config.device == "cpu"
     written = config.write(tmp_path / "resolved.yaml")
     assert SystemConfig.from_yaml(written).to_dict() == config.to_dict()
@@ -188,23 +188,24 @@ def test_a_config_built_in_python_is_checked_and_copied_by_the_system():
 
     config = SystemConfig()
     config.device = "cpu"
-    config.tracking.iterations = 0
-    with pytest.raises(ValueError, match="tracking.iterations must be >= 1"):
+    config.tracking.render.iterations = 0
+    with pytest.raises(ValueError, match="tracking.render.iterations must be >= 1"):
         System(config)
-    config.tracking.iterations = 5
+    config.tracking.render.iterations = 5
     config.tracking.iteratons = 9  # a typo Python lets through
     with pytest.raises(ValueError, match="unknown config key 'tracking.iteratons'"):
         System(config)
     del config.tracking.iteratons
     with pytest.raises(TypeError, match="config must be a SystemConfig"):
-        System(["tracking.iterations=5"])
+        System(["tracking.render.iterations=5"])
 
     system = System(config)
     assert system.config == config and system.config is not config
     config.keyframes.overlap_threshold = 0.01
-    config.tracking.iterations = 1
+    config.tracking.render.iterations = 1
     assert system.config.keyframes.overlap_threshold == SystemConfig().keyframes.overlap_threshold
-    assert system.tracker.config.iterations == 5
+    assert system.config.tracking.render.iterations == 5
+    assert system.tracker.refiner.config.iterations == 5  # the Gauss-Newton tracker's
 
 
 def test_a_spilled_submap_reads_back_exactly_on_first_access(tmp_path):
@@ -234,10 +235,10 @@ def test_a_spilled_submap_reads_back_exactly_on_first_access(tmp_path):
 def test_overrides_read_exponent_numbers_as_numbers():
     """YAML 1.1 reads 1e-4 (no dot) as a string; an override means the number."""
     config = SystemConfig().with_overrides(
-        ["mapping.lr_means=1e-4", "tracking.converged_step=5E-6"]
+        ["mapping.lr_means=1e-4", "tracking.gauss_newton.converged_step=5E-6"]
     )
     assert config.mapping.lr_means == 1e-4
-    assert config.tracking.converged_step == 5e-6
+    assert config.tracking.gauss_newton.converged_step == 5e-6
     path_like = SystemConfig().with_overrides(["data.kind=folder", "data.path=1e-4x"])
     assert path_like.data.path == "1e-4x"
 

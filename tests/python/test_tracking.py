@@ -100,10 +100,10 @@ def test_tracking_issues_are_in_metrics_json(tmp_path, monkeypatch):
 
 
 def test_small_images_get_fewer_pyramid_levels():
-    from glc_slam.slam.tracking import align_settings
+    from glc_slam.slam.gauss_newton_tracker import align_settings
 
-    cfg = _config().tracking
-    assert len(align_settings(cfg, (480, 640)).iterations) == cfg.align_levels == 3
+    cfg = _config().tracking.gauss_newton
+    assert len(align_settings(cfg, (480, 640)).iterations) == cfg.levels == 3
     assert len(align_settings(cfg, (30, 40)).iterations) == 2  # 15x20 is the coarsest
     assert len(align_settings(cfg, (10, 12)).iterations) == 1
     assert align_settings(cfg, (480, 640), levels=2).iterations == (10, 10, 0)
@@ -113,16 +113,17 @@ def test_the_render_tracker_reports_a_pose_where_the_map_renders_nothing_as_lost
     """The camera placed far outside the room looking away: no Gaussian is in view, the
     render loss is exactly 0, and that is reported as lost, not as a perfect fit."""
     from glc_slam.ops.align import View
-    from glc_slam.slam.tracking import Motion, Tracker
+    from glc_slam.slam.render_tracker import RenderTracker
+    from glc_slam.slam.tracking import Motion
 
     sequence = datasets.Synthetic(width=64, height=48, num_frames=100, max_frames=2)
-    system = System(_config("tracking.method=render", "tracking.iterations=3"))
+    system = System(_config("tracking.method=render", "tracking.render.iterations=3"))
     first, second = sequence[0], sequence[1]
     system.process(first)
     away = np.eye(4)
     away[:3, 3] = [0.0, 0.0, -50.0]  # cam_from_world: the world is 50 m behind the camera
     keyframe = system.active_submap.keyframes[0]
-    result = Tracker(system.config.tracking).track(
+    result = RenderTracker(system.config.tracking.render).track(
         system.active_submap,
         View(keyframe.rgb, keyframe.depth),
         second.intrinsics.K,
@@ -135,7 +136,7 @@ def test_the_render_tracker_reports_a_frame_its_retries_cannot_fit_as_lost():
     """A frame from the other side of the room: its render loss stays far above the running
     median after the retries, so it is lost (with the numbers), not "recovered"."""
     sequence = datasets.Synthetic(width=96, height=72, num_frames=100, max_frames=6)
-    system = System(_config("tracking.method=render", "tracking.iterations=15"))
+    system = System(_config("tracking.method=render", "tracking.render.iterations=15"))
     results = [system.process(sequence[i]) for i in range(5)]
     bad = system.process(_foreign_frame(sequence, 5))
     print(bad.tracking)
@@ -168,7 +169,7 @@ def test_a_sudden_pan_beyond_the_aligners_basin_is_recovered_from_features():
     sequence = datasets.Synthetic(width=96, height=72, num_frames=100, max_frames=6)
     outcomes = {}
     for recovery in (True, False):
-        system = System(_config(f"tracking.feature_recovery={str(recovery).lower()}"))
+        system = System(_config(f"tracking.gauss_newton.feature_recovery={str(recovery).lower()}"))
         for i in range(5):
             system.process(sequence[i])
         turned = _turned_frame(sequence, 5, 35.0)
@@ -186,8 +187,8 @@ def test_a_sudden_pan_beyond_the_aligners_basin_is_recovered_from_features():
 
 
 def test_the_refinement_at_a_lower_resolution_sees_the_same_pixels():
-    """tracking.refine_scale: the images are point-sampled every f-th pixel and K moved to
-    those pixels. The map rendered with the small K matches the full render at those pixels
+    """tracking.gauss_newton.refine_scale: the images are point-sampled every f-th pixel and K
+    moved to those pixels. The map rendered with the small K matches the full render at those pixels
     better than with K off by a quarter or half pixel either way (not exactly: the
     rasterizer's screen-space dilation is in pixels; measured at factor 2: 0.009 mean colour
     error against 0.014-0.025 shifted); a refinement on them tracks as well."""
@@ -222,7 +223,11 @@ def test_the_refinement_at_a_lower_resolution_sees_the_same_pixels():
         assert error(rgb, small_K, 0.0) < shifted, factor
     assert downscaled(full.color, full.depth, K, 1)[2] is K  # factor 1: the inputs as they are
     sequence = datasets.Synthetic(width=96, height=72, num_frames=100, max_frames=8)
-    system = System(_config("tracking.refine_iterations=10", "tracking.refine_scale=2"))
+    system = System(
+        _config(
+            "tracking.gauss_newton.refine_iterations=10", "tracking.gauss_newton.refine_scale=2"
+        )
+    )
     for frame in sequence:
         system.process(frame)
     assert _translation_errors(system, sequence).max() < 0.06

@@ -28,7 +28,8 @@ from glc_slam.io.plain_state import PlainDecoder, PlainEncoder
 # Bumped whenever what a checkpoint holds changes shape; another format is refused on resume.
 # 6: plain data (glc_slam.io.plain_state) instead of pickled glc_slam objects.
 # 7: frozen submaps in versioned spill files (glc_slam.slam.spill_files), never rewritten.
-CHECKPOINT_FORMAT = 7
+# 8: the tracking config in sections (tracking.gauss_newton, tracking.render), two tracker classes.
+CHECKPOINT_FORMAT = 8
 
 
 @dataclass
@@ -296,12 +297,13 @@ def checkpoint_classes() -> list:
     import glc_slam.config as config_module
     from glc_slam.ops.posegraph import PoseGraph
     from glc_slam.slam import (
+        gauss_newton_tracker,
         gaussians,
         mapping,
+        render_tracker,
         slam_map,
         spill_files,
         system,
-        tracking,
         uncertainty,
     )
     from glc_slam.slam.loop import closer, descriptors, netvlad_vgg16
@@ -328,6 +330,7 @@ def checkpoint_classes() -> list:
         system.System,
         system._PoseRecord,
         spill_files.SpillFiles,
-        tracking.Tracker,
+        gauss_newton_tracker.GaussNewtonTracker,
+        render_tracker.RenderTracker,
         uncertainty.KeyframeSelector,
     ]

@@ -52,7 +52,7 @@ class View:
 
 @dataclass
 class AlignSettings:
-    """Plain settings (glc_slam.slam.tracking fills them from TrackingConfig)."""
+    """Plain settings (glc_slam.slam.gauss_newton_tracker fills them from tracking.gauss_newton)."""
 
     iterations: tuple = (6, 8, 10)  # Gauss-Newton steps per level, finest first
     photometric_weight: float = 0.3

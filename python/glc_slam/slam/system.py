@@ -34,7 +34,7 @@ from glc_slam.slam.mapping import SubmapOptimiser, seed_gaussians
 from glc_slam.slam.mapping_worker import MappingWorker
 from glc_slam.slam.slam_map import Correction, SlamMap
 from glc_slam.slam.spill_files import SpillFiles
-from glc_slam.slam.tracking import Motion, Tracker
+from glc_slam.slam.tracking import Motion, make_tracker
 
 log = logging.getLogger("glc_slam")
 
@@ -248,7 +248,7 @@ class System:
                 _claim_spill_dir(folder)
             self.spill_files = SpillFiles(folder)
         self.generator = torch.Generator().manual_seed(config.seed)
-        self.tracker = Tracker(config.tracking)
+        self.tracker = make_tracker(config.tracking)
         self._previous_frame = None  # (rgb, depth, cam_from_world) of the last tracked frame
         self.map = SlamMap()  # submaps, keyframes, keyframe -> submap: its only owner
         self.records: list[_PoseRecord] = []

@@ -46,39 +46,12 @@ def render_reference(
     background,  # (3,)
 ) -> dict:
     dtype = means.dtype
-    W, t = cam_from_world[:3, :3], cam_from_world[:3, 3]
-    fx, fy, cx, cy = K[0, 0], K[1, 1], K[0, 2], K[1, 2]
-    p = means @ W.T + t
-    X, Y, Z = p.unbind(-1)
-    half_w = max(float(K[0, 2]) + 0.5, width - 0.5 - float(K[0, 2]))
-    half_h = max(float(K[1, 2]) + 0.5, height - 0.5 - float(K[1, 2]))
-    in_front = Z >= NEAR
-    with torch.no_grad():  # the widened-frustum cull of the means
-        Zd = torch.where(in_front, Z, torch.ones_like(Z))
-        in_front = (
-            in_front
-            & ((X / Zd * K[0, 0]).abs() <= FRUSTUM * half_w)
-            & ((Y / Zd * K[1, 1]).abs() <= FRUSTUM * half_h)
-        )
-    # Culled Gaussians get harmless stand-in values so that no inf/NaN reaches autograd.
-    Zs = torch.where(in_front, Z, torch.ones_like(Z))
-    q = quats_wxyz / quats_wxyz.norm(dim=-1, keepdim=True)
-    R = quat_wxyz_to_rotation(q)
-    M = R * log_scales.exp()[:, None, :]
-    sigma = M @ M.transpose(1, 2)
-    sigma_cam = W @ sigma @ W.T
-    zeros = torch.zeros_like(Z)
-    J = torch.stack([fx / Zs, zeros, -fx * X / Zs**2, zeros, fy / Zs, -fy * Y / Zs**2], -1).reshape(
-        -1, 2, 3
+    Z, u, v, (a, b, c), mid, det, in_front = _projected(
+        means, quats_wxyz, log_scales, cam_from_world, K, width, height
     )
-    s2 = J @ sigma_cam @ J.transpose(1, 2) + LOW_PASS * torch.eye(2, dtype=dtype)
-    det = s2[:, 0, 0] * s2[:, 1, 1] - s2[:, 0, 1] ** 2
-    a, b, c = s2[:, 1, 1] / det, -s2[:, 0, 1] / det, s2[:, 0, 0] / det
-    u, v = fx * X / Zs + cx, fy * Y / Zs + cy
     opacity = torch.sigmoid(opacity_logits[:, 0])
 
     with torch.no_grad():  # the tile rectangle: no gradient, as in the extension
-        mid = 0.5 * (s2[:, 0, 0] + s2[:, 1, 1])
         radius = 3.0 * (mid + (mid**2 - det).clamp_min(0).sqrt()).sqrt()
         tiles_x, tiles_y = (width + TILE - 1) // TILE, (height + TILE - 1) // TILE
         tx0 = torch.floor((u - radius) / TILE).clamp(0, tiles_x)
@@ -125,3 +98,41 @@ def render_reference(
         weights=w,
         order=order,
     )
+
+
+def _projected(means, quats_wxyz, log_scales, cam_from_world, K, width: int, height: int):
+    """Each Gaussian in the image: camera depth Z (N,), centre u, v (N,), the inverse 2D
+    covariance's entries (a, b, c) (N,) each, half its trace `mid` and its determinant `det`
+    (N,), and the widened-frustum cull `in_front` (N,) bool."""
+    dtype = means.dtype
+    W, t = cam_from_world[:3, :3], cam_from_world[:3, 3]
+    fx, fy, cx, cy = K[0, 0], K[1, 1], K[0, 2], K[1, 2]
+    p = means @ W.T + t
+    X, Y, Z = p.unbind(-1)
+    half_w = max(float(K[0, 2]) + 0.5, width - 0.5 - float(K[0, 2]))
+    half_h = max(float(K[1, 2]) + 0.5, height - 0.5 - float(K[1, 2]))
+    in_front = Z >= NEAR
+    with torch.no_grad():  # the widened-frustum cull of the means
+        Zd = torch.where(in_front, Z, torch.ones_like(Z))
+        in_front = (
+            in_front
+            & ((X / Zd * K[0, 0]).abs() <= FRUSTUM * half_w)
+            & ((Y / Zd * K[1, 1]).abs() <= FRUSTUM * half_h)
+        )
+    # Culled Gaussians get harmless stand-in values so that no inf/NaN reaches autograd.
+    Zs = torch.where(in_front, Z, torch.ones_like(Z))
+    q = quats_wxyz / quats_wxyz.norm(dim=-1, keepdim=True)
+    R = quat_wxyz_to_rotation(q)
+    M = R * log_scales.exp()[:, None, :]
+    sigma = M @ M.transpose(1, 2)
+    sigma_cam = W @ sigma @ W.T
+    zeros = torch.zeros_like(Z)
+    J = torch.stack([fx / Zs, zeros, -fx * X / Zs**2, zeros, fy / Zs, -fy * Y / Zs**2], -1).reshape(
+        -1, 2, 3
+    )
+    s2 = J @ sigma_cam @ J.transpose(1, 2) + LOW_PASS * torch.eye(2, dtype=dtype)
+    det = s2[:, 0, 0] * s2[:, 1, 1] - s2[:, 0, 1] ** 2
+    a, b, c = s2[:, 1, 1] / det, -s2[:, 0, 1] / det, s2[:, 0, 0] / det
+    u, v = fx * X / Zs + cx, fy * Y / Zs + cy
+    mid = 0.5 * (s2[:, 0, 0] + s2[:, 1, 1])
+    return Z, u, v, (a, b, c), mid, det, in_front

@@ -56,11 +56,12 @@ from glc_slam.ops.align import Alignment, View, align, pyramid
 from glc_slam.ops.posegraph import PoseGraph
 from glc_slam.ops.se3 import relative_motion
 from glc_slam.slam.feature_registration import register_features
+from glc_slam.slam.gauss_newton_tracker import align_settings, alignment_failure
 from glc_slam.slam.keyframes import observed_gaussians, overlap_ratio
 from glc_slam.slam.loop.descriptors import KeyframeDatabase, PlaceRecognizer
 from glc_slam.slam.loop.edge_information import edge_information
 from glc_slam.slam.slam_map import Correction
-from glc_slam.slam.tracking import Motion, Tracker, align_settings, alignment_failure
+from glc_slam.slam.tracking import Motion, make_tracker, render_view
 
 log = logging.getLogger("glc_slam")
 
@@ -138,7 +139,9 @@ class LoopCloser:
 
     def __init__(self, config, tracking_config, observed_weight: float, device: torch.device):
         self.config, self.observed_weight, self.device = config, observed_weight, device
-        self.tracker = Tracker(tracking_config)
+        self.tracker = make_tracker(tracking_config)
+        # The edge measurement aligns with the Gauss-Newton settings whatever the tracker.
+        self.align_config = tracking_config.gauss_newton
         # Loaded here, with the System, not at the first keyframe: a model read from disk is
         # start-up, not a stall in the middle of the stream (and a bad checkpoint fails early).
         self.recognizer = self._load_recognizer()
@@ -253,7 +256,7 @@ class LoopCloser:
                 loop.photometric_ncc,
             )
         self.loops.extend(found)
-        return LoopSearch(found, self._close(slam_map) if accepted else None)
+        return LoopSearch(found, self.optimise_graph(slam_map) if accepted else None)
 
     def final_search(self, slam_map) -> LoopSearch:
         """When the sequence ends: the newest `final_search_keyframes` keyframes that had no
@@ -291,7 +294,7 @@ class LoopCloser:
             if accepted >= cfg.final_max_loops:
                 break
         self.loops.extend(found)
-        return LoopSearch(found, self._close(slam_map) if accepted else None)
+        return LoopSearch(found, self.optimise_graph(slam_map) if accepted else None)
 
     def _too_recent(self, submap_of, query_id: int, newest_submap: int) -> list[int]:
         """Keyframes a global search leaves out: those of submap newest_submap and later, and
@@ -332,7 +335,7 @@ class LoopCloser:
         for rank, (match_id, similarity) in enumerate(ranked, start=1):
             accepted = any(lp.accepted for lp in found)
             if rank <= cfg.candidates_registered and similarity >= threshold and not accepted:
-                verdict = self._verify(slam_map, keyframe, match_id, similarity, kind)
+                verdict = self.verify(slam_map, keyframe, match_id, similarity, kind)
                 loop, edge = verdict.loop, verdict.edge
                 if edge is not None:
                     self.graph.add_edge(
@@ -356,10 +359,12 @@ class LoopCloser:
             found.append(loop)
         return found
 
-    def _verify(self, slam_map, query, match_id: int, similarity: float, kind: str) -> Verdict:
-        """A candidate's checks, in order: registration (PnP, else dense alignment), the
-        edge's measurement, overlap, appearance, plausibility. -> the verdict: the Loop record
-        (the reason it was refused), and the edge when it was accepted."""
+    def verify(self, slam_map, query, match_id: int, similarity: float, kind: str) -> Verdict:
+        """Whether keyframe `query` revisits keyframe `match_id` of `slam_map` (place
+        recognition's `similarity`; `kind` goes on record). The map and the pose graph are not
+        changed: the caller adds the edge. The checks, in order: registration (PnP, else dense
+        alignment), the edge's measurement, overlap, appearance, plausibility. -> the verdict:
+        the Loop record (the reason it was refused), and the edge when it was accepted."""
         cfg = self.config
         match = slam_map.keyframes[match_id]
         submap = slam_map.submaps[slam_map.keyframe_submap[match_id]]
@@ -382,14 +387,18 @@ class LoopCloser:
         if loop.overlap < cfg.min_overlap:
             loop.reason = f"geometry check: overlap {loop.overlap:.2f} < {cfg.min_overlap}"
             return Verdict(loop)
-        loop.photometric_ncc = photometric_agreement(self.tracker, submap, world_from_query, query)
+        loop.photometric_ncc = photometric_agreement(
+            submap, world_from_query, query, self.align_config.max_distance
+        )
         if not loop.photometric_ncc >= cfg.min_photometric_ncc:
             loop.reason = (
                 f"appearance check: intensity correlation {loop.photometric_ncc:.2f} < "
                 f"{cfg.min_photometric_ncc} with the match's submap at the registered pose"
             )
             return Verdict(loop)
-        implausible = self._implausible_correction(slam_map, query, match, world_from_query)
+        implausible = implausible_correction(
+            cfg, slam_map.keyframes, query, match, world_from_query
+        )
         if implausible:
             loop.reason = implausible
             return Verdict(loop)
@@ -441,7 +450,7 @@ class LoopCloser:
         -> (cam_from_query (4, 4), its information (6, 6))."""
         edge = self._align_to_keyframe(query, match, result.cam_from_world, rgb, depth)
         loop.keyframe_inlier_ratio = edge.inlier_ratio
-        keyframe_fits = not alignment_failure(edge, self.tracker.config, result.cam_from_world)
+        keyframe_fits = not alignment_failure(edge, self.align_config, result.cam_from_world)
         if keyframe_fits and edge.inlier_ratio >= self.config.min_keyframe_inlier_ratio:
             loop.edge_measured = "keyframe"
             return edge.cam_from_world, edge.information
@@ -458,38 +467,12 @@ class LoopCloser:
         reference = View(
             match.rgb.to(device), match.depth.to(device), np.linalg.inv(match.world_from_cam)
         )
-        settings = align_settings(self.tracker.config, tuple(depth.shape))
+        settings = align_settings(self.align_config, tuple(depth.shape))
         return align(
             View(rgb, depth), [reference], np.asarray(query.K, np.float64), start, settings
         )
 
-    def _implausible_correction(self, slam_map, query, match, world_from_query) -> str:
-        """Why moving the query keyframe to world_from_query is more than odometry can have
-        drifted since the match ("" when it is not): a floor plus a share of the path the
-        keyframes travelled from the match to the query."""
-        cfg = self.config
-        ids = sorted(k for k in slam_map.keyframes if match.id <= k <= query.id)
-        path = sum(
-            float(
-                np.linalg.norm(
-                    slam_map.keyframes[b].world_from_cam[:3, 3]
-                    - slam_map.keyframes[a].world_from_cam[:3, 3]
-                )
-            )
-            for a, b in zip(ids, ids[1:], strict=False)
-        )
-        moved_m, moved_deg = relative_motion(query.world_from_cam, world_from_query)
-        limit_m = cfg.plausible_drift_m + cfg.plausible_drift_ratio * path
-        limit_deg = cfg.plausible_drift_deg + cfg.plausible_drift_deg_per_m * path
-        if moved_m > limit_m or moved_deg > limit_deg:
-            return (
-                f"correction {100 * moved_m:.1f} cm / {moved_deg:.1f} deg exceeds the drift "
-                f"plausible over {path:.2f} m of path ({100 * limit_m:.1f} cm / "
-                f"{limit_deg:.1f} deg)"
-            )
-        return ""
-
-    def _close(self, slam_map) -> Correction | None:
+    def optimise_graph(self, slam_map) -> Correction | None:
         """Optimises the pose graph; a loop edge still inconsistent afterwards (chi-square above
         max_loop_chi2) is switched off, worst first, and the graph re-solved from the poses
         before. -> the correction that takes every keyframe to its optimised pose (the caller
@@ -537,6 +520,29 @@ class LoopCloser:
         return Correction({k: optimised[k] @ np.linalg.inv(before[k]) for k in slam_map.keyframes})
 
 
+def implausible_correction(cfg, keyframes: dict, query, match, world_from_query) -> str:
+    """Why moving the query keyframe to world_from_query (4, 4) is more than odometry can have
+    drifted since the match ("" when it is not): a floor plus a share of the path the
+    keyframes (id -> Keyframe) travelled from the match to the query. cfg: the LoopConfig."""
+    ids = sorted(k for k in keyframes if match.id <= k <= query.id)
+    path = sum(
+        float(
+            np.linalg.norm(keyframes[b].world_from_cam[:3, 3] - keyframes[a].world_from_cam[:3, 3])
+        )
+        for a, b in zip(ids, ids[1:], strict=False)
+    )
+    moved_m, moved_deg = relative_motion(query.world_from_cam, world_from_query)
+    limit_m = cfg.plausible_drift_m + cfg.plausible_drift_ratio * path
+    limit_deg = cfg.plausible_drift_deg + cfg.plausible_drift_deg_per_m * path
+    if moved_m > limit_m or moved_deg > limit_deg:
+        return (
+            f"correction {100 * moved_m:.1f} cm / {moved_deg:.1f} deg exceeds the drift "
+            f"plausible over {path:.2f} m of path ({100 * limit_m:.1f} cm / "
+            f"{limit_deg:.1f} deg)"
+        )
+    return ""
+
+
 def _unusable_solution(summary, poses: dict) -> str:
     """Why a pose-graph solution must not move the map ("" when it may)."""
     if summary.termination == "FAILURE":
@@ -549,7 +555,7 @@ def _unusable_solution(summary, poses: dict) -> str:
     return ""
 
 
-def photometric_agreement(tracker, submap, world_from_query: np.ndarray, query) -> float:
+def photometric_agreement(submap, world_from_query: np.ndarray, query, depth_jump: float) -> float:
     """NCC between the query keyframe's intensity and the submap rendered at world_from_query,
     over pixels the render covers (alpha > 0.9) where the query has depth. Both intensities
     come from the aligner's pyramid (level 0: luma, and for the render its division by
@@ -559,10 +565,10 @@ def photometric_agreement(tracker, submap, world_from_query: np.ndarray, query) 
     other textures)."""
     device = submap.device
     live = View(query.rgb.to(device), query.depth.to(device))
-    rendered = tracker.map_view(
+    rendered = render_view(
         submap, query.K, tuple(live.depth.shape), np.linalg.inv(world_from_query)
     )
-    depth_jump = tracker.config.max_distance  # unused on level 0
+    # depth_jump (metres) is the pyramid's edge test between levels, unused on level 0.
     rendered_level = pyramid(rendered, 1, depth_jump, reference=False)[0]
     observed = pyramid(live, 1, depth_jump, reference=False)[0]["intensity"]
     used = (rendered.alpha > 0.9) & (live.depth > 0)
