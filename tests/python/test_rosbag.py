@@ -5,6 +5,7 @@ read back equal to the folder dataset of the same frames; broken bags give one-l
 from __future__ import annotations
 
 import io
+import json
 
 import numpy as np
 import pytest
@@ -313,3 +314,27 @@ def test_a_tum_bag_reads_as_its_folder(tmp_path):
         np.testing.assert_array_equal(got.depth, want.depth)
     kept = datasets.open(path, camera="info")
     assert kept.intrinsics.fx == 525.0  # the CameraInfo, when asked for
+
+
+def test_inspect_says_what_a_bag_and_a_folder_hold(tmp_path, folder, capsys):
+    from glc_slam.app import cli
+
+    path = _write_bag(tmp_path / "clip.bag")
+    about = datasets.open(path, pose_topic="/groundtruth").describe()
+    assert about["frames"] == FRAMES and about["size"] == [WIDTH, HEIGHT]
+    assert about["frames_with_ground_truth"] == FRAMES
+    assert about["topics_used"]["depth"] == "/camera/depth/image"
+    assert about["topics"]["/camera/rgb/image_color"] == {
+        "type": "sensor_msgs/msg/Image",
+        "messages": FRAMES,
+    }
+    assert cli.main(["inspect", str(path)]) == 0
+    printed = capsys.readouterr().out
+    assert f"RosBag, {FRAMES} frames, {WIDTH}x{HEIGHT}" in printed
+    assert "/camera/rgb/camera_info  sensor_msgs/msg/CameraInfo  1 messages" in printed
+    assert cli.main(["inspect", "--json", str(folder.path)]) == 0
+    described = json.loads(capsys.readouterr().out)
+    assert described["kind"] == "Folder" and described["depth_scale"] == 1000.0
+    assert described["frames_with_ground_truth"] == FRAMES
+    assert cli.main(["inspect", str(tmp_path / "nothing")]) == 1  # the usual one-line error
+    assert "nothing: not a folder" in capsys.readouterr().err

@@ -127,6 +127,34 @@ def _export(args: argparse.Namespace) -> int:
     return 0
 
 
+def _inspect(args: argparse.Namespace) -> int:
+    from glc_slam import datasets
+
+    options = {"kind": args.kind} if args.kind else {}
+    description = datasets.open(args.path, **options).describe()
+    if args.json:
+        print(json.dumps(description, indent=2))
+        return 0
+    k = description["intrinsics"]
+    width, height = description["size"]
+    lines = [
+        f"{description['path']}: {description['kind']}, {description['frames']} frames, "
+        f"{width}x{height}",
+        f"  intrinsics  fx {k['fx']:.2f}  fy {k['fy']:.2f}  cx {k['cx']:.2f}  cy {k['cy']:.2f}",
+        f"  depth scale {description['depth_scale'] or 'metres (float)'}",
+        f"  ground truth for {description['frames_with_ground_truth']} of "
+        f"{description['frames']} frames",
+    ]
+    for role, topic in description.get("topics_used", {}).items():
+        lines.append(f"  {role:<12}{topic}")
+    if "calibration" in description:
+        lines.append(f"  calibration {description['calibration']}")
+    for topic, about in description.get("topics", {}).items():
+        lines.append(f"    {topic}  {about['type']}  {about['messages']} messages")
+    print("\n".join(lines))
+    return 0
+
+
 def _info(_: argparse.Namespace) -> int:
     from glc_slam import build_info
 
@@ -224,6 +252,13 @@ def _parser() -> argparse.ArgumentParser:
     synth.add_argument("--height", type=int, default=240)
     synth.add_argument("--frames", type=int, default=120)
     synth.set_defaults(func=_synth)
+    inspect = sub.add_parser(
+        "inspect", help="what a dataset path holds (kind, frames, size, intrinsics, topics)"
+    )
+    inspect.add_argument("path", help="a dataset folder or a ROS bag")
+    inspect.add_argument("--kind", help="the dataset kind (detected when omitted)")
+    inspect.add_argument("--json", action="store_true", help="print it as JSON")
+    inspect.set_defaults(func=_inspect)
     info = sub.add_parser("info", help="print what this build contains")
     info.set_defaults(func=_info)
     return parser

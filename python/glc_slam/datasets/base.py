@@ -176,6 +176,9 @@ class Sequence(ABC):
 
     # --- for subclasses ---
     intrinsics: Intrinsics
+    # Depth file values per metre (uint16 PNG / depth_scale); None where depth is not stored
+    # as scaled integers (the synthetic scene, a bag's 32FC1 images).
+    depth_scale: float | None = None
 
     @abstractmethod
     def _num_raw(self) -> int: ...
@@ -242,6 +245,28 @@ class Sequence(ABC):
             if problem:
                 gt[position] = np.nan
         return gt
+
+    def describe(self) -> dict:
+        """What the sequence holds, read without decoding an image: kind, path, frame count,
+        native and output size, intrinsics, depth scale, how many frames have ground truth,
+        and what the kind adds (a bag: its topics). `glc-slam inspect PATH` prints it."""
+        native, out = self.intrinsics, self.output_intrinsics
+        posed = sum(self._pose(i) is not None for i in self.indices)
+        return {
+            "kind": type(self).__name__,
+            "path": str(self.path),
+            "frames": len(self),
+            "native_size": [native.width, native.height],
+            "size": [out.width, out.height],
+            "intrinsics": {"fx": out.fx, "fy": out.fy, "cx": out.cx, "cy": out.cy},
+            "depth_scale": self.depth_scale,
+            "frames_with_ground_truth": posed,
+            **self._details(),
+        }
+
+    def _details(self) -> dict:
+        """describe()'s entries particular to a kind."""
+        return {}
 
     def __repr__(self) -> str:
         k = self.output_intrinsics

@@ -152,6 +152,7 @@ class RosBag(Sequence):
                 f"{len(color_stamps)} images, {self.depth.topic}: {len(depth_stamps)})"
             )
         self.gt = None
+        self.pose_topic = pose_topic
         if pose_topic:
             if pose_topic not in by_topic or by_topic[pose_topic].msgtype not in POSE_TYPES:
                 poses = [t for t, c in by_topic.items() if c.msgtype in POSE_TYPES]
@@ -295,6 +296,20 @@ class RosBag(Sequence):
             )
         mode = cv2.INTER_NEAREST if nearest else cv2.INTER_LINEAR
         return np.ascontiguousarray(cv2.remap(image, *self._maps, mode))
+
+    def _details(self) -> dict:
+        chosen = {
+            "color": self.color.topic,
+            "depth": self.depth.topic,
+            "camera_info": self.camera_info.topic,
+        }
+        if self.pose_topic:
+            chosen["pose"] = self.pose_topic
+        topics = {
+            c.topic: {"type": c.msgtype, "messages": c.msgcount} for c in self.reader.connections
+        }
+        calibration = "CameraInfo" if self.camera == "info" else f"TUM {self.camera}"
+        return {"topics_used": chosen, "calibration": calibration, "topics": topics}
 
     def close(self) -> None:
         self.reader.close()

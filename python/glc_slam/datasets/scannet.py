@@ -33,6 +33,8 @@ def _numbered(folder: Path, pattern: str) -> dict[int, Path]:
 
 
 class ScanNet(Sequence):
+    depth_scale = 1000.0  # millimetres
+
     def __init__(self, path, **options):
         super().__init__(path, **options)
         depths = _numbered(self.path / "depth", "*.png")
@@ -46,7 +48,7 @@ class ScanNet(Sequence):
         self.depths, self.colors = depths, colors
         K_path = self.path / "intrinsic" / "intrinsic_depth.txt"
         K = read_matrix(K_path, (4, 4))
-        first = read_depth_png(depths[self.numbers[0]], 1000.0)
+        first = read_depth_png(depths[self.numbers[0]], self.depth_scale)
         self.intrinsics = intrinsics_from_K(K_path, K, first.shape[1], first.shape[0])
         self._poses: dict[int, np.ndarray | None] = {}
 
@@ -73,7 +75,7 @@ class ScanNet(Sequence):
         import cv2
 
         number = self.numbers[raw_index]
-        depth = read_depth_png(self.depths[number], 1000.0)
+        depth = read_depth_png(self.depths[number], self.depth_scale)
         if depth.shape != (self.intrinsics.height, self.intrinsics.width):
             raise DatasetError(f"{self.depths[number]}: depth size differs from the first frame's")
         rgb = read_color(self.colors[number])

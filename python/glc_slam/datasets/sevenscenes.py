@@ -27,6 +27,8 @@ def looks_like(path: Path) -> bool:
 
 
 class SevenScenes(Sequence):
+    depth_scale = 1000.0  # millimetres (65535: no measurement)
+
     def __init__(self, path, **options):
         super().__init__(path, **options)
         folder = self.path
@@ -53,7 +55,7 @@ class SevenScenes(Sequence):
             if K_path
             else np.array([[585, 0, 320], [0, 585, 240], [0, 0, 1]])
         )
-        first_depth = read_depth_png(folder / f"{self.stems[0][1]}.depth.png", 1000.0)
+        first_depth = read_depth_png(folder / f"{self.stems[0][1]}.depth.png", self.depth_scale)
         self.intrinsics = intrinsics_from_K(
             K_path or "the 7-Scenes default", K, first_depth.shape[1], first_depth.shape[0]
         )
@@ -77,5 +79,5 @@ class SevenScenes(Sequence):
         color_path, depth_path = self._color_path(stem), self.folder / f"{stem}.depth.png"
         size = (self.intrinsics.width, self.intrinsics.height)  # the first frame's
         rgb = read_color(color_path, size)
-        depth = read_depth_png(depth_path, 1000.0, invalid_values=(0, 65535), size=size)
+        depth = read_depth_png(depth_path, self.depth_scale, invalid_values=(0, 65535), size=size)
         return Frame(raw_index, float(number), rgb, depth, self.intrinsics, self._pose(raw_index))

@@ -115,6 +115,7 @@ class TumRgbd(Sequence):
                     "timestamps? frames without ground truth are skipped, so none is left"
                 )
         self.native = Intrinsics(fx, fy, cx, cy, 640, 480)
+        self.depth_scale = 5000.0
         self.intrinsics = self.native.cropped(self.crop_edge) if self.crop_edge else self.native
         self._maps = None
 
