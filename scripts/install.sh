@@ -12,6 +12,8 @@ with_tests=0
 
 apt_packages=(build-essential cmake ninja-build python3-venv python3-dev
               libeigen3-dev libceres-dev libsuitesparse-dev libgtest-dev)
+# pyrealsense2 (the tests' RealSense playback) loads libusb-1.0.
+if [ $with_tests -eq 1 ]; then apt_packages+=(libusb-1.0-0); fi
 missing=()
 for pkg in "${apt_packages[@]}"; do
   dpkg -s "$pkg" >/dev/null 2>&1 || missing+=("$pkg")

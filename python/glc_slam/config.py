@@ -44,7 +44,17 @@ def _f(default, low=None, high=None, choices=None, doc=""):
 class DataConfig:
     kind: str = _f(
         "synthetic",
-        choices=("synthetic", "replica", "tum", "scannet", "7scenes", "folder", "rosbag", "auto"),
+        choices=(
+            "synthetic",
+            "replica",
+            "tum",
+            "scannet",
+            "7scenes",
+            "folder",
+            "rosbag",
+            "realsense",
+            "auto",
+        ),  # fmt: skip
     )
     path: str = _f("", doc="dataset folder, or a ROS 1 .bag file (unused for synthetic)")
     gt_mesh: str = _f(
@@ -61,6 +71,14 @@ class DataConfig:
     depth_topic: str = _f("", doc="rosbag: the depth image topic ('' = the bag's only one)")
     camera_info_topic: str = _f("", doc="rosbag: the CameraInfo topic ('' = found)")
     pose_topic: str = _f("", doc="rosbag: ground-truth poses (PoseStamped, Odometry, ...)")
+    camera_serial: str = _f("", doc="realsense: the device's serial ('' = the first one)")
+    camera_width: int = _f(640, low=1, high=16384, doc="realsense: stream size, pixels")
+    camera_height: int = _f(480, low=1, high=16384)
+    camera_fps: int = _f(30, low=1, high=1000, doc="realsense: frames per second")
+    playback: str = _f("", doc="realsense: a recording (.bag / .db3) played instead of a camera")
+    record: str = _f(
+        "", doc="realsense: folder the camera's frames are written to (a folder dataset)"
+    )
     synthetic_frames: int = _f(100, low=2)
     synthetic_seed: int = _f(0)
     synthetic_revisit_yaw_deg: float = _f(

@@ -57,6 +57,8 @@ def _run(args: argparse.Namespace) -> int:
         overrides.append(f"data.path={args.data}")
     if args.device:
         overrides.append(f"device={args.device}")
+    if args.record:
+        overrides.append(f"data.record={args.record}")
     if args.checkpoint_every is not None:
         overrides.append(f"outputs.checkpoint_every={args.checkpoint_every}")
     config = SystemConfig.from_yaml(path, overrides)
@@ -223,7 +225,10 @@ def _parser() -> argparse.ArgumentParser:
     run = sub.add_parser("run", help="run SLAM on a sequence (default: the synthetic loop)")
     run.add_argument("config", nargs="?", help="YAML config (default: configs/synthetic.yaml)")
     run.add_argument("overrides", nargs="*", help="section.key=value overrides")
-    run.add_argument("--data", help="dataset folder (sets data.path)")
+    run.add_argument("--data", help="dataset folder or ROS bag (sets data.path)")
+    run.add_argument(
+        "--record", metavar="DIR", help="a live camera's frames into DIR too (data.record)"
+    )
     run.add_argument(
         "--out", help="output folder (default: the config's output, or output-2, ... if used)"
     )
@@ -279,7 +284,11 @@ def main(argv: list[str] | None = None) -> int:
         rest = [a for a in rest if not _is_override(a)]
     if rest:
         parser.error(f"unrecognized arguments: {' '.join(rest)}")
-    if args.command == "run" and args.resume and (args.config or args.overrides or args.data):
+    if (
+        args.command == "run"
+        and args.resume
+        and (args.config or args.overrides or args.data or args.record)
+    ):
         parser.error("--resume RUN_DIR takes the run's own config.yaml; drop the others")
     for name in ("width", "height", "gaussians", "repeats", "frames"):
         if getattr(args, name, 1) <= 0:

@@ -58,6 +58,18 @@ def open_sequence(config: SystemConfig):
             revisit_height=data.synthetic_revisit_height,
             **options,
         )
+    if data.kind == "realsense":
+        from glc_slam.datasets.realsense import RealSense
+
+        return RealSense(
+            serial=data.camera_serial,
+            width=data.camera_width,
+            height=data.camera_height,
+            fps=data.camera_fps,
+            playback=data.playback,
+            record=data.record,
+            max_frames=data.max_frames,
+        )
     if not data.path:
         raise ValueError("data.path is empty: pass --data PATH or set data.path in the config")
     if data.kind == "tum" and data.crop_edge:
@@ -106,17 +118,32 @@ def run(
         raise FileNotFoundError(f"loop.netvlad_checkpoint: file not found: {weights}")
     if not resume:
         # config.yaml names the data absolutely: resume and eval work from any directory.
+        data = config.data
         absolute = {
             key: str(Path(value).resolve())
-            for key, value in (("path", config.data.path), ("gt_mesh", config.data.gt_mesh))
+            for key, value in (
+                ("path", data.path), ("gt_mesh", data.gt_mesh), ("playback", data.playback)
+            )
             if value and Path(value).exists()
-        }
+        }  # fmt: skip
+        if data.record:  # not there yet: the camera's frames go there
+            absolute["record"] = str(Path(data.record).resolve())
         config = dataclasses.replace(config, data=dataclasses.replace(config.data, **absolute))
     # The data is opened before the folder is touched: an --overwrite removes the old run
     # only for a new one whose dataset can be read.
+    if resume and config.data.kind == "realsense":
+        raise ValueError(
+            "a live RealSense run cannot be resumed (the camera's frames are gone): run its "
+            "recording (data.record) offline as a folder dataset"
+        )
     sequence = open_sequence(config)
     created = not Path(out_dir).exists()
-    out_dir, lock = rf.prepare_run_folder(out_dir, config.data.path, resume, overwrite)
+    try:
+        out_dir, lock = rf.prepare_run_folder(out_dir, config.data.path, resume, overwrite)
+    except BaseException:
+        if sequence.live:
+            sequence.close()  # the camera stops
+        raise
     started: list[bool] = []  # set once the first frame has gone through the System
     try:
         return _run_locked(config, sequence, out_dir, progress, resume, viewer, stop_after, started)
@@ -148,7 +175,12 @@ def _run_locked(
         return {}  # stopped after stop_after frames, as a kill would
     if not done.kept:
         raise RuntimeError(f"{sequence}: no frame could be processed (see the skipped frames)")
-    return _finish_and_write(config, sequence, out_dir, system, done, viewer, stream.gt)
+    metrics = {"frames_dropped": sequence.dropped} if sequence.live else {}
+    if sequence.live and config.data.record:  # the evaluation reads the frames from there
+        from glc_slam import datasets
+
+        sequence = datasets.open(config.data.record, kind="folder")
+    return _finish_and_write(config, sequence, out_dir, system, done, viewer, stream.gt, metrics)
 
 
 def _open_run(config, sequence, out_dir: Path, resume: bool):
@@ -187,23 +219,60 @@ class _FrameStream:
         if progress is not None:
             from tqdm import tqdm
 
-            self.bar = tqdm(
-                total=len(sequence), initial=done.next_position, file=progress, unit="frame"
-            )
+            total = None if sequence.live else len(sequence)
+            self.bar = tqdm(total=total, initial=done.next_position, file=progress, unit="frame")
+
+    def _frames(self):
+        """(position, (Frame or None, error or None)) in order: a dataset's read ahead, a
+        live camera's as they come."""
+        if self.sequence.live:
+            return self._live_frames()
+        return read_ahead(
+            lambda position: _load_frame(self.sequence, position),
+            range(self.done.next_position, len(self.sequence)),
+            self.system.config.data.prefetch,
+        )
+
+    def _live_frames(self):
+        """A live camera's frames until it ends or Ctrl-C: the first Ctrl-C stops the stream
+        at the next frame (the frame being processed completes, then the run is finished
+        and written); a second one interrupts at once."""
+        import signal
+        import threading
+
+        stop = []
+        handler = None
+        if threading.current_thread() is threading.main_thread():
+
+            def on_interrupt(signum, stack):
+                if stop:
+                    raise KeyboardInterrupt
+                stop.append(True)
+                log.warning("Ctrl-C: stopping after this frame (again: at once)")
+
+            handler = signal.signal(signal.SIGINT, on_interrupt)
+        frames = self.sequence.frames()
+        try:
+            for frame in frames:
+                yield frame.index, (frame, None)
+                if stop:
+                    log.warning("stopped by Ctrl-C after %d frames", frame.index + 1)
+                    return
+        finally:
+            frames.close()  # the camera stops, the recording is completed
+            if handler is not None:
+                signal.signal(signal.SIGINT, handler)
 
     def run(self, stop_after: int | None, started: list) -> bool:
-        """-> False when stopped after `stop_after` frames, True at the sequence's end."""
+        """-> False when stopped after `stop_after` frames, True at the sequence's end (for a
+        live camera also at Ctrl-C: the run is finished with the frames so far)."""
         done, config = self.done, self.system.config
-        every = config.outputs.checkpoint_every
+        every = 0 if self.sequence.live else config.outputs.checkpoint_every
+        if self.sequence.live and config.outputs.checkpoint_every:
+            log.warning("a live run writes no checkpoints (it cannot be resumed)")
         start = time.perf_counter() - done.elapsed
         try:
-            with closing(
-                read_ahead(
-                    lambda position: _load_frame(self.sequence, position),
-                    range(done.next_position, len(self.sequence)),
-                    config.data.prefetch,
-                )
-            ) as frames:
+            with closing(self._frames()) as frames:
                 for position, (frame, error) in frames:
                     result = self.system.process(frame) if frame is not None else None
                     if not started:
@@ -258,14 +327,18 @@ class _FrameStream:
         self.bar.update(1)
 
 
-def _finish_and_write(config, sequence, out_dir: Path, system, done: Progress, viewer, gt) -> dict:
+def _finish_and_write(
+    config, sequence, out_dir: Path, system, done: Progress, viewer, gt, extra=None
+) -> dict:
     """System.finish() -> the outputs (trajectory, timings, submaps, keyframes, point cloud:
     on disk before any metric is computed, so that no evaluation failure can lose them) ->
     the evaluation, plots and report; the checkpoint and spill folder go at the end.
-    gt: the sequence's ground truth (N, 4, 4), read once by the frame loop, or None."""
+    gt: the sequence's ground truth (N, 4, 4), read once by the frame loop, or None. extra:
+    entries for metrics.json (a live camera's dropped frames)."""
     finish_start = time.perf_counter()
     output = system.finish()
     metrics = _run_metrics(config, sequence, system, done, output, finish_start)
+    metrics.update(extra or {})
     gt_kept = gt[done.kept] if gt is not None else None
     _write_outputs(out_dir, output, done, gt_kept)
     guarded(metrics, "point_cloud", lambda: rf.export_point_cloud(out_dir))

@@ -174,6 +174,8 @@ class Sequence(ABC):
         self.stride, self.max_frames, self.resize = stride, max_frames, resize
         self._indices: list[int] | None = None
 
+    live = False  # a file dataset: random access, a length (the RealSense source is live)
+
     # --- for subclasses ---
     intrinsics: Intrinsics
     # Depth file values per metre (uint16 PNG / depth_scale); None where depth is not stored
