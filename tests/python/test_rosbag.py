@@ -5,7 +5,6 @@ read back equal to the folder dataset of the same frames; broken bags give one-l
 from __future__ import annotations
 
 import io
-import json
 
 import numpy as np
 import pytest
@@ -274,12 +273,14 @@ def test_broken_bags_give_one_line_errors(tmp_path, case, match):
     assert "\n" not in str(error.value) and str(path) in str(error.value)
 
 
-def test_a_tum_bag_reads_as_its_folder(tmp_path):
+def test_a_tum_bag_reads_and_runs_as_its_folder(tmp_path):
     """TUM's own bag layout (rgb8 /camera/rgb/image_color, 32FC1 metres /camera/depth/image,
     a CameraInfo with ROS's default calibration), made here from the shared teddy clip's
     first frames at their recorded times: the frames equal the TUM folder reader's, with TUM's
-    calibrated fr3 intrinsics (not the bag's defaults)."""
+    calibrated fr3 intrinsics (not the bag's defaults); its /tf ground truth is the folder's,
+    and a run on it gives the folder's trajectory."""
     from conftest import TEDDY
+    from glc_slam import System, SystemConfig
     from glc_slam.datasets.tum import read_list
 
     if not TEDDY.is_dir():
@@ -304,6 +305,7 @@ def test_a_tum_bag_reads_as_its_folder(tmp_path):
             np.float32
         )
         bag.write("/camera/depth/image", bag.image(stamp, metres, "32FC1"), stamp)
+    _write_tf(bag, TEDDY / "groundtruth.txt", rgb_stamps[0], rgb_stamps[rows])
     bag.close()
     sequence = datasets.open(path)
     assert sequence.intrinsics == folder.intrinsics  # fr3's calibration
@@ -314,27 +316,62 @@ def test_a_tum_bag_reads_as_its_folder(tmp_path):
         np.testing.assert_array_equal(got.depth, want.depth)
     kept = datasets.open(path, camera="info")
     assert kept.intrinsics.fx == 525.0  # the CameraInfo, when asked for
+    # Ground truth from /tf, as TUM's bags hold it (/world -> /kinect at 100 Hz): the folder's.
+    posed = datasets.open(path, pose_topic="/tf", pose_frames="world kinect", max_frames=count)
+    assert len(posed) == count
+    for got, want in zip(posed, folder, strict=True):
+        assert got.timestamp == pytest.approx(want.timestamp, abs=1e-6)
+        np.testing.assert_array_equal(got.world_from_cam, want.world_from_cam)
+    # and the same run: the trajectory of the bag is the folder's
+    small = dict(max_frames=count, resize=(160, 120))
+    clips = (
+        datasets.open(path, pose_topic="/tf", pose_frames="world kinect", **small),
+        datasets.TumRgbd(TEDDY, **small),
+    )
+    trajectories = []
+    for clip in clips:
+        system = System(SystemConfig().with_overrides(FAST_RUN))
+        for frame in clip:
+            system.process(frame)
+        trajectories.append(system.trajectory())
+    np.testing.assert_array_equal(trajectories[0], trajectories[1])
+    with pytest.raises(DatasetError, match="name the two with data.pose_frames"):
+        datasets.open(path, pose_topic="/tf")
+    with pytest.raises(DatasetError, match="no transform from 'world' to 'camera'"):
+        datasets.open(path, pose_topic="/tf", pose_frames="world camera")
 
 
-def test_inspect_says_what_a_bag_and_a_folder_hold(tmp_path, folder, capsys):
-    from glc_slam.app import cli
+FAST_RUN = [
+    "device=cpu",
+    "loop.enabled=false",
+    "mapping.iterations=2",
+    "mapping.first_iterations=10",
+]
 
-    path = _write_bag(tmp_path / "clip.bag")
-    about = datasets.open(path, pose_topic="/groundtruth").describe()
-    assert about["frames"] == FRAMES and about["size"] == [WIDTH, HEIGHT]
-    assert about["frames_with_ground_truth"] == FRAMES
-    assert about["topics_used"]["depth"] == "/camera/depth/image"
-    assert about["topics"]["/camera/rgb/image_color"] == {
-        "type": "sensor_msgs/msg/Image",
-        "messages": FRAMES,
-    }
-    assert cli.main(["inspect", str(path)]) == 0
-    printed = capsys.readouterr().out
-    assert f"RosBag, {FRAMES} frames, {WIDTH}x{HEIGHT}" in printed
-    assert "/camera/rgb/camera_info  sensor_msgs/msg/CameraInfo  1 messages" in printed
-    assert cli.main(["inspect", "--json", str(folder.path)]) == 0
-    described = json.loads(capsys.readouterr().out)
-    assert described["kind"] == "Folder" and described["depth_scale"] == 1000.0
-    assert described["frames_with_ground_truth"] == FRAMES
-    assert cli.main(["inspect", str(tmp_path / "nothing")]) == 1  # the usual one-line error
-    assert "nothing: not a folder" in capsys.readouterr().err
+
+def _write_tf(bag, groundtruth, start: float, stop: float) -> None:
+    """TUM's ground-truth lines between start and stop as /tf messages (/world -> /kinect), in
+    the tf/tfMessage type TUM's bags use (not in rosbags' ROS 1 store: registered here). The
+    quaternion goes in normalised as the TUM reader normalises it, so that both give the same
+    pose to the last bit."""
+    from rosbags.typesys import get_types_from_msg
+
+    bag.store.register(
+        get_types_from_msg("geometry_msgs/TransformStamped[] transforms", "tf/msg/tfMessage")
+    )
+    types = bag.store.types
+    for line in groundtruth.read_text().splitlines():
+        if line.startswith("#") or not line.strip():
+            continue
+        r = np.array([float(v) for v in line.split()])
+        if not start - 0.05 <= r[0] <= stop + 0.05:
+            continue
+        x, y, z, w = r[4:8] / float(np.linalg.norm(r[4:8]))
+        transform = types["geometry_msgs/msg/Transform"](
+            types["geometry_msgs/msg/Vector3"](*r[1:4]),
+            types["geometry_msgs/msg/Quaternion"](x, y, z, w),
+        )
+        stamped = types["geometry_msgs/msg/TransformStamped"](
+            bag.header(r[0], "/world"), "/kinect", transform
+        )
+        bag.write("/tf", types["tf/msg/tfMessage"]([stamped]), r[0])

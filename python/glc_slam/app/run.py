@@ -74,7 +74,7 @@ def open_sequence(config: SystemConfig):
         raise ValueError("data.path is empty: pass --data PATH or set data.path in the config")
     if data.kind == "tum" and data.crop_edge:
         options["crop_edge"] = data.crop_edge
-    topics = ("color_topic", "depth_topic", "camera_info_topic", "pose_topic")
+    topics = ("color_topic", "depth_topic", "camera_info_topic", "pose_topic", "pose_frames")
     named = {name: getattr(data, name) for name in topics if getattr(data, name)}
     if named:  # read by the ROS bag reader only
         kind = datasets.detect(data.path) if data.kind == "auto" else data.kind

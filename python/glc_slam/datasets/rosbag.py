@@ -6,7 +6,8 @@ Topics: colour (`sensor_msgs/Image` rgb8, bgr8, rgba8, bgra8, mono8, or
 32FC1 in metres, or a `compressedDepth` CompressedImage), intrinsics from a
 `sensor_msgs/CameraInfo`, and optionally ground truth from a pose topic
 (`geometry_msgs/PoseStamped`, `PoseWithCovarianceStamped`, `TransformStamped` or
-`nav_msgs/Odometry`: world_from_cam, the message's frame to its child). Each is found by
+`nav_msgs/Odometry`: world_from_cam, the message's frame to its child; or `/tf` with
+`pose_frames` "world camera": the transforms between those two frames). Each is found by
 itself when the bag holds one of its kind (an image topic's kind is read from its first
 message: a depth encoding or not) and named with `color_topic`, `depth_topic`,
 `camera_info_topic`, `pose_topic` otherwise; an ambiguous choice is an error listing the
@@ -48,7 +49,12 @@ POSE_TYPES = (
     "geometry_msgs/msg/PoseWithCovarianceStamped",
     "geometry_msgs/msg/TransformStamped",
     "nav_msgs/msg/Odometry",
+    # /tf, with pose_frames: the transforms from one frame to the other (tf/tfMessage in
+    # older ROS 1 bags, TUM's among them)
+    "tf2_msgs/msg/TFMessage",
+    "tf/msg/tfMessage",
 )
+TF_TYPES = POSE_TYPES[-2:]
 COLOR_ENCODINGS = ("rgb8", "bgr8", "rgba8", "bgra8", "mono8")
 DEPTH_ENCODINGS = ("16uc1", "mono16", "32fc1")
 
@@ -83,6 +89,7 @@ class RosBag(Sequence):
         pose_topic: str = "",
         max_dt: float = 0.02,
         camera: str | None = None,
+        pose_frames: str = "",
         **options,
     ):
         try:
@@ -115,6 +122,10 @@ class RosBag(Sequence):
             raise DatasetError(f"{self.path}: unreadable bag ({error})") from None
         self._lock = threading.Lock()  # the prefetch thread and the caller share the reader
         try:
+            frames = pose_frames.split()
+            if pose_frames and len(frames) != 2:
+                raise DatasetError(f"pose_frames must be 'PARENT CHILD', got {pose_frames!r}")
+            self._pose_frames = [f.strip("/") for f in frames]
             self._index(color_topic, depth_topic, camera_info_topic, pose_topic, max_dt)
         except DatasetError:
             self.reader.close()
@@ -244,10 +255,26 @@ class RosBag(Sequence):
 
     def _ground_truth(self, connection, max_dt: float) -> list:
         stamps, poses = [], []
+        tf = connection.msgtype in TF_TYPES
+        if tf and not self._pose_frames:
+            raise DatasetError(
+                f"{self.path}: {connection.topic} holds transforms between many frames: name "
+                "the two with data.pose_frames='WORLD CAMERA'"
+            )
         for _, _, raw in self.reader.messages(connections=[connection]):
             message = self.reader.deserialize(raw, connection.msgtype)
-            stamps.append(_stamp(message))
-            poses.append(_world_from_cam(message))
+            for pose in message.transforms if tf else [message]:
+                if tf and [pose.header.frame_id.strip("/"), pose.child_frame_id.strip("/")] != (
+                    self._pose_frames
+                ):
+                    continue
+                stamps.append(_stamp(pose))
+                poses.append(_world_from_cam(pose))
+        if tf and not poses:
+            raise DatasetError(
+                f"{self.path}: {connection.topic}: no transform from "
+                f"{self._pose_frames[0]!r} to {self._pose_frames[1]!r}"
+            )
         match = associate(np.array([e[0] for e in self.entries]), np.asarray(stamps), max_dt)
         gt = [None if j < 0 else poses[j] for j in match]
         if all(pose is None for pose in gt):
