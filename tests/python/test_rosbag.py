@@ -27,15 +27,17 @@ def _frames():
 
 
 class _Bag:
-    """Writes one bag with rosbags' writer: ROS 1 (.bag) or ROS 2 (sqlite3 folder)."""
+    """Writes one bag with rosbags' writer: ROS 1 (.bag) or ROS 2 (a folder; ros2="mcap" for
+    MCAP storage, else sqlite3)."""
 
-    def __init__(self, path, ros2: bool):
-        self.ros2 = ros2
+    def __init__(self, path, ros2):
+        self.ros2 = bool(ros2)
         self.store = get_typestore(Stores.ROS2_HUMBLE if ros2 else Stores.ROS1_NOETIC)
         if ros2:
-            from rosbags.rosbag2 import Writer
+            from rosbags.rosbag2 import StoragePlugin, Writer
 
-            self.writer = Writer(path, version=8)
+            storage = StoragePlugin.MCAP if ros2 == "mcap" else StoragePlugin.SQLITE3
+            self.writer = Writer(path, version=8, storage_plugin=storage)
         else:
             from rosbags.rosbag1 import Writer
 
@@ -167,6 +169,7 @@ def _assert_same_frames(bag_sequence, folder_sequence, mono=False):
         (True, "rgb8", "32FC1"),
         (True, "png", "16UC1"),
         (True, "mono8", "compressed16"),
+        ("mcap", "bgr8", "16UC1"),
     ],
 )
 def test_a_bag_reads_as_the_folder_of_the_same_frames(tmp_path, folder, ros2, color, depth):
