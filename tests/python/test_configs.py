@@ -6,7 +6,10 @@ import pytest
 from glc_slam.app.run import default_config_path
 from glc_slam.config import SystemConfig
 
-CONFIGS = sorted(default_config_path().parent.rglob("*.yaml"))
+# System configs; configs/suites/ holds benchmark suites (tests/python/test_bench_suite.py).
+CONFIGS = sorted(
+    p for p in default_config_path().parent.rglob("*.yaml") if p.parent.name != "suites"
+)
 
 
 def test_the_shipped_configs_are_found():

@@ -157,6 +157,34 @@ def _inspect(args: argparse.Namespace) -> int:
     return 0
 
 
+def _bench(args: argparse.Namespace) -> int:
+    from glc_slam.app import bench_suite
+
+    suite = bench_suite.load_suite(args.suite, args.data_root)
+    missing = bench_suite.missing_data(suite)
+    if missing and not args.skip_missing:
+        hint = f" Data: {suite.download}." if suite.download else ""
+        raise FileNotFoundError(
+            f"{suite.name}: {len(missing)} dataset folders missing under {args.data_root} "
+            f"({', '.join(missing)}); nothing was run.{hint} --skip-missing runs the rest"
+        )
+    runs = [s for s in suite.runs if not s.data or s.data not in missing]
+    kept = bench_suite.Suite(suite.name, suite.download, runs)
+    outcomes = bench_suite.run_suite(
+        kept, args.out, jobs=args.jobs, ray_address=args.ray or "", progress=sys.stderr
+    )
+    outcomes += [
+        bench_suite.Outcome(s, "missing", error=f"no data at {s.data}")
+        for s in suite.runs
+        if s not in runs
+    ]
+    markdown, table = bench_suite.write_tables(suite, outcomes, args.out)
+    print(markdown.read_text(), end="")
+    failed = [o for o in outcomes if o.status == "failed"]
+    print(f"wrote {markdown} and {table}; {len(failed)} of {len(outcomes)} runs failed")
+    return 1 if failed else 0
+
+
 def _info(_: argparse.Namespace) -> int:
     from glc_slam import build_info
 
@@ -264,6 +292,16 @@ def _parser() -> argparse.ArgumentParser:
     inspect.add_argument("--kind", help="the dataset kind (detected when omitted)")
     inspect.add_argument("--json", action="store_true", help="print it as JSON")
     inspect.set_defaults(func=_inspect)
+    bench = sub.add_parser("bench", help="run a benchmark suite and write its tables")
+    bench.add_argument("suite", help="suite file (configs/suites/NAME.yaml, or its name)")
+    bench.add_argument("--data-root", required=True, help="the datasets' parent folder")
+    bench.add_argument("--out", required=True, help="run folders and tables go here")
+    bench.add_argument("--jobs", type=int, default=1, help="runs at a time (one per GPU)")
+    bench.add_argument("--ray", metavar="ADDRESS", help="Ray tasks: auto, an address, or local")
+    bench.add_argument(
+        "--skip-missing", action="store_true", help="run what is there when data is missing"
+    )
+    bench.set_defaults(func=_bench)
     info = sub.add_parser("info", help="print what this build contains")
     info.set_defaults(func=_info)
     return parser
@@ -290,7 +328,7 @@ def main(argv: list[str] | None = None) -> int:
         and (args.config or args.overrides or args.data or args.record)
     ):
         parser.error("--resume RUN_DIR takes the run's own config.yaml; drop the others")
-    for name in ("width", "height", "gaussians", "repeats", "frames"):
+    for name in ("width", "height", "gaussians", "repeats", "frames", "jobs"):
         if getattr(args, name, 1) <= 0:
             parser.error(f"--{name} must be > 0")
     if debug:
