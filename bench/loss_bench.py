@@ -25,7 +25,7 @@ import time
 import torch
 from torchmetrics.functional.image import structural_similarity_index_measure
 
-from glc_slam.config import MappingConfig, TrackingConfig
+from glc_slam.config import MappingConfig, RenderTrackingConfig
 from glc_slam.ops._tensor_arg import tensor_arg
 from glc_slam.ops.losses import tracking_loss
 from glc_slam.ops.reference.losses import (
@@ -108,7 +108,7 @@ def main() -> None:
     print(f"device {name}; torch {torch.__version__}; {args.repeats} calls each")
     print("| image | torch ms/call | fused ms/call | fused / torch |")
     print("|---|---|---|---|")
-    config = TrackingConfig()
+    config = RenderTrackingConfig()
     for height, width in SHAPES:
         out, rgb, depth = synthetic_render(height, width, seed=0)
         out.color = out.color.detach().to(args.device).requires_grad_()

@@ -163,8 +163,11 @@ def test_suite_files_are_checked_naming_the_entry(tmp_path):
     bad.write_text("name: x\nruns:\n  - {scene: a, setting: b, config: nope.yaml}\n")
     with pytest.raises(ValueError, match="run 1: config nope.yaml not found"):
         bench_suite.load_suite(bad, tmp_path)
-    shipped = bench_suite.load_suite("shared_clips.yaml", tmp_path)  # by name, from configs/
-    assert len(shipped.runs) == 6 and bench_suite.missing_data(shipped)
+    for name in ("shared_clips", "shared_clips.yaml", "suites/shared_clips.yaml"):
+        shipped = bench_suite.load_suite(name, tmp_path)  # a shipped one, from configs/
+        assert len(shipped.runs) == 6 and bench_suite.missing_data(shipped)
+    with pytest.raises(FileNotFoundError, match="suite file not found: nope"):
+        bench_suite.load_suite("nope", tmp_path)
 
 
 def test_every_shipped_suite_loads_with_unique_runs_and_existing_configs(tmp_path):

@@ -180,10 +180,10 @@ def _loss_on(device, out, rgb, depth, config):
 @pytest.mark.parametrize("seed", range(3))
 @pytest.mark.parametrize("shape", [(47, 61), (480, 640), (1200, 1600)])
 def test_fused_tracking_loss_cuda_matches_cpu(seed, shape):
-    from glc_slam.config import TrackingConfig
+    from glc_slam.config import RenderTrackingConfig
 
     out, rgb, depth = synthetic_render(*shape, seed)
-    config = TrackingConfig(inlier_factor=3.0 + seed)
+    config = RenderTrackingConfig(inlier_factor=3.0 + seed)
     cpu = _loss_on("cpu", out, rgb, depth, config)
     gpu = _loss_on("cuda", out, rgb, depth, config)
     again = _loss_on("cuda", out, rgb, depth, config)
@@ -195,9 +195,11 @@ def test_fused_tracking_loss_cuda_matches_cpu(seed, shape):
 
 
 def test_fused_tracking_loss_cuda_empty_mask():
-    from glc_slam.config import TrackingConfig
+    from glc_slam.config import RenderTrackingConfig
 
     out, rgb, depth = synthetic_render(30, 40, seed=1)
-    loss, median, grads = _loss_on("cuda", out, rgb, torch.zeros_like(depth), TrackingConfig())
+    loss, median, grads = _loss_on(
+        "cuda", out, rgb, torch.zeros_like(depth), RenderTrackingConfig()
+    )
     assert loss.item() == 0.0 and median.item() == 0.0
     assert all((g == 0).all() for g in grads)

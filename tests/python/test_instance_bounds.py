@@ -295,11 +295,11 @@ def test_bounded_render_tracking_matches_a_counted_one(device):
 
 @pytest.mark.cuda
 def test_overflowing_render_tracking_is_redone_counted(monkeypatch, caplog):
-    from glc_slam.slam import tracking
+    from glc_slam.slam import render_tracker
 
     system = _mapping_system("cuda")
     counted = _render_tracking(system, False)
-    monkeypatch.setattr(tracking, "InstanceBounds", _TightBounds)
+    monkeypatch.setattr(render_tracker, "InstanceBounds", _TightBounds)
     with caplog.at_level(logging.INFO, logger="glc_slam"):
         redone = _render_tracking(system, True)
     assert "redone counted" in caplog.text

@@ -5,7 +5,7 @@ the CUDA backend is compared with the CPU one in test_cuda_parity.py."""
 import pytest
 import torch
 
-from glc_slam.config import TrackingConfig
+from glc_slam.config import RenderTrackingConfig
 from glc_slam.ops.losses import tracking_loss
 from glc_slam.ops.reference.losses import tracking_loss_reference
 from glc_slam.ops.reference.scenes import synthetic_render
@@ -13,7 +13,7 @@ from glc_slam.ops.render import rasterize
 from glc_slam.scenes import room_camera, room_scene
 
 
-def _loss_settings(config):  # the tracking loss's keyword arguments from a TrackingConfig
+def _loss_settings(config):  # the tracking loss's keyword arguments from tracking.render
     return {
         "color_weight": config.color_weight,
         "alpha_threshold": config.alpha_threshold,
@@ -37,7 +37,7 @@ def _compare(out, rgb, depth, config):
 @pytest.mark.parametrize("shape", [(48, 64), (47, 61), (480, 640)])
 def test_fused_tracking_loss_matches_torch(seed, shape):
     out, rgb, depth = synthetic_render(*shape, seed)
-    config = TrackingConfig(inlier_factor=3.0 + seed)  # small factors: the bound bites
+    config = RenderTrackingConfig(inlier_factor=3.0 + seed)  # small factors: the bound bites
     loss, median = _compare(out, rgb, depth, config)
     assert loss.item() > 0 and median.item() > 0
 
@@ -57,7 +57,7 @@ def test_fused_tracking_loss_on_a_render_gives_the_reference_pose_gradient():
     for loss_fn in (fused, tracking_loss_reference):
         pose = moved.clone().requires_grad_()
         out = rasterize(**scene, cam_from_world=pose, K=K, width=96, height=72)
-        loss, _ = loss_fn(out, rgb, depth, TrackingConfig())
+        loss, _ = loss_fn(out, rgb, depth, RenderTrackingConfig())
         (grad,) = torch.autograd.grad(loss, [pose])
         gradients.append(grad)
     assert gradients[0].abs().max() > 0
@@ -67,10 +67,10 @@ def test_fused_tracking_loss_on_a_render_gives_the_reference_pose_gradient():
 def test_empty_mask_gives_zero_loss_and_zero_gradient():
     out, rgb, depth = synthetic_render(20, 30, seed=5)
     out.alpha = torch.full_like(out.alpha, 0.5)  # below every threshold
-    loss, median = _compare(out, rgb, depth, TrackingConfig())
+    loss, median = _compare(out, rgb, depth, RenderTrackingConfig())
     assert loss.item() == 0.0 and median.item() == 0.0
     out, rgb, depth = synthetic_render(20, 30, seed=5)
-    loss, median = _compare(out, rgb, torch.zeros_like(depth), TrackingConfig())  # no depth
+    loss, median = _compare(out, rgb, torch.zeros_like(depth), RenderTrackingConfig())  # no depth
     assert loss.item() == 0.0 and median.item() == 0.0
 
 
@@ -78,10 +78,10 @@ def test_one_and_two_masked_pixels_take_the_lower_median():
     out, rgb, depth = synthetic_render(8, 8, seed=6)
     out.alpha = torch.zeros(8, 8)
     out.alpha[0, 0] = 1.0
-    _, median = _compare(out, rgb, depth, TrackingConfig())
+    _, median = _compare(out, rgb, depth, RenderTrackingConfig())
     assert median.item() > 0
     out.alpha[3, 5] = 1.0
-    _compare(out, rgb, depth, TrackingConfig())
+    _compare(out, rgb, depth, RenderTrackingConfig())
 
 
 def test_nan_outside_the_mask_stays_out_of_loss_and_gradient():
@@ -91,7 +91,7 @@ def test_nan_outside_the_mask_stays_out_of_loss_and_gradient():
     with torch.no_grad():
         out.depth[:4] = float("nan")  # ... where the render is NaN
         out.color[:4] = float("nan")
-    loss, _ = tracking_loss(out, rgb, depth, **_loss_settings(TrackingConfig()))
+    loss, _ = tracking_loss(out, rgb, depth, **_loss_settings(RenderTrackingConfig()))
     grads = torch.autograd.grad(loss, [out.color, out.depth])
     assert torch.isfinite(loss)
     assert all(torch.isfinite(g).all() for g in grads)
@@ -100,8 +100,10 @@ def test_nan_outside_the_mask_stays_out_of_loss_and_gradient():
 def test_bad_arguments_name_themselves():
     out, rgb, depth = synthetic_render(16, 16, seed=8)
     with pytest.raises(ValueError, match="depth must have shape"):
-        tracking_loss(out, rgb, depth[:8], **_loss_settings(TrackingConfig()))
+        tracking_loss(out, rgb, depth[:8], **_loss_settings(RenderTrackingConfig()))
     with pytest.raises(ValueError, match="inlier_factor"):
-        tracking_loss(out, rgb, depth, **_loss_settings(TrackingConfig(inlier_factor=float("nan"))))
+        tracking_loss(
+            out, rgb, depth, **_loss_settings(RenderTrackingConfig(inlier_factor=float("nan")))
+        )
     with pytest.raises(TypeError, match="rgb must be a torch.Tensor"):
-        tracking_loss(out, rgb.numpy(), depth, **_loss_settings(TrackingConfig()))
+        tracking_loss(out, rgb.numpy(), depth, **_loss_settings(RenderTrackingConfig()))

@@ -89,11 +89,13 @@ def load_suite(path, data_root) -> Suite:
     """The suite file `path` with its data folders under `data_root`; errors name the file
     and the entry."""
     path = Path(path)
-    if not path.is_file():
-        candidate = configs_dir() / "suites" / path
-        if not candidate.is_file():
-            raise FileNotFoundError(f"suite file not found: {path}")
-        path = candidate
+    if not path.is_file():  # a shipped one: suites/NAME.yaml, or NAME.yaml, or NAME
+        name = path if path.suffix else path.with_suffix(".yaml")
+        shipped = [configs_dir() / name, configs_dir() / "suites" / name]
+        found = [p for p in shipped if p.is_file()]
+        if not found:
+            raise FileNotFoundError(f"suite file not found: {path} (nor in {configs_dir()})")
+        path = found[0]
     values = yaml.safe_load(path.read_text()) or {}
     if not isinstance(values, dict) or not isinstance(values.get("runs"), list):
         raise ValueError(f"{path}: a suite holds name, runs: [...] (see glc_slam.app.bench_suite)")
