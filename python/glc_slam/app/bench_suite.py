@@ -145,8 +145,9 @@ def finished_metrics(run_dir: Path) -> dict | None:
         return None
 
 
-def execute(spec: RunSpec, out_root) -> Outcome:
-    """One run into out_root/<name> (in this process), unless it finished there before."""
+def execute(spec: RunSpec, out_root, progress=None) -> Outcome:
+    """One run into out_root/<name> (in this process), unless it finished there before.
+    progress: a stream for the run's own progress bar (None: none)."""
     from glc_slam.app.run import run
     from glc_slam.config import SystemConfig
 
@@ -161,7 +162,7 @@ def execute(spec: RunSpec, out_root) -> Outcome:
         config = SystemConfig.from_yaml(spec.config, overrides)
         # A folder a killed run left is replaced (only its own files: the manifest says which).
         replace = (out_dir / rf.MANIFEST).is_file()
-        run(config, out_dir, progress=None, overwrite=replace)
+        run(config, out_dir, progress=progress, overwrite=replace)
         metrics = finished_metrics(out_dir)  # as written (plain JSON), for every caller
     except Exception as error:  # the suite goes on; the table says why
         message = str(error).splitlines()[0] if str(error) else type(error).__name__
@@ -211,8 +212,8 @@ def run_suite(suite: Suite, out_root, jobs: int = 1, ray_address: str = "", prog
     try:
         if ray_address:
             return _run_on_ray(suite, out_root, ray_address, done)
-        if jobs <= 1:
-            return [done(execute(spec, out_root)) for spec in suite.runs]
+        if jobs <= 1:  # each run's own bar below the suite's
+            return [done(execute(spec, out_root, progress)) for spec in suite.runs]
         gpus = _gpu_count()
         free: Queue = Queue()
         for slot in range(jobs):
