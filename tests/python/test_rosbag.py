@@ -378,3 +378,23 @@ def _write_tf(bag, groundtruth, start: float, stop: float) -> None:
             bag.header(r[0], "/world"), "/kinect", transform
         )
         bag.write("/tf", types["tf/msg/tfMessage"]([stamped]), r[0])
+
+
+def test_a_camera_info_with_distortion_undistorts_both_images(tmp_path, folder):
+    """plumb_bob D != 0: colour and depth are remapped to the distortion-free camera (the TUM
+    reader's Undistorter: colour bilinear, depth nearest)."""
+    from glc_slam.datasets.base import Undistorter
+
+    distortion = [0.08, -0.02, 0.0, 0.0, 0.0]
+
+    def distorted_info(bag):  # a second CameraInfo beside the colour topic's, chosen below
+        info = bag.camera_info(0.0, _frames()[0].intrinsics.K, distortion)
+        bag.write("/camera/distorted/camera_info", info, 0.0)
+
+    path = _write_bag(tmp_path / "clip.bag", extra=distorted_info)
+    sequence = datasets.open(path, camera_info_topic="/camera/distorted/camera_info")
+    undistort = Undistorter(folder.intrinsics, distortion)
+    got, raw = sequence[0], folder[0]
+    assert not np.array_equal(got.rgb, raw.rgb)  # remapped
+    np.testing.assert_array_equal(got.rgb, undistort(raw.rgb, False))
+    np.testing.assert_array_equal(got.depth, undistort(raw.depth, True))

@@ -82,6 +82,30 @@ def _open_image(path: Path, size: tuple[int, int] | None = None) -> Image.Image:
     return image
 
 
+class Undistorter:
+    """Images of a camera with OpenCV distortion (k1, k2, p1, p2, k3[, ...]) remapped to the
+    same K without it (colour bilinear, depth nearest: no depth is averaged across an edge);
+    the maps are built at the first image. Without distortion images pass as they are."""
+
+    def __init__(self, intrinsics: Intrinsics, distortion):
+        self.intrinsics = intrinsics
+        self.distortion = np.asarray(distortion, dtype=np.float64)
+        self._maps = None
+
+    def __call__(self, image: np.ndarray, nearest: bool) -> np.ndarray:
+        if not np.any(self.distortion):
+            return image
+        import cv2
+
+        if self._maps is None:
+            k = self.intrinsics
+            self._maps = cv2.initUndistortRectifyMap(
+                k.K, self.distortion, None, k.K, (k.width, k.height), cv2.CV_32FC1
+            )
+        mode = cv2.INTER_NEAREST if nearest else cv2.INTER_LINEAR
+        return np.ascontiguousarray(cv2.remap(image, *self._maps, mode))
+
+
 def intrinsics_entries(path: Path, entries: dict) -> tuple[Intrinsics, float]:
     """Intrinsics and depth scale from a file's entries, {"fx": (name in the file, value),
     ... "width", "height", "depth_scale"}, each checked with an error naming the file and

@@ -34,7 +34,7 @@ from pathlib import Path
 import numpy as np
 
 from glc_slam.camera import Intrinsics
-from glc_slam.datasets.base import MAX_FRAME_PIXELS, DatasetError, Sequence
+from glc_slam.datasets.base import MAX_FRAME_PIXELS, DatasetError, Sequence, Undistorter
 from glc_slam.datasets.tum import CAMERAS, associate
 from glc_slam.frame import Frame
 from glc_slam.ops.se3 import rigid_from_quat_xyzw
@@ -172,7 +172,9 @@ class RosBag(Sequence):
                     f"(pose topics: {', '.join(poses) or 'none'})"
                 )
             self.gt = self._ground_truth(by_topic[pose_topic], max_dt)
-        self._maps = None
+        self._undistorter = Undistorter(
+            self.intrinsics, [] if self.distortion is None else self.distortion
+        )
 
     def _image_kind(self, connection) -> str:
         """ "color" or "depth" from the topic's first message; "" for other encodings."""
@@ -310,19 +312,9 @@ class RosBag(Sequence):
         where = f"{self.path}: {self.depth.topic} at {stamp:.6f} s"
         depth = depth_image(self._message(self.depth, depth_time), where, size)
         if self.distortion is not None:
-            rgb, depth = self._undistort(rgb, False), self._undistort(depth, True)
+            undistort = self._undistorter
+            rgb, depth = undistort(rgb, False), undistort(depth, True)
         return Frame(raw_index, float(stamp), rgb, depth, self.intrinsics, self._pose(raw_index))
-
-    def _undistort(self, image: np.ndarray, nearest: bool) -> np.ndarray:
-        import cv2
-
-        if self._maps is None:
-            K, size = self.intrinsics.K, (self.intrinsics.width, self.intrinsics.height)
-            self._maps = cv2.initUndistortRectifyMap(
-                K, self.distortion, None, K, size, cv2.CV_32FC1
-            )
-        mode = cv2.INTER_NEAREST if nearest else cv2.INTER_LINEAR
-        return np.ascontiguousarray(cv2.remap(image, *self._maps, mode))
 
     def _details(self) -> dict:
         chosen = {

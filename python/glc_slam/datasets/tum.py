@@ -16,6 +16,7 @@ from glc_slam.camera import Intrinsics
 from glc_slam.datasets.base import (
     DatasetError,
     Sequence,
+    Undistorter,
     read_color,
     read_depth_png,
 )
@@ -117,7 +118,7 @@ class TumRgbd(Sequence):
         self.native = Intrinsics(fx, fy, cx, cy, 640, 480)
         self.depth_scale = 5000.0
         self.intrinsics = self.native.cropped(self.crop_edge) if self.crop_edge else self.native
-        self._maps = None
+        self._undistort = Undistorter(self.native, self.distortion)
 
     def _num_raw(self) -> int:
         return len(self.entries)
@@ -128,19 +129,6 @@ class TumRgbd(Sequence):
     def _valid(self, raw_index: int) -> bool:
         # With ground truth present, frames outside its time range have no pose: skip them.
         return self.gt is None or self.gt[raw_index] is not None
-
-    def _undistort(self, image: np.ndarray, nearest: bool) -> np.ndarray:
-        if not any(self.distortion):
-            return image
-        import cv2
-
-        if self._maps is None:
-            K, size = self.native.K, (self.native.width, self.native.height)
-            self._maps = cv2.initUndistortRectifyMap(
-                K, np.array(self.distortion), None, K, size, cv2.CV_32FC1
-            )
-        mode = cv2.INTER_NEAREST if nearest else cv2.INTER_LINEAR
-        return cv2.remap(image, *self._maps, mode)
 
     def _load(self, raw_index: int) -> Frame:
         stamp, rgb_name, depth_name = self.entries[raw_index]
