@@ -3,6 +3,7 @@
 # --data-root ../shared/data --out OUT). GPU settings; on a CPU these take hours.
 name: shared_clips
 download: the clips ship with the project's shared data (../shared/data/README.md)
+warmup: 20  # frames of a throwaway run first: fps without the start-up
 overrides: [outputs.mesh_voxel_size=0, outputs.renders=0]
 runs:
   - {scene: tum_teddy_189, setting: realtime, config: tum/realtime.yaml,

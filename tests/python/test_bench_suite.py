@@ -29,7 +29,7 @@ TINY = [
 STABLE = ("scene", "setting", "ATE cm", "PSNR dB", "SSIM", "depth L1 cm", "runs", "error")
 
 
-def _suite_file(tmp_path, runs, repeats=1, name="tiny") -> str:
+def _suite_file(tmp_path, runs, repeats=1, name="tiny", warmup=0) -> str:
     path = tmp_path / f"{name}.yaml"
     path.write_text(
         yaml.safe_dump(
@@ -37,6 +37,7 @@ def _suite_file(tmp_path, runs, repeats=1, name="tiny") -> str:
                 "name": name,
                 "download": "put the clip at DATA_ROOT/7scenes_redkitchen_150-199",
                 "repeats": repeats,
+                "warmup": warmup,
                 "overrides": TINY,
                 "runs": runs,
             }
@@ -178,3 +179,28 @@ def test_every_shipped_suite_loads_with_unique_runs_and_existing_configs(tmp_pat
         settings = {(s.scene, s.setting) for s in suite.runs}
         assert {s for _, s in settings} == {"realtime", "accuracy"}, path
         assert suite.download, path  # a missing dataset says where it comes from
+
+
+def test_a_warm_up_run_comes_first_and_leaves_only_the_measured_run(tmp_path, monkeypatch):
+    import glc_slam.app.run as run_module
+
+    frames_run = []
+    real_run = run_module.run
+
+    def counted(config, out_dir, **options):
+        frames_run.append(config.data.max_frames)
+        return real_run(config, out_dir, **options)
+
+    monkeypatch.setattr(run_module, "run", counted)
+    path = _suite_file(tmp_path, SYNTHETIC[:1], warmup=3, repeats=2)
+    suite = bench_suite.load_suite(path, tmp_path)
+    outcomes = bench_suite.run_suite(suite, tmp_path / "out")
+    assert [o.status for o in outcomes] == ["done", "done"]
+    assert frames_run == [3, 8, 3, 8]  # each run after its own warm-up of 3 frames
+    assert [o.metrics["frames"] for o in outcomes] == [8, 8]
+    assert sorted(p.name for p in (tmp_path / "out").iterdir()) == [
+        "synthetic-light-seed0",
+        "synthetic-light-seed1",
+    ]
+    rows = _stable(bench_suite.write_tables(suite, outcomes, tmp_path / "out")[1])
+    assert rows[0]["runs"] == "2/2" and "±" in rows[0]["ATE cm"]  # two seeds: mean ± spread

@@ -7,6 +7,7 @@ A suite file (configs/suites/*.yaml) names its runs:
     name: replica
     download: where the data comes from and where it goes under --data-root
     repeats: 1                  # each run this many times, seeds 0 .. repeats-1
+    warmup: 0                   # frames of a throwaway run first, in the run's process
     overrides: []               # section.key=value for every run
     runs:
       - {scene: room0, setting: realtime, config: replica/room0_realtime.yaml,
@@ -59,6 +60,7 @@ class RunSpec:
     data: str  # absolute dataset path, "" for the synthetic scene
     overrides: tuple  # section.key=value
     seed: int
+    warmup: int = 0  # frames of a throwaway run before it (CUDA start-up out of its fps)
 
     @property
     def name(self) -> str:
@@ -103,6 +105,9 @@ def load_suite(path, data_root) -> Suite:
     if isinstance(repeats, bool) or not isinstance(repeats, int) or repeats < 1:
         raise ValueError(f"{path}: repeats must be an integer >= 1, got {repeats!r}")
     common = [str(o) for o in values.get("overrides") or []]
+    warmup = values.get("warmup", 0)
+    if isinstance(warmup, bool) or not isinstance(warmup, int) or warmup < 0:
+        raise ValueError(f"{path}: warmup must be an integer >= 0 frames, got {warmup!r}")
     specs = []
     for number, entry in enumerate(values["runs"], start=1):
         where = f"{path}: run {number}"
@@ -120,7 +125,9 @@ def load_suite(path, data_root) -> Suite:
         overrides = (*common, *(str(o) for o in entry.get("overrides") or []))
         for seed in range(repeats):
             specs.append(
-                RunSpec(entry["scene"], entry["setting"], str(config), data, overrides, seed)
+                RunSpec(
+                    entry["scene"], entry["setting"], str(config), data, overrides, seed, warmup
+                )
             )
     names = [s.name for s in specs]
     twice = sorted({n for n in names if names.count(n) > 1})
@@ -160,6 +167,8 @@ def execute(spec: RunSpec, out_root, progress=None) -> Outcome:
         overrides.append(f"data.path={spec.data}")
     try:
         config = SystemConfig.from_yaml(spec.config, overrides)
+        if spec.warmup:
+            _warm_up(config, spec.warmup)
         # A folder a killed run left is replaced (only its own files: the manifest says which).
         replace = (out_dir / rf.MANIFEST).is_file()
         run(config, out_dir, progress=progress, overwrite=replace)
@@ -169,6 +178,23 @@ def execute(spec: RunSpec, out_root, progress=None) -> Outcome:
         log.warning("%s failed: %s", spec.name, message)
         return Outcome(spec, "failed", error=f"{type(error).__name__}: {message}")
     return Outcome(spec, "done", metrics)
+
+
+def _warm_up(config, frames: int) -> None:
+    """The config's first `frames` frames once, into a folder thrown away: what the first run
+    in a process pays (CUDA context, kernels' first launches, allocator growth) stays out of
+    the measured run's fps, as bench/quality_speed.py does it."""
+    import tempfile
+
+    from glc_slam.app.run import run
+
+    if config.data.kind == "realsense":
+        return  # a camera's frames are not for throwing away
+    if config.data.max_frames:
+        frames = min(frames, config.data.max_frames)
+    warm = config.with_overrides([f"data.max_frames={frames}", "mapping.final_iterations=0"])
+    with tempfile.TemporaryDirectory(prefix="glc_slam_warmup_") as folder:
+        run(warm, Path(folder) / "run", progress=None)
 
 
 def _execute_in_subprocess(spec: RunSpec, out_root, gpu: str | None) -> Outcome:
