@@ -136,9 +136,15 @@ def test_a_live_run_writes_its_folder_and_reruns_offline_exactly(recording, tmp_
     assert cli.main([*offline, "--data", str(record), "--out", str(offline_out), "-q"]) == 0
     live_traj = (live_out / "traj_est.txt").read_text()
     assert live_traj == (offline_out / "traj_est.txt").read_text()
+    # glc-slam eval reads the recording again (config.yaml names it), not the camera
+    assert cli.main(["eval", str(live_out), "-q"]) == 0
+    again = json.loads((live_out / "metrics.json").read_text())
+    assert again["heldout_psnr_db"] == pytest.approx(metrics["heldout_psnr_db"], abs=1e-6)
 
 
-def test_ctrl_c_finishes_a_live_run_with_the_frames_so_far(recording, tmp_path, monkeypatch):
+def test_ctrl_c_finishes_a_live_run_with_the_frames_so_far(
+    recording, tmp_path, monkeypatch, capsys
+):
     """The first Ctrl-C (a real SIGINT) stops the stream after the frame in progress; the run
     folder is complete, with those frames."""
     frames = RealSense.frames
@@ -157,6 +163,9 @@ def test_ctrl_c_finishes_a_live_run_with_the_frames_so_far(recording, tmp_path, 
     assert metrics["frames"] == 4  # frames 0-3: the one in progress completed
     assert len((out / "traj_est.txt").read_text().splitlines()) == 4
     assert "heldout_views" in metrics["unavailable"]  # no recording: nothing to read back
+    assert cli.main(["eval", str(out)]) == 1  # its frames were not kept: a clear error
+    assert "without data.record: its frames were not kept" in capsys.readouterr().err
+    assert cli.main(["eval", str(out), "--no-render", "-q"]) == 0
 
 
 def test_a_missing_recording_and_a_resumed_live_run_are_clear_errors(tmp_path, capsys):

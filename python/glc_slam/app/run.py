@@ -84,6 +84,21 @@ def open_sequence(config: SystemConfig):
     return datasets.open(data.path, kind=None if data.kind == "auto" else data.kind, **options)
 
 
+def _recorded_sequence(config: SystemConfig):
+    """The frames a finished run was made from, read again: its dataset, or for a live
+    camera the folder it recorded (data.record)."""
+    if config.data.kind != "realsense":
+        return open_sequence(config)
+    if not config.data.record:
+        raise ValueError(
+            "this was a live RealSense run without data.record: its frames were not kept "
+            "(glc-slam eval --no-render recomputes what needs no frames)"
+        )
+    from glc_slam import datasets
+
+    return datasets.open(config.data.record, kind="folder")
+
+
 def _load_frame(sequence, position: int):
     try:
         return sequence[position], None
@@ -177,9 +192,7 @@ def _run_locked(
         raise RuntimeError(f"{sequence}: no frame could be processed (see the skipped frames)")
     metrics = {"frames_dropped": sequence.dropped} if sequence.live else {}
     if sequence.live and config.data.record:  # the evaluation reads the frames from there
-        from glc_slam import datasets
-
-        sequence = datasets.open(config.data.record, kind="folder")
+        sequence = _recorded_sequence(config)
     return _finish_and_write(config, sequence, out_dir, system, done, viewer, stream.gt, metrics)
 
 
@@ -604,7 +617,7 @@ def evaluate_run(run_dir, render: bool = True) -> dict:
     keyframes = rf.read_keyframes_meta(run_dir, len(trajectory))
     metrics["frames"] = len(trajectory)
     if render:
-        sequence = open_sequence(config)
+        sequence = _recorded_sequence(config)
         views = []
         for number, kf in enumerate(keyframes):
             if not 0 <= kf["dataset_index"] < len(sequence):
