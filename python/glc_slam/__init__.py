@@ -10,10 +10,18 @@ __version__ = _core.build_info()["version"]
 
 def build_info() -> dict:
     """What this build contains: version, CUDA (compiled, architectures, devices seen),
-    Ceres and Eigen versions, and which rasterizer backends exist."""
+    Ceres and Eigen versions, which rasterizer backends exist, and how it was installed:
+    "wheel" (a binary wheel from scripts/build_wheel.sh, its shared libraries bundled in
+    glc_slam.libs/, listed with their versions in the file names) or "source"."""
+    from pathlib import Path
+
     info = dict(_core.build_info())
     info["cuda_devices"] = _core.cuda_device_count()
     info["raster_backends"] = render.available_backends()
+    bundled = Path(__file__).resolve().parent.parent / "glc_slam.libs"  # auditwheel's folder
+    libraries = sorted(p.name for p in bundled.glob("*.so*")) if bundled.is_dir() else []
+    info["installed_as"] = "wheel" if libraries else "source"
+    info["bundled_libraries"] = libraries
     return info
 
 

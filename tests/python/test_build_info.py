@@ -12,6 +12,8 @@ def test_build_info_reports_the_build():
         assert info["cuda_architectures"]
     assert "cpu" in info["raster_backends"]
     assert ("cuda" in info["raster_backends"]) == info["cuda_compiled"]
+    # Built from this checkout (the wheel's side: tests/packaging/test_wheel.sh).
+    assert info["installed_as"] == "source" and info["bundled_libraries"] == []
     # has_cuda: the CUDA backend is built and a device is visible, nothing else.
     expected = info["cuda_compiled"] and info["cuda_devices"] > 0
     assert glc_slam.has_cuda() is bool(expected)
