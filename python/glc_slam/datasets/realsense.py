@@ -17,6 +17,7 @@ can be re-run offline exactly.
 
 from __future__ import annotations
 
+import datetime
 import logging
 from pathlib import Path
 
@@ -77,7 +78,14 @@ class RealSense:
             raise DatasetError(f"{where}: cannot start the streams ({error})") from None
         device = profile.get_device()
         if playback:
-            device.as_playback().set_real_time(False)  # every frame, as fast as it is read
+            # Every frame, as fast as it is read: the playback started in real time with the
+            # pipeline and may have passed frames on (and dropped them) meanwhile, so it goes
+            # back to the start once it waits for the reader.
+            player = device.as_playback()
+            player.pause()
+            player.set_real_time(False)
+            player.seek(datetime.timedelta(0))
+            player.resume()
         self.depth_scale = float(device.first_depth_sensor().get_depth_scale())  # metres/unit
         stream = profile.get_stream(rs.stream.color).as_video_stream_profile()
         self.color_format = stream.format()
