@@ -19,6 +19,7 @@ a running history of their costs; the map is read, never written.
 
 from __future__ import annotations
 
+from abc import ABC, abstractmethod
 from dataclasses import dataclass, field
 
 import numpy as np
@@ -66,9 +67,10 @@ class Motion:
     has_velocity: bool = True  # False for the first tracked frame
 
 
-class Tracker:
+class Tracker(ABC):
     """The interface of the two trackers (module docstring)."""
 
+    @abstractmethod
     def track(
         self, submap, live: View, K, motion: Motion, previous: View | None = None
     ) -> TrackingResult:
@@ -76,7 +78,6 @@ class Tracker:
         `motion`'s prediction; K (3, 3). previous: the last tracked frame with its
         cam_from_world (the Gauss-Newton tracker's second reference). Without a velocity (the
         first tracked frame: no motion history yet) each tracker widens its search."""
-        raise NotImplementedError
 
 
 def make_tracker(config: TrackingConfig) -> Tracker:
